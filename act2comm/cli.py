@@ -1,0 +1,113 @@
+"""The ``act2comm`` command line. ``act2comm capacity`` computes V* and C(V).
+
+Bad input (unreadable or malformed MDP file, non-stochastic T, unknown env, V > V*) gives one
+line ``error: ...`` on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import warnings
+
+from act2comm.envs import env_names, make_env
+from act2comm.mdp import MDPError, TabularMDP
+from act2comm.theory import SOLVERS, capacity, capacity_curve, solve_optimum
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2 (argparse prints usage too)
+        raise MDPError(message)
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="act2comm", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    cap = sub.add_parser("capacity", help="the optimum V* and the capacity-reward curve C(V)")
+    src = cap.add_mutually_exclusive_group(required=True)
+    src.add_argument("--env", help=f"a registered environment: {', '.join(env_names())}")
+    src.add_argument("--mdp", help="an MDP file (.npz, .json or .yaml with T, r)")
+    cap.add_argument("--p", type=float, help="the environment's slip probability p")
+    cap.add_argument("--min-reward", type=float, action="append", default=[], metavar="V",
+                     help="reward level V (repeatable)")  # fmt: skip
+    cap.add_argument("--curve", type=int, metavar="N",
+                     help="N levels from the unconstrained optimum's reward up to V*")  # fmt: skip
+    cap.add_argument("--solver", choices=SOLVERS, default="cvxpy")
+    cap.add_argument("--json", action="store_true", help="print one JSON object")
+    cap.add_argument("--plot", metavar="FILE.png", help="draw C(V) (a 50-point curve if no V)")
+    return parser
+
+
+def load_env(args) -> TabularMDP:
+    if args.mdp is not None:
+        if args.p is not None:
+            raise MDPError("--p applies to --env, not to --mdp")
+        return make_env("file", path=args.mdp)
+    if args.env == "file":
+        raise MDPError("use --mdp FILE for an MDP file")
+    return make_env(args.env, **({} if args.p is None else {"p": args.p}))
+
+
+def run_capacity(args) -> dict:
+    mdp = load_env(args)
+    opt = solve_optimum(mdp)
+    free = capacity(mdp, None, args.solver)
+    points = [capacity(mdp, v, args.solver) for v in args.min_reward]
+    if args.curve is not None:
+        points += capacity_curve(mdp, args.curve, args.solver)
+    if args.plot:
+        from act2comm.plots import plot_capacity_curve
+
+        drawn = points or capacity_curve(mdp, 50, args.solver)
+        plot_capacity_curve(drawn, opt.value, free.capacity_bits, mdp.name, args.plot)
+    return {
+        "env": mdp.name,
+        "n_states": mdp.n_states,
+        "n_actions": mdp.n_actions,
+        "communicating": mdp.is_communicating(),
+        "solver": args.solver,
+        "max_reward": opt.value,
+        "optimal_policy": opt.policy.tolist(),
+        "capacity_bits": free.capacity_bits,
+        "capacity_reward": free.reward,
+        "capacity_policy": free.to_json()["policy"],
+        "points": [p.to_json() for p in points],
+    }
+
+
+def _print_table(out: dict) -> None:
+    print(f"{out['env']}: |S| = {out['n_states']}, |X| = {out['n_actions']}, "
+          f"communicating: {out['communicating']}")  # fmt: skip
+    print(f"V* = {out['max_reward']:.6f}   C = {out['capacity_bits']:.6f} bits/step "
+          f"(at reward {out['capacity_reward']:.6f})")  # fmt: skip
+    if out["points"]:
+        print(f"{'V':>12} {'C(V) bits':>12} {'reward':>12} {'upper bound':>12}")
+        for p in out["points"]:
+            print(f"{p['min_reward']:12.6f} {p['capacity_bits']:12.6f} {p['reward']:12.6f} "
+                  f"{p['upper_bound_bits']:12.6f}")  # fmt: skip
+
+
+def _warn_line(message, category, filename, lineno, file=None, line=None):
+    print(f"warning: {message}", file=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    warnings.showwarning = _warn_line
+    try:
+        args = _build_parser().parse_args(argv)
+        if args.curve is not None and args.curve < 2:
+            raise MDPError(f"--curve needs N >= 2, got {args.curve}")
+        out = run_capacity(args)
+    except MDPError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(out))
+    else:
+        _print_table(out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,158 @@
+"""The paper's three MDPs, exactly as SPEC 1, behind one registry.
+
+``make_env("catch_ball", p=0.2)`` builds a :class:`TabularMDP`; ``make_env("file",
+path="my_mdp.npz")`` loads a user's MDP. New environments register with
+:func:`register`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from act2comm.mdp import MDPError, TabularMDP, load_mdp
+
+_REGISTRY: dict[str, Callable[..., TabularMDP]] = {}
+
+
+def register(name: str):
+    """Decorator adding an environment constructor to the registry."""
+
+    def deco(fn: Callable[..., TabularMDP]) -> Callable[..., TabularMDP]:
+        _REGISTRY[name] = fn
+        return fn
+
+    return deco
+
+
+def env_names() -> list[str]:
+    return sorted(_REGISTRY)
+
+
+def make_env(name: str, **kwargs) -> TabularMDP:
+    """Build a registered environment; unknown names or parameters raise MDPError."""
+    if name not in _REGISTRY:
+        raise MDPError(f"unknown environment {name!r} (known: {', '.join(env_names())})")
+    try:
+        return _REGISTRY[name](**kwargs)
+    except TypeError as e:
+        raise MDPError(f"bad parameters for environment {name!r}: {e}") from None
+
+
+def _check_p(p: float) -> float:
+    p = float(p)
+    if not 0.0 <= p <= 1.0:
+        raise MDPError(f"p must be a probability in [0, 1], got {p}")
+    return p
+
+
+@register("file")
+def from_file(path: str) -> TabularMDP:
+    """A user's MDP from ``.npz`` / ``.json`` / ``.yaml`` (see :func:`load_mdp`)."""
+    return load_mdp(path)
+
+
+@register("lucky_wheel")
+def lucky_wheel(p: float = 0.2) -> TabularMDP:
+    """Lucky Wheel (SPEC 1): regions 0 -> 1 -> 2 -> 0 clockwise with rewards [5, -5, 0].
+
+    Action 0 turns clockwise, 1 anti-clockwise; with probability p the pointer stays.
+    The reward is that of the region the pointer is in, whatever the action.
+    """
+    p = _check_p(p)
+    region_reward = np.array([5.0, -5.0, 0.0])
+    T = np.zeros((3, 2, 3))
+    for s in range(3):
+        for x, step in enumerate((+1, -1)):
+            T[s, x, s] += p
+            T[s, x, (s + step) % 3] += 1.0 - p
+    r = np.repeat(region_reward[:, None], 2, axis=1)
+    return TabularMDP(
+        T, r, initial_state=0,
+        state_names=("region0", "region1", "region2"),
+        action_names=("clockwise", "anticlockwise"),
+        name=f"lucky_wheel(p={p:g})",
+    )  # fmt: skip
+
+
+@register("catch_ball")
+def catch_ball(p: float = 0.2, reward: float = 5.0) -> TabularMDP:
+    """Catch the Ball (SPEC 1): 3x3 grid, state (board b, ball row y, ball column c).
+
+    Index ``9b + 3y + c``; actions 0 = left, 1 = stay, 2 = right. A move succeeds with
+    probability 1 - p, else the board stays; a move off the grid always fails. The ball
+    falls one row per step; from y = 2 a new ball appears at y = 0 in a uniform column.
+    Reward by state: +reward when y = 2 and b = c, -reward when y = 2 and b != c.
+    """
+    p = _check_p(p)
+    T = np.zeros((27, 3, 27))
+    r = np.zeros((27, 3))
+    names = []
+    for b in range(3):
+        for y in range(3):
+            for c in range(3):
+                s = 9 * b + 3 * y + c
+                names.append(f"b{b}y{y}c{c}")
+                if y == 2:
+                    r[s, :] = reward if b == c else -reward
+                balls = [(y + 1, c, 1.0)] if y < 2 else [(0, c2, 1 / 3) for c2 in range(3)]
+                for x, move in enumerate((-1, 0, +1)):
+                    target = b + move
+                    boards = (
+                        [(b, 1.0)]
+                        if move == 0 or not 0 <= target < 3
+                        else [(target, 1.0 - p), (b, p)]
+                    )
+                    for b2, pb in boards:
+                        for y2, c2, pc in balls:
+                            T[s, x, 9 * b2 + 3 * y2 + c2] += pb * pc
+    return TabularMDP(
+        T, r, initial_state=9 * 1 + 3 * 0 + 1,
+        state_names=tuple(names), action_names=("left", "stay", "right"),
+        name=f"catch_ball(p={p:g})",
+    )  # fmt: skip
+
+
+ROBOT_BOMBS = ((1, 1), (1, 3), (2, 3), (3, 0))
+ROBOT_GOODS = (3, 3)
+
+
+@register("erratic_robot")
+def erratic_robot(p: float = 0.2) -> TabularMDP:
+    """Erratic Robot (SPEC 1): 4x4 grid, state ``4 row + col``, start (0, 0).
+
+    Actions 0 = left, 1 = right, 2 = up, 3 = down, 4 = stay. A move goes one cell and,
+    with probability p, one more in the same direction; the border stops it. Reward by
+    state: +5 on the goods cell (3, 3), -2 on a bomb. From the goods cell the next state
+    is the start, whatever the action.
+    """
+    p = _check_p(p)
+    size = 4
+    moves = ((0, -1), (0, 1), (-1, 0), (1, 0), (0, 0))
+    T = np.zeros((16, 5, 16))
+    r = np.zeros((16, 5))
+
+    def clip(v: int) -> int:
+        return min(max(v, 0), size - 1)
+
+    for row in range(size):
+        for col in range(size):
+            s = size * row + col
+            if (row, col) in ROBOT_BOMBS:
+                r[s, :] = -2.0
+            if (row, col) == ROBOT_GOODS:
+                r[s, :] = 5.0
+                T[s, :, 0] = 1.0
+                continue
+            for x, (dr, dc) in enumerate(moves):
+                one = (clip(row + dr), clip(col + dc))
+                two = (clip(row + 2 * dr), clip(col + 2 * dc))
+                T[s, x, size * one[0] + one[1]] += 1.0 - p
+                T[s, x, size * two[0] + two[1]] += p
+    return TabularMDP(
+        T, r, initial_state=0,
+        state_names=tuple(f"({i},{j})" for i in range(size) for j in range(size)),
+        action_names=("left", "right", "up", "down", "stay"),
+        name=f"erratic_robot(p={p:g})",
+    )  # fmt: skip
