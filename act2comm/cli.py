@@ -9,11 +9,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import warnings
 
+from act2comm.app import exit_on_error
 from act2comm.envs import env_names, make_env
 from act2comm.mdp import MDPError, TabularMDP
-from act2comm.theory import SOLVERS, capacity, capacity_curve, solve_optimum
+from act2comm.study import capacity_report, plot_report, public
+from act2comm.theory import SOLVERS, capacity_curve
 
 
 class _Parser(argparse.ArgumentParser):
@@ -50,30 +51,12 @@ def load_env(args) -> TabularMDP:
 
 
 def run_capacity(args) -> dict:
-    mdp = load_env(args)
-    opt = solve_optimum(mdp)
-    free = capacity(mdp, None, args.solver)
-    points = [capacity(mdp, v, args.solver) for v in args.min_reward]
-    if args.curve is not None:
-        points += capacity_curve(mdp, args.curve, args.solver)
+    report = capacity_report(load_env(args), args.min_reward, args.curve, args.solver)
     if args.plot:
-        from act2comm.plots import plot_capacity_curve
-
-        drawn = points or capacity_curve(mdp, 50, args.solver)
-        plot_capacity_curve(drawn, opt.value, free.capacity_bits, mdp.name, args.plot)
-    return {
-        "env": mdp.name,
-        "n_states": mdp.n_states,
-        "n_actions": mdp.n_actions,
-        "communicating": mdp.is_communicating(),
-        "solver": args.solver,
-        "max_reward": opt.value,
-        "optimal_policy": opt.policy.tolist(),
-        "capacity_bits": free.capacity_bits,
-        "capacity_reward": free.reward,
-        "capacity_policy": free.to_json()["policy"],
-        "points": [p.to_json() for p in points],
-    }
+        if not report["points"]:  # nothing asked for: draw a 50-point curve
+            report["_points"] = capacity_curve(load_env(args), 50, args.solver)
+        plot_report(report, args.plot)
+    return public(report)
 
 
 def _print_table(out: dict) -> None:
@@ -88,20 +71,12 @@ def _print_table(out: dict) -> None:
                   f"{p['upper_bound_bits']:12.6f}")  # fmt: skip
 
 
-def _warn_line(message, category, filename, lineno, file=None, line=None):
-    print(f"warning: {message}", file=sys.stderr)
-
-
+@exit_on_error
 def main(argv: list[str] | None = None) -> int:
-    warnings.showwarning = _warn_line
-    try:
-        args = _build_parser().parse_args(argv)
-        if args.curve is not None and args.curve < 2:
-            raise MDPError(f"--curve needs N >= 2, got {args.curve}")
-        out = run_capacity(args)
-    except MDPError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    args = _build_parser().parse_args(argv)
+    if args.curve is not None and args.curve < 2:
+        raise MDPError(f"--curve needs N >= 2, got {args.curve}")
+    out = run_capacity(args)
     if args.json:
         print(json.dumps(out))
     else:

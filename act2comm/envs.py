@@ -156,3 +156,11 @@ def erratic_robot(p: float = 0.2) -> TabularMDP:
         action_names=("left", "right", "up", "down", "stay"),
         name=f"erratic_robot(p={p:g})",
     )  # fmt: skip
+
+
+def env_from_config(cfg) -> TabularMDP:
+    """Build an MDP from a Hydra ``env`` group: ``name`` plus the constructor's parameters."""
+    params = {k: v for k, v in dict(cfg).items() if k != "name"}
+    if "name" not in cfg:
+        raise MDPError("the env config needs a name")
+    return make_env(str(cfg["name"]), **params)

@@ -58,7 +58,9 @@ class TabularMDP:
         neg = np.argwhere(T < 0)
         if len(neg):
             s, x, s2 = neg[0]
-            raise MDPError(f"T[{s}, {x}, {s2}] = {T[s, x, s2]:g} is negative at (s, x) = ({s}, {x})")
+            raise MDPError(
+                f"T[{s}, {x}, {s2}] = {T[s, x, s2]:g} is negative, at (s, x) = ({s}, {x})"
+            )
         sums = T.sum(axis=2)
         bad = np.argwhere(np.abs(sums - 1.0) > ROW_SUM_TOL)
         if len(bad):

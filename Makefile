@@ -1,0 +1,41 @@
+# Quick start: `make train` (the main job) and `make test` (the whole suite).
+# Both create .venv if missing and install the package with its extras.
+#
+# TORCH is installed first so pip never replaces it: the default pins the CPU build that
+# lies on this project's machines. Elsewhere, e.g. on a GPU box: make TORCH=torch test
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV ?= .venv
+TORCH ?= torch==2.13.0
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed-stamp
+
+.PHONY: install train test lint bench clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q "$(TORCH)"
+	$(PY) -m pip install -q -e ".[dev]"
+	touch $(STAMP)
+
+# The main job: until the training loop lands, the capacity study C(V) of every
+# environment of the paper, written to results/capacity/*.png and *.json.
+train: $(STAMP)
+	$(PY) train.py env=lucky_wheel
+	$(PY) train.py env=catch_ball env.p=0
+	$(PY) train.py env=catch_ball env.p=0.2
+	$(PY) train.py env=erratic_robot
+
+test: $(STAMP)
+	$(PY) -m pytest
+
+lint: $(STAMP)
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+
+bench: $(STAMP)
+	$(PY) -m act2comm.bench capacity
+
+clean:
+	rm -rf $(VENV) outputs multirun .pytest_cache

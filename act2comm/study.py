@@ -1,0 +1,69 @@
+"""The capacity study: V*, C and a C(V) curve for one MDP, as JSON and a plot.
+
+``act2comm capacity`` prints it; ``train.py`` (the main job until the training loop lands)
+writes it to ``results/capacity/``.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Iterable
+from pathlib import Path
+
+from act2comm.mdp import TabularMDP
+from act2comm.plots import plot_capacity_curve
+from act2comm.theory import capacity, capacity_curve, solve_optimum
+
+
+def capacity_report(
+    mdp: TabularMDP, min_rewards: Iterable[float] = (), curve: int | None = None,
+    solver: str = "cvxpy",
+) -> dict:  # fmt: skip
+    """V*, the unconstrained C (Theorem 1) and C(V) (Theorem 2) at the requested levels."""
+    opt = solve_optimum(mdp)
+    free = capacity(mdp, None, solver)
+    points = [capacity(mdp, v, solver) for v in min_rewards]
+    if curve is not None:
+        points += capacity_curve(mdp, curve, solver)
+    return {
+        "env": mdp.name,
+        "n_states": mdp.n_states,
+        "n_actions": mdp.n_actions,
+        "communicating": mdp.is_communicating(),
+        "solver": solver,
+        "max_reward": opt.value,
+        "optimal_policy": opt.policy.tolist(),
+        "capacity_bits": free.capacity_bits,
+        "capacity_reward": free.reward,
+        "capacity_policy": free.to_json()["policy"],
+        "points": [p.to_json() for p in points],
+        "_points": points,  # CapacityPoint objects, dropped before JSON
+    }
+
+
+def plot_report(report: dict, path: str | Path) -> Path:
+    return plot_capacity_curve(
+        report["_points"], report["max_reward"], report["capacity_bits"], report["env"], path
+    )
+
+
+def public(report: dict) -> dict:
+    """The report without its Python objects, ready for json.dumps."""
+    return {k: v for k, v in report.items() if not k.startswith("_")}
+
+
+def slug(name: str) -> str:
+    """A file-name form of an MDP name: ``catch_ball(p=0.2)`` -> ``catch_ball_p0.2``."""
+    return re.sub(r"[^A-Za-z0-9_.]+", "_", name.replace("=", "")).strip("_")
+
+
+def run_capacity_study(mdp: TabularMDP, out_dir: str | Path, n_points: int, solver: str) -> dict:
+    """Write ``<slug>.json`` and ``<slug>.png`` (the C(V) curve) under ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    report = capacity_report(mdp, curve=n_points, solver=solver)
+    stem = slug(mdp.name)
+    plot_report(report, out / f"{stem}.png")
+    (out / f"{stem}.json").write_text(json.dumps(public(report), indent=1) + "\n")
+    return report
