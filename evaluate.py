@@ -3,6 +3,8 @@
 import sys
 
 if __name__ == "__main__":
-    print("error: checkpoint evaluation is not implemented yet (see the evaluation issue)",
-          file=sys.stderr)  # fmt: skip
+    print(
+        "error: checkpoint evaluation is not implemented yet (see the evaluation issue)",
+        file=sys.stderr,
+    )
     sys.exit(2)

@@ -14,8 +14,10 @@ def main(cfg: DictConfig) -> None:
     report = run_capacity_study(
         env_from_config(cfg.env), cfg.study.output_dir, cfg.study.curve_points, cfg.study.solver
     )
-    print(f"{report['env']}: V* = {report['max_reward']:.4f}, C = {report['capacity_bits']:.4f} "
-          f"bits/step -> {cfg.study.output_dir}")  # fmt: skip
+    print(
+        f"{report['env']}: V* = {report['max_reward']:.4f}, C = {report['capacity_bits']:.4f} "
+        f"bits/step -> {cfg.study.output_dir}"
+    )
 
 
 if __name__ == "__main__":

@@ -30,10 +30,20 @@ def _build_parser() -> argparse.ArgumentParser:
     src.add_argument("--env", help=f"a registered environment: {', '.join(env_names())}")
     src.add_argument("--mdp", help="an MDP file (.npz, .json or .yaml with T, r)")
     cap.add_argument("--p", type=float, help="the environment's slip probability p")
-    cap.add_argument("--min-reward", type=float, action="append", default=[], metavar="V",
-                     help="reward level V (repeatable)")  # fmt: skip
-    cap.add_argument("--curve", type=int, metavar="N",
-                     help="N levels from the unconstrained optimum's reward up to V*")  # fmt: skip
+    cap.add_argument(
+        "--min-reward",
+        type=float,
+        action="append",
+        default=[],
+        metavar="V",
+        help="reward level V (repeatable)",
+    )
+    cap.add_argument(
+        "--curve",
+        type=int,
+        metavar="N",
+        help="N levels from the unconstrained optimum's reward up to V*",
+    )
     cap.add_argument("--solver", choices=SOLVERS, default="cvxpy")
     cap.add_argument("--json", action="store_true", help="print one JSON object")
     cap.add_argument("--plot", metavar="FILE.png", help="draw C(V) (a 50-point curve if no V)")
@@ -60,15 +70,21 @@ def run_capacity(args) -> dict:
 
 
 def _print_table(out: dict) -> None:
-    print(f"{out['env']}: |S| = {out['n_states']}, |X| = {out['n_actions']}, "
-          f"communicating: {out['communicating']}")  # fmt: skip
-    print(f"V* = {out['max_reward']:.6f}   C = {out['capacity_bits']:.6f} bits/step "
-          f"(at reward {out['capacity_reward']:.6f})")  # fmt: skip
+    print(
+        f"{out['env']}: |S| = {out['n_states']}, |X| = {out['n_actions']}, "
+        f"communicating: {out['communicating']}"
+    )
+    print(
+        f"V* = {out['max_reward']:.6f}   C = {out['capacity_bits']:.6f} bits/step "
+        f"(at reward {out['capacity_reward']:.6f})"
+    )
     if out["points"]:
         print(f"{'V':>12} {'C(V) bits':>12} {'reward':>12} {'upper bound':>12}")
         for p in out["points"]:
-            print(f"{p['min_reward']:12.6f} {p['capacity_bits']:12.6f} {p['reward']:12.6f} "
-                  f"{p['upper_bound_bits']:12.6f}")  # fmt: skip
+            print(
+                f"{p['min_reward']:12.6f} {p['capacity_bits']:12.6f} {p['reward']:12.6f} "
+                f"{p['upper_bound_bits']:12.6f}"
+            )
 
 
 @exit_on_error

@@ -69,11 +69,13 @@ def lucky_wheel(p: float = 0.2) -> TabularMDP:
             T[s, x, (s + step) % 3] += 1.0 - p
     r = np.repeat(region_reward[:, None], 2, axis=1)
     return TabularMDP(
-        T, r, initial_state=0,
+        T,
+        r,
+        initial_state=0,
         state_names=("region0", "region1", "region2"),
         action_names=("clockwise", "anticlockwise"),
         name=f"lucky_wheel(p={p:g})",
-    )  # fmt: skip
+    )
 
 
 @register("catch_ball")
@@ -108,10 +110,13 @@ def catch_ball(p: float = 0.2, reward: float = 5.0) -> TabularMDP:
                         for y2, c2, pc in balls:
                             T[s, x, 9 * b2 + 3 * y2 + c2] += pb * pc
     return TabularMDP(
-        T, r, initial_state=9 * 1 + 3 * 0 + 1,
-        state_names=tuple(names), action_names=("left", "stay", "right"),
+        T,
+        r,
+        initial_state=9 * 1 + 3 * 0 + 1,
+        state_names=tuple(names),
+        action_names=("left", "stay", "right"),
         name=f"catch_ball(p={p:g})",
-    )  # fmt: skip
+    )
 
 
 ROBOT_BOMBS = ((1, 1), (1, 3), (2, 3), (3, 0))
@@ -151,11 +156,13 @@ def erratic_robot(p: float = 0.2) -> TabularMDP:
                 T[s, x, size * one[0] + one[1]] += 1.0 - p
                 T[s, x, size * two[0] + two[1]] += p
     return TabularMDP(
-        T, r, initial_state=0,
+        T,
+        r,
+        initial_state=0,
         state_names=tuple(f"({i},{j})" for i in range(size) for j in range(size)),
         action_names=("left", "right", "up", "down", "stay"),
         name=f"erratic_robot(p={p:g})",
-    )  # fmt: skip
+    )
 
 
 def env_from_config(cfg) -> TabularMDP:

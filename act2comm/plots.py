@@ -14,9 +14,12 @@ from act2comm.theory import CapacityPoint  # noqa: E402
 
 
 def plot_capacity_curve(
-    points: Sequence[CapacityPoint], max_reward: float, capacity_bits: float, title: str,
+    points: Sequence[CapacityPoint],
+    max_reward: float,
+    capacity_bits: float,
+    title: str,
     path: str | Path,
-) -> Path:  # fmt: skip
+) -> Path:
     """C(V) against the reward level V (Theorem 2), with V* and the unconstrained C marked."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -17,9 +17,11 @@ from act2comm.theory import capacity, capacity_curve, solve_optimum
 
 
 def capacity_report(
-    mdp: TabularMDP, min_rewards: Iterable[float] = (), curve: int | None = None,
+    mdp: TabularMDP,
+    min_rewards: Iterable[float] = (),
+    curve: int | None = None,
     solver: str = "cvxpy",
-) -> dict:  # fmt: skip
+) -> dict:
     """V*, the unconstrained C (Theorem 1) and C(V) (Theorem 2) at the requested levels."""
     opt = solve_optimum(mdp)
     free = capacity(mdp, None, solver)

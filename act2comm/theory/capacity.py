@@ -15,6 +15,7 @@ upper bound ``max_{v in W_V} l(v, w*)``, a certificate that ``C(V) <= upper_boun
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import cvxpy as cp
@@ -112,8 +113,10 @@ def capacity_curve(mdp: TabularMDP, n_points: int, solver: str = "cvxpy") -> lis
         raise MDPError(f"a curve needs at least 2 points, got {n_points}")
     free = capacity(mdp, None, solver)
     v_star = solve_optimum(mdp).value
-    lo = min(free.reward, v_star)
-    return [capacity(mdp, float(v), solver) for v in np.linspace(lo, v_star, n_points)]
+    levels = np.linspace(min(free.reward, v_star), v_star, n_points)
+    # the first level is met by the unconstrained maximiser itself: C(V_0) = C
+    first = dataclasses.replace(free, min_reward=float(levels[0]))
+    return [first] + [capacity(mdp, float(v), solver) for v in levels[1:]]
 
 
 def _effective_reward(mdp: TabularMDP, min_reward: float | None) -> float | None:
@@ -184,21 +187,8 @@ def _solve_cvxpy(mdp: TabularMDP, v: float | None) -> np.ndarray:
     raise MDPError(f"{mdp.name}: the capacity program could not be solved ({prob.status})")
 
 
-def _start_point(mdp: TabularMDP, v: float | None) -> np.ndarray:
-    """A feasible start with high I: the uniform policy's occupation measure, mixed with an
-    optimal-reward one just enough to meet the reward level."""
-    uniform = mdp.occupation_measure(np.full((mdp.n_states, mdp.n_actions), 1 / mdp.n_actions))
-    g_u = float((uniform * mdp.r).sum())
-    if v is None or g_u >= v:
-        return uniform
-    best = solve_optimum(mdp)
-    g_b = float((best.occupation * mdp.r).sum())
-    theta = (g_b - v) / (g_b - g_u)  # theta g_u + (1 - theta) g_b = V
-    return theta * uniform + (1.0 - theta) * best.occupation
-
-
 def _solve_frank_wolfe(
-    mdp: TabularMDP, v: float | None, tol: float = 1e-8, max_iter: int = 20000
+    mdp: TabularMDP, v: float | None, tol: float = 1e-5, max_iter: int = 20000
 ) -> np.ndarray:
     """The paper's gradient method: pairwise Frank-Wolfe with the Lemma 2 gradient.
 
@@ -207,7 +197,10 @@ def _solve_frank_wolfe(
     """
     T, lin = mdp.T, _xlogx_T(mdp.T)
     oracle = LinearOracle(mdp, v)
-    w = _start_point(mdp, v)
+    # start at the vertex of W_V that the tangent at the uniform policy points to, so every
+    # atom of the active set is a vertex (pairwise FW's linear rate needs that)
+    uniform = np.full((mdp.n_states, mdp.n_actions), 1 / mdp.n_actions)
+    w = oracle(mi_gradient(mdp.occupation_measure(uniform), T, lin))
     # active set: atom key -> (atom, weight); vertices are keyed by their rounded bytes
     active = {b"start": (w.copy(), 1.0)}
     for _ in range(max_iter):

@@ -8,10 +8,13 @@ state an action that moves toward the occupied states.
 
 from __future__ import annotations
 
+import os
+import sys
 from dataclasses import dataclass
 
+import highspy
 import numpy as np
-from scipy.optimize import linprog
+import scipy.sparse as sp
 
 from act2comm.mdp import MDPError, TabularMDP
 from act2comm.theory.polytope import occupation_constraints
@@ -25,25 +28,65 @@ class Optimum:
 
 
 class LinearOracle:
-    """``argmax_{w in W, r.w >= min_reward} c.w``, a vertex of the polytope.
+    """``argmax_{w in W, r.w >= min_reward} c.w``: a vertex of the polytope (HiGHS simplex).
 
-    HiGHS through scipy's ``linprog`` rather than cvxpy: the Frank-Wolfe solver calls it once
-    per iteration, where cvxpy's per-call compilation would dominate, and cvxpy's HiGHS
-    interface prints a banner on stdout that would corrupt ``--json`` output.
+    Called through highspy rather than cvxpy: the Frank-Wolfe solver calls it once per
+    iteration with a new cost vector only, and a kept HiGHS model re-solves that from the last
+    basis in a few pivots (about 50x faster than a fresh solve at 100 states).
     """
 
     def __init__(self, mdp: TabularMDP, min_reward: float | None = None):
         self.mdp = mdp
-        self.A_eq, self.b_eq = occupation_constraints(mdp)
-        self.A_ub = None if min_reward is None else -mdp.r.reshape(1, -1)
-        self.b_ub = None if min_reward is None else np.array([-min_reward])
+        A_eq, b_eq = occupation_constraints(mdp)
+        lower, upper = b_eq.copy(), b_eq.copy()
+        if min_reward is not None:  # r.w >= V
+            A_eq = np.vstack([A_eq, mdp.r.reshape(1, -1)])
+            lower = np.append(lower, min_reward)
+            upper = np.append(upper, np.inf)
+        A = sp.csc_matrix(A_eq)
+        n = A.shape[1]
+        lp = highspy.HighsLp()
+        lp.num_col_, lp.num_row_ = n, A.shape[0]
+        lp.col_cost_ = np.zeros(n)
+        lp.col_lower_, lp.col_upper_ = np.zeros(n), np.full(n, highspy.kHighsInf)
+        lp.row_lower_ = lower
+        lp.row_upper_ = np.where(np.isinf(upper), highspy.kHighsInf, upper)
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+        lp.a_matrix_.start_, lp.a_matrix_.index_ = A.indptr, A.indices
+        lp.a_matrix_.value_ = A.data
+        self.highs = _quiet_highs()
+        self.highs.passModel(lp)
+        self.highs.changeObjectiveSense(highspy.ObjSense.kMaximize)
+        self.cols = np.arange(n, dtype=np.int32)
 
     def __call__(self, c: np.ndarray) -> np.ndarray:
-        res = linprog(-c.reshape(-1), A_ub=self.A_ub, b_ub=self.b_ub, A_eq=self.A_eq,
-                      b_eq=self.b_eq, bounds=(0, None), method="highs")  # fmt: skip
-        if res.status != 0:
-            raise MDPError(f"{self.mdp.name}: occupation-measure LP failed: {res.message}")
-        return np.clip(res.x, 0.0, None).reshape(self.mdp.n_states, self.mdp.n_actions)
+        self.highs.changeColsCost(len(self.cols), self.cols, c.reshape(-1).astype(float))
+        self.highs.run()
+        status = self.highs.getModelStatus()
+        if status != highspy.HighsModelStatus.kOptimal:
+            raise MDPError(
+                f"{self.mdp.name}: occupation-measure LP: {self.highs.modelStatusToString(status)}"
+            )
+        x = np.asarray(self.highs.getSolution().col_value)
+        return np.clip(x, 0.0, None).reshape(self.mdp.n_states, self.mdp.n_actions)
+
+
+def _quiet_highs() -> highspy.Highs:
+    """A HiGHS instance with logging off. Its first construction in a process prints a banner
+    on the C-level stdout (which would corrupt ``--json`` output), so stdout is muted then."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            highs = highspy.Highs()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+    highs.setOptionValue("output_flag", False)
+    highs.setOptionValue("presolve", "off")
+    highs.setOptionValue("simplex_strategy", 4)
+    return highs
 
 
 def solve_optimum(mdp: TabularMDP, tol: float = 1e-10) -> Optimum:

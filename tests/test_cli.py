@@ -1,0 +1,146 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from act2comm.cli import main
+from act2comm.envs import make_env
+from act2comm.mdp import save_mdp
+
+
+def run(capsys, *argv):
+    try:
+        code = main(list(argv))
+    except SystemExit as e:
+        code = e.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_robot_curve_json(capsys):
+    code, out, err = run(capsys, "capacity", "--env", "erratic_robot", "--curve", "20", "--json")
+    assert code == 0
+    doc = json.loads(out)
+    assert doc["max_reward"] == pytest.approx(0.753, abs=1e-3)
+    assert doc["capacity_bits"] == pytest.approx(2.0183, abs=1e-4)
+    c = np.array([p["capacity_bits"] for p in doc["points"]])
+    v = np.array([p["min_reward"] for p in doc["points"]])
+    assert len(c) == 20 and v[-1] == pytest.approx(doc["max_reward"])
+    assert np.all(np.diff(c) <= 1e-6) and np.all(np.diff(c, 2) <= 1e-5)
+    assert set(doc["points"][0]) >= {"min_reward", "capacity_bits", "reward", "policy"}
+
+
+def test_min_reward_and_plot(capsys, tmp_path):
+    png = tmp_path / "c.png"
+    code, out, _ = run(
+        capsys,
+        "capacity",
+        "--env",
+        "catch_ball",
+        "--p",
+        "0",
+        "--min-reward",
+        "1.5",
+        "--min-reward",
+        "1.6",
+        "--solver",
+        "gradient",
+        "--plot",
+        str(png),
+    )
+    assert code == 0 and "1.500000" in out and png.stat().st_size > 10_000
+    code, out, _ = run(capsys, "capacity", "--env", "lucky_wheel", "--json")
+    assert json.loads(out)["points"] == []
+
+
+def test_user_mdp_file(capsys, tmp_path):
+    save_mdp(make_env("lucky_wheel"), tmp_path / "w.npz")
+    code, out, _ = run(capsys, "capacity", "--mdp", str(tmp_path / "w.npz"), "--json")
+    assert code == 0 and json.loads(out)["capacity_bits"] == pytest.approx(0.8, abs=1e-5)
+
+
+def _bad_files(tmp):
+    T = make_env("lucky_wheel").T
+    r = make_env("lucky_wheel").r
+    files = {}
+
+    def js(name, doc):
+        (tmp / name).write_text(json.dumps(doc) if not isinstance(doc, str) else doc)
+        files[name] = tmp / name
+
+    def npz(name, **arrays):
+        np.savez(tmp / name, **arrays)
+        files[name] = tmp / name
+
+    files["missing.npz"] = tmp / "missing.npz"
+    files["a_directory.json"] = tmp / "dir.json"
+    (tmp / "dir.json").mkdir()
+    (tmp / "garbage.npz").write_bytes(b"not a zip file")
+    files["garbage.npz"] = tmp / "garbage.npz"
+    js("syntax.json", "{not json")
+    (tmp / "syntax.yaml").write_text("T: [1, 2\nr: :")
+    files["syntax.yaml"] = tmp / "syntax.yaml"
+    js("list.json", [1, 2, 3])
+    js("no_r.json", {"T": T.tolist()})
+    js("extra.json", {"T": T.tolist(), "r": r.tolist(), "gamma": 0.9})
+    js("ragged.json", {"T": [[[1.0]], [[0.5, 0.5]]], "r": [[0], [0]]})
+    js("strings.json", {"T": [[["a"]]], "r": [[0]]})
+    npz("two_d.npz", T=T[:, 0], r=r)
+    npz("not_square.npz", T=T[:, :, :2] / T[:, :, :2].sum(-1, keepdims=True), r=r)
+    npz("r_shape.npz", T=T, r=r[:, :1])
+    npz("nan.npz", T=np.where(T > 0.5, np.nan, T), r=r)
+    npz("inf_r.npz", T=T, r=np.full_like(r, np.inf))
+    neg = T.copy()
+    neg[1, 0] = [1.5, -0.5, 0.0]
+    npz("negative.npz", T=neg, r=r)
+    npz("not_stochastic.npz", T=T * 0.99, r=r)
+    npz("initial_out_of_range.npz", T=T, r=r, initial_state=7)
+    npz("initial_not_integer.npz", T=T, r=r, initial_state=0.5)
+    (tmp / "mdp.csv").write_text("1,2")
+    files["mdp.csv"] = tmp / "mdp.csv"
+    return files
+
+
+def test_malformed_files_are_refused(capsys, tmp_path):
+    files = _bad_files(tmp_path)
+    assert len(files) >= 20
+    for name, path in files.items():
+        code, out, err = run(capsys, "capacity", "--mdp", str(path))
+        assert code == 2, name
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: "), (name, err)
+        assert out == "" and "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["capacity", "--env", "nope"], "unknown environment"),
+        (["capacity", "--env", "lucky_wheel", "--min-reward", "2.6"], "infeasible"),
+        (["capacity", "--env", "lucky_wheel", "--p", "1.2"], "probability"),
+        (["capacity", "--env", "lucky_wheel", "--curve", "1"], "--curve"),
+        (["capacity", "--env", "lucky_wheel", "--min-reward", "x"], "invalid float"),
+        (["capacity"], "required"),
+        (["capacity", "--env", "lucky_wheel", "--solver", "magic"], "invalid choice"),
+    ],
+)
+def test_bad_arguments(capsys, argv, match):
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and err.startswith("error: ") and match in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_console_script_exit_code_and_no_traceback(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"T": [[[0.5, 0.6]], [[0.5, 0.5]]], "r": [[0], [0]]}')
+    proc = subprocess.run(
+        [sys.executable, "-m", "act2comm.cli", "capacity", "--mdp", str(bad)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("error: ") and "sums to" in proc.stderr
+    assert "Traceback" not in proc.stderr
