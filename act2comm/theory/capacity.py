@@ -16,6 +16,7 @@ upper bound ``max_{v in W_V} l(v, w*)``, a certificate that ``C(V) <= upper_boun
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from dataclasses import dataclass
 
 import cvxpy as cp
@@ -128,12 +129,16 @@ def _effective_reward(mdp: TabularMDP, min_reward: float | None) -> float | None
     if not np.isfinite(v):
         raise MDPError(f"min_reward must be finite, got {min_reward}")
     v_star = solve_optimum(mdp).value
-    slack = 1e-9 * (1.0 + abs(v_star))
+    slack = _slack(v_star)
     if v > v_star + slack:
         raise InfeasibleRewardError(
             f"{mdp.name}: reward level V = {v:g} is infeasible, above the optimum V* = {v_star:.6g}"
         )
     return min(v, v_star) - slack
+
+
+def _slack(v_star: float) -> float:
+    return 1e-9 * (1.0 + abs(v_star))
 
 
 def _point(mdp, min_reward, w, v, solver) -> CapacityPoint:
@@ -175,16 +180,34 @@ def _solve_cvxpy(mdp: TabularMDP, v: float | None) -> np.ndarray:
     objective = _xlogx_T(mdp.T).reshape(-1) @ w - cp.sum(cp.rel_entr(M @ w, E @ w))
     cons = [A_eq @ w == b_eq]
     if v is not None:
-        cons.append(mdp.r.reshape(-1) @ w >= v)
+        opt = solve_optimum(mdp)
+        if v >= opt.value - 2 * _slack(opt.value):
+            # V = V*: the feasible set {r.w >= V*} has no interior, which an interior-point
+            # solver cannot handle; it is exactly W restricted to the LP's optimal face
+            cons.append(w[np.flatnonzero(~opt.face.reshape(-1))] == 0)
+        else:
+            cons.append(mdp.r.reshape(-1) @ w >= v)
     prob = cp.Problem(cp.Maximize(objective), cons)
     for solver in (cp.CLARABEL, cp.SCS):
         try:
-            prob.solve(solver=solver)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # "may be inaccurate": checked just below
+                prob.solve(solver=solver)
         except cp.SolverError:
             continue
-        if prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and w.value is not None:
+        if w.value is not None and _feasible(mdp, w.value, v, A_eq, b_eq):
             return w.value.reshape(S, X)
-    raise MDPError(f"{mdp.name}: the capacity program could not be solved ({prob.status})")
+    raise MDPError(
+        f"{mdp.name}: the capacity program could not be solved accurately "
+        f"({prob.status}); try --solver gradient"
+    )
+
+
+def _feasible(mdp, w, v, A_eq, b_eq, tol: float = 1e-7) -> bool:
+    """Is a solver's answer in W_V to ``tol``? (Interior-point output is checked, not trusted.)"""
+    w = np.clip(w, 0.0, None)
+    ok = np.abs(A_eq @ w - b_eq).max() <= tol
+    return bool(ok and (v is None or mdp.r.reshape(-1) @ w >= v - tol))
 
 
 def _solve_frank_wolfe(

@@ -25,6 +25,8 @@ class Optimum:
     value: float  # V*, the optimal long-run average reward
     policy: np.ndarray  # (S,) int: an optimal deterministic policy
     occupation: np.ndarray  # (S, X): an optimal occupation measure w*
+    face: np.ndarray  # (S, X) bool: pairs with zero reduced cost; {w in W: r.w = V*} is
+    # exactly {w in W: w = 0 off the face}, since r.w = V* - sum_{s,x} w(s,x) rc(s,x), rc >= 0
 
 
 class LinearOracle:
@@ -70,6 +72,11 @@ class LinearOracle:
         x = np.asarray(self.highs.getSolution().col_value)
         return np.clip(x, 0.0, None).reshape(self.mdp.n_states, self.mdp.n_actions)
 
+    def reduced_costs(self) -> np.ndarray:
+        """|reduced cost| of each (s, x) at the last solution (the LP dual)."""
+        rc = np.abs(np.asarray(self.highs.getSolution().col_dual))
+        return rc.reshape(self.mdp.n_states, self.mdp.n_actions)
+
 
 def _quiet_highs() -> highspy.Highs:
     """A HiGHS instance with logging off. Its first construction in a process prints a banner
@@ -92,7 +99,9 @@ def _quiet_highs() -> highspy.Highs:
 def solve_optimum(mdp: TabularMDP, tol: float = 1e-10) -> Optimum:
     """V* and an optimal deterministic policy (LP over the polytope W)."""
     mdp.check_communicating()
-    w = LinearOracle(mdp)(mdp.r)  # max_{w in W} sum w r
+    lp = LinearOracle(mdp)
+    w = lp(mdp.r)  # max_{w in W} sum w r
+    face = lp.reduced_costs() <= 1e-9 * (1.0 + np.abs(mdp.r).max())
     value = float((w * mdp.r).sum())  # G = sum w r, eq. (2-2)
     occupied = w.sum(axis=1) > tol
     policy = np.where(occupied, w.argmax(axis=1), -1)
@@ -109,4 +118,4 @@ def solve_optimum(mdp: TabularMDP, tol: float = 1e-10) -> Optimum:
             break
         policy[frontier] = into[frontier].argmax(axis=1)
         reached |= frontier
-    return Optimum(value=value, policy=policy.astype(int), occupation=w)
+    return Optimum(value=value, policy=policy.astype(int), occupation=w, face=face)
