@@ -96,15 +96,43 @@ def mi_gradient(
 # --- solvers ----------------------------------------------------------------------------------
 
 
+@dataclass(frozen=True)
+class RewardSet:
+    """W_V = W ∩ {r.w >= V} in the form solvers use: ``level`` V for r.w >= V, or, at
+    V = V*, the LP's optimal ``face`` (the pairs w may use). {r.w >= V*} has no interior,
+    which interior-point solvers cannot handle and where any slack buys spurious bits (C(V)
+    is steep near V*); the face describes the same set exactly (Optimum.face)."""
+
+    level: float | None = None
+    face: np.ndarray | None = None
+
+
+def reward_set(mdp: TabularMDP, min_reward: float | None) -> RewardSet:
+    """W_V for a reward level (the whole W for None); V > V* is infeasible."""
+    if min_reward is None:
+        return RewardSet()
+    v = float(min_reward)
+    if not np.isfinite(v):
+        raise MDPError(f"min_reward must be finite, got {min_reward}")
+    opt = solve_optimum(mdp)
+    tol = 1e-9 * (1.0 + abs(opt.value))  # V* itself is known to the LP's tolerance
+    if v > opt.value + tol:
+        raise InfeasibleRewardError(
+            f"{mdp.name}: reward level V = {v:g} is infeasible, above the optimum "
+            f"V* = {opt.value:.6g}"
+        )
+    return RewardSet(face=opt.face) if v >= opt.value - tol else RewardSet(level=v)
+
+
 def capacity(
     mdp: TabularMDP, min_reward: float | None = None, solver: str = "cvxpy", **kw
 ) -> CapacityPoint:
     """C(V) (Theorem 2; Theorem 1 when ``min_reward`` is None) with the chosen solver."""
     if solver not in SOLVERS:
         raise MDPError(f"unknown capacity solver {solver!r} (use {' or '.join(SOLVERS)})")
-    v = _effective_reward(mdp, min_reward)
-    w = (_solve_cvxpy if solver == "cvxpy" else _solve_frank_wolfe)(mdp, v, **kw)
-    return _point(mdp, min_reward, w, v, solver)
+    feasible = reward_set(mdp, min_reward)
+    w = (_solve_cvxpy if solver == "cvxpy" else _solve_frank_wolfe)(mdp, feasible, **kw)
+    return _point(mdp, min_reward, w, feasible, solver)
 
 
 def capacity_curve(mdp: TabularMDP, n_points: int, solver: str = "cvxpy") -> list[CapacityPoint]:
@@ -118,27 +146,6 @@ def capacity_curve(mdp: TabularMDP, n_points: int, solver: str = "cvxpy") -> lis
     # the first level is met by the unconstrained maximiser itself: C(V_0) = C
     first = dataclasses.replace(free, min_reward=float(levels[0]))
     return [first] + [capacity(mdp, float(v), solver) for v in levels[1:]]
-
-
-def _effective_reward(mdp: TabularMDP, min_reward: float | None) -> float | None:
-    """Check V <= V*; the constraint is relaxed by 1e-9 (1 + |V*|) so V = V* stays feasible
-    for a solver that knows V* only to its own tolerance."""
-    if min_reward is None:
-        return None
-    v = float(min_reward)
-    if not np.isfinite(v):
-        raise MDPError(f"min_reward must be finite, got {min_reward}")
-    v_star = solve_optimum(mdp).value
-    slack = _slack(v_star)
-    if v > v_star + slack:
-        raise InfeasibleRewardError(
-            f"{mdp.name}: reward level V = {v:g} is infeasible, above the optimum V* = {v_star:.6g}"
-        )
-    return min(v, v_star) - slack
-
-
-def _slack(v_star: float) -> float:
-    return 1e-9 * (1.0 + abs(v_star))
 
 
 def _point(mdp, min_reward, w, v, solver) -> CapacityPoint:
@@ -157,14 +164,14 @@ def _point(mdp, min_reward, w, v, solver) -> CapacityPoint:
     )
 
 
-def _tangent_bound(mdp: TabularMDP, w: np.ndarray, v: float | None) -> float:
+def _tangent_bound(mdp: TabularMDP, w: np.ndarray, v: RewardSet) -> float:
     """max_{u in W_V} l(u, w) (Lemma 2 (ii)): an upper bound on C(V), in bits."""
-    oracle = LinearOracle(mdp, v)
+    oracle = LinearOracle(mdp, v.level, v.face)
     g = mi_gradient(w, mdp.T)
     return float((g * oracle(g)).sum() / LN2)
 
 
-def _solve_cvxpy(mdp: TabularMDP, v: float | None) -> np.ndarray:
+def _solve_cvxpy(mdp: TabularMDP, v: RewardSet) -> np.ndarray:
     """Theorem 2 in DCP form: max c.w - sum_{s,s'} rel_entr(q(s,s'), w(s)) over W_V."""
     S, X = mdp.n_states, mdp.n_actions
     A_eq, b_eq = occupation_constraints(mdp)
@@ -179,14 +186,10 @@ def _solve_cvxpy(mdp: TabularMDP, v: float | None) -> np.ndarray:
     # I(w,T) = sum_{s,x} w(s,x) sum_s' T log T - sum_{s,s'} q log(q / w(s))  (Theorem 2)
     objective = _xlogx_T(mdp.T).reshape(-1) @ w - cp.sum(cp.rel_entr(M @ w, E @ w))
     cons = [A_eq @ w == b_eq]
-    if v is not None:
-        opt = solve_optimum(mdp)
-        if v >= opt.value - 2 * _slack(opt.value):
-            # V = V*: the feasible set {r.w >= V*} has no interior, which an interior-point
-            # solver cannot handle; it is exactly W restricted to the LP's optimal face
-            cons.append(w[np.flatnonzero(~opt.face.reshape(-1))] == 0)
-        else:
-            cons.append(mdp.r.reshape(-1) @ w >= v)
+    if v.level is not None:
+        cons.append(mdp.r.reshape(-1) @ w >= v.level)
+    if v.face is not None:
+        cons.append(w[np.flatnonzero(~v.face.reshape(-1))] == 0)
     prob = cp.Problem(cp.Maximize(objective), cons)
     for solver in (cp.CLARABEL, cp.SCS):
         try:
@@ -207,11 +210,13 @@ def _feasible(mdp, w, v, A_eq, b_eq, tol: float = 1e-7) -> bool:
     """Is a solver's answer in W_V to ``tol``? (Interior-point output is checked, not trusted.)"""
     w = np.clip(w, 0.0, None)
     ok = np.abs(A_eq @ w - b_eq).max() <= tol
-    return bool(ok and (v is None or mdp.r.reshape(-1) @ w >= v - tol))
+    ok &= v.level is None or mdp.r.reshape(-1) @ w >= v.level - tol
+    ok &= v.face is None or w.reshape(v.face.shape)[~v.face].max(initial=0.0) <= tol
+    return bool(ok)
 
 
 def _solve_frank_wolfe(
-    mdp: TabularMDP, v: float | None, tol: float = 1e-5, max_iter: int = 20000
+    mdp: TabularMDP, v: RewardSet, tol: float = 1e-5, max_iter: int = 20000
 ) -> np.ndarray:
     """The paper's gradient method: pairwise Frank-Wolfe with the Lemma 2 gradient.
 
@@ -219,7 +224,7 @@ def _solve_frank_wolfe(
     since I is 1-homogeneous -- is below ``tol`` nats.
     """
     T, lin = mdp.T, _xlogx_T(mdp.T)
-    oracle = LinearOracle(mdp, v)
+    oracle = LinearOracle(mdp, v.level, v.face)
     # start at the vertex of W_V that the tangent at the uniform policy points to, so every
     # atom of the active set is a vertex (pairwise FW's linear rate needs that)
     uniform = np.full((mdp.n_states, mdp.n_actions), 1 / mdp.n_actions)

@@ -30,14 +30,16 @@ class Optimum:
 
 
 class LinearOracle:
-    """``argmax_{w in W, r.w >= min_reward} c.w``: a vertex of the polytope (HiGHS simplex).
+    """``argmax c.w`` over W, W ∩ {r.w >= min_reward} or W on a face: a vertex (HiGHS simplex).
 
     Called through highspy rather than cvxpy: the Frank-Wolfe solver calls it once per
     iteration with a new cost vector only, and a kept HiGHS model re-solves that from the last
     basis in a few pivots (about 50x faster than a fresh solve at 100 states).
     """
 
-    def __init__(self, mdp: TabularMDP, min_reward: float | None = None):
+    def __init__(
+        self, mdp: TabularMDP, min_reward: float | None = None, face: np.ndarray | None = None
+    ):
         self.mdp = mdp
         A_eq, b_eq = occupation_constraints(mdp)
         lower, upper = b_eq.copy(), b_eq.copy()
@@ -50,7 +52,11 @@ class LinearOracle:
         lp = highspy.HighsLp()
         lp.num_col_, lp.num_row_ = n, A.shape[0]
         lp.col_cost_ = np.zeros(n)
-        lp.col_lower_, lp.col_upper_ = np.zeros(n), np.full(n, highspy.kHighsInf)
+        lp.col_lower_ = np.zeros(n)
+        # w(s, x) >= 0, and w(s, x) = 0 off the optimal face if one is given
+        lp.col_upper_ = np.where(
+            np.ones(n, bool) if face is None else face.reshape(-1), highspy.kHighsInf, 0.0
+        )
         lp.row_lower_ = lower
         lp.row_upper_ = np.where(np.isinf(upper), highspy.kHighsInf, upper)
         lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
