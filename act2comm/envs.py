@@ -119,6 +119,29 @@ def catch_ball(p: float = 0.2, reward: float = 5.0) -> TabularMDP:
     )
 
 
+@register("random")
+def random_mdp(
+    n_states: int = 10, n_actions: int = 3, n_next: int | None = None, seed: int = 0
+) -> TabularMDP:
+    """A communicating random MDP for tests and benchmarks: each (s, x) row spreads Dirichlet
+    mass over ``n_next`` random successors (all states when None); action 0 always reaches
+    s + 1, so every state reaches every other. Rewards are standard normal."""
+    if n_states < 1 or n_actions < 1 or (n_next is not None and n_next < 1):
+        raise MDPError("random MDP sizes must be positive")
+    rng = np.random.default_rng(seed)
+    k = n_states if n_next is None else min(n_next, n_states)
+    T = np.zeros((n_states, n_actions, n_states))
+    for s in range(n_states):
+        for x in range(n_actions):
+            succ = rng.choice(n_states, size=k, replace=False)
+            if x == 0 and (s + 1) % n_states not in succ:
+                succ[0] = (s + 1) % n_states
+            T[s, x, succ] = rng.dirichlet(np.ones(k))
+    r = rng.normal(size=(n_states, n_actions))
+    name = f"random({n_states}x{n_actions}, next={k}, seed={seed})"
+    return TabularMDP(T, r, initial_state=int(rng.integers(n_states)), name=name)
+
+
 ROBOT_BOMBS = ((1, 1), (1, 3), (2, 3), (3, 0))
 ROBOT_GOODS = (3, 3)
 

@@ -1,26 +1,11 @@
-"""Shared test helpers: MDP generators the paper never saw, and an independent V* solver."""
+"""Shared test helpers: a grid-world generator the paper never saw, and an independent V*
+solver."""
 
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from act2comm.mdp import TabularMDP
-
-
-def random_mdp(n_states: int, n_actions: int, n_next: int, seed: int) -> TabularMDP:
-    """A communicating random MDP: each (s, x) row has ``n_next`` successors (sparse for
-    small n_next); action 0 always reaches s + 1 so every state reaches every other."""
-    rng = np.random.default_rng(seed)
-    T = np.zeros((n_states, n_actions, n_states))
-    for s in range(n_states):
-        for x in range(n_actions):
-            succ = rng.choice(n_states, size=min(n_next, n_states), replace=False)
-            if x == 0 and (s + 1) % n_states not in succ:
-                succ[0] = (s + 1) % n_states
-            T[s, x, succ] = rng.dirichlet(np.ones(len(succ)))
-    r = rng.normal(size=(n_states, n_actions))
-    return TabularMDP(T, r, initial_state=int(rng.integers(n_states)), name=f"random{seed}")
 
 
 def grid_world(rows: int, cols: int, slip: float, terminals: dict, walls=(), starts=((0, 0),)):
@@ -64,8 +49,3 @@ def value_iteration_gain(mdp: TabularMDP, tol: float = 1e-11, max_iter: int = 20
             return float(0.5 * (diff.max() + diff.min()))
         h = new - new[0]
     raise RuntimeError("relative value iteration did not converge")
-
-
-@pytest.fixture
-def tmp_mdp_dir(tmp_path):
-    return tmp_path

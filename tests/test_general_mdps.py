@@ -3,8 +3,9 @@ solvers (relative value iteration for V*; the two C(V) solvers against each othe
 
 import numpy as np
 import pytest
-from conftest import grid_world, random_mdp, value_iteration_gain
+from conftest import grid_world, value_iteration_gain
 
+from act2comm.envs import random_mdp
 from act2comm.mdp import TabularMDP, load_mdp, save_mdp
 from act2comm.theory import capacity, solve_optimum
 

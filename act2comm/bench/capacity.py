@@ -11,19 +11,9 @@ import platform
 import statistics
 import time
 
-import numpy as np
-
 from act2comm.envs import make_env
 from act2comm.mdp import TabularMDP
 from act2comm.theory import SOLVERS, capacity_curve
-
-
-def random_mdp(n_states: int, n_actions: int, seed: int = 0) -> TabularMDP:
-    """A dense random MDP (Dirichlet rows, Gaussian rewards)."""
-    rng = np.random.default_rng(seed)
-    T = rng.dirichlet(np.ones(n_states), size=(n_states, n_actions))
-    r = rng.normal(size=(n_states, n_actions))
-    return TabularMDP(T, r, name=f"random({n_states}x{n_actions})")
 
 
 def cases() -> list[TabularMDP]:
@@ -32,14 +22,14 @@ def cases() -> list[TabularMDP]:
         make_env("catch_ball", p=0.0),
         make_env("catch_ball", p=0.2),
         make_env("erratic_robot"),
-        random_mdp(100, 4),
+        make_env("random", n_states=100, n_actions=4),
     ]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--points", type=int, default=50, help="levels per C(V) curve")
     parser.add_argument("--repeats", type=int, default=3, help="timed runs per curve")
-    parser.add_argument("--output", default="bench/capacity.json")
+    parser.add_argument("--output", default="results/bench/capacity.json")
 
 
 def run(args) -> dict:
