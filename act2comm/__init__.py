@@ -1,1 +1,28 @@
+"""act2comm: communication through actions in Markov decision processes.
 
+The reference implementation of "Actions Speak Louder Than Words: Rate-Reward Trade-off in
+Markov Decision Processes" (ICLR 2025). Where each part of the paper lives:
+
+* ``act2comm.mdp``     -- finite MDPs (Sec. 3), policies, Cesaro-limit state distributions
+* ``act2comm.envs``    -- Lucky Wheel, Catch the Ball, Erratic Robot (App. E), user MDPs
+* ``act2comm.theory``  -- the average-reward optimum V* and C(V) (Sec. 4, Theorems 1-2)
+* ``act2comm.cli``     -- ``act2comm capacity``
+"""
+
+from act2comm.envs import env_names, make_env
+from act2comm.mdp import MDPError, TabularMDP, load_mdp, save_mdp
+from act2comm.theory import capacity, capacity_curve, solve_optimum
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "MDPError",
+    "TabularMDP",
+    "capacity",
+    "capacity_curve",
+    "env_names",
+    "load_mdp",
+    "make_env",
+    "save_mdp",
+    "solve_optimum",
+]
