@@ -61,10 +61,11 @@ def load_env(args) -> TabularMDP:
 
 
 def run_capacity(args) -> dict:
-    report = capacity_report(load_env(args), args.min_reward, args.curve, args.solver)
+    mdp = load_env(args)
+    report = capacity_report(mdp, args.min_reward, args.curve, args.solver)
     if args.plot:
         if not report["points"]:  # nothing asked for: draw a 50-point curve
-            report["_points"] = capacity_curve(load_env(args), 50, args.solver)
+            report["_points"] = capacity_curve(mdp, 50, args.solver)
         plot_report(report, args.plot)
     return public(report)
 
