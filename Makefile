@@ -19,13 +19,10 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e ".[dev]"
 	touch $(STAMP)
 
-# The main job: until the training loop lands, the capacity study C(V) of every
-# environment of the paper, written to results/capacity/*.png and *.json.
+# The main job: the capacity study C(V) of every environment of the paper, written to
+# results/capacity/*.png and *.json.
 train: $(STAMP)
-	$(PY) train.py env=lucky_wheel
-	$(PY) train.py env=catch_ball env.p=0
-	$(PY) train.py env=catch_ball env.p=0.2
-	$(PY) train.py env=erratic_robot
+	$(PY) -m act2comm.cli study --out results/capacity
 
 test: $(STAMP)
 	$(PY) -m pytest

@@ -1,23 +1,20 @@
-"""Entry point: ``python train.py [env=NAME] [overrides]`` (Hydra, conf/train.yaml)."""
+"""Train Act2Comm: ``python train.py +experiment=ball_p02 [overrides]`` (Hydra, conf/train.yaml)."""
 
 import hydra
+from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from act2comm.app import exit_on_error
-from act2comm.envs import env_from_config
-from act2comm.study import run_capacity_study
+from act2comm.training.run import train
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")
 @exit_on_error
 def main(cfg: DictConfig) -> None:
-    report = run_capacity_study(
-        env_from_config(cfg.env), cfg.study.output_dir, cfg.study.curve_points, cfg.study.solver
-    )
-    print(
-        f"{report['env']}: V* = {report['max_reward']:.4f}, C = {report['capacity_bits']:.4f} "
-        f"bits/step -> {cfg.study.output_dir}"
-    )
+    out = HydraConfig.get().runtime.output_dir
+    metrics = train(cfg, out)
+    shown = ", ".join(f"{k} = {v:.4g}" for k, v in sorted(metrics.items()))
+    print(f"done: {shown}; run folder {out}")
 
 
 if __name__ == "__main__":

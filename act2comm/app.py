@@ -6,7 +6,7 @@ import functools
 import sys
 import warnings
 
-from act2comm.mdp import MDPError
+from act2comm.errors import Act2CommError
 
 
 def _warn_line(message, category, filename, lineno, file=None, line=None):
@@ -14,14 +14,14 @@ def _warn_line(message, category, filename, lineno, file=None, line=None):
 
 
 def exit_on_error(fn):
-    """Run ``fn``; an MDPError (bad MDP, config or input) prints ``error: ...`` and exits 2."""
+    """Run ``fn``; an Act2CommError (bad MDP, config or input) prints ``error: ...``, exits 2."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         warnings.showwarning = _warn_line
         try:
             return fn(*args, **kwargs)
-        except MDPError as e:
+        except Act2CommError as e:
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
 

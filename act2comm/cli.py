@@ -1,4 +1,5 @@
-"""The ``act2comm`` command line. ``act2comm capacity`` computes V* and C(V).
+"""The ``act2comm`` command line: ``act2comm capacity`` computes V* and C(V); ``act2comm
+study`` writes the C(V) curves of the paper's environments.
 
 Bad input (unreadable or malformed MDP file, non-stochastic T, unknown env, V > V*) gives one
 line ``error: ...`` on stderr and exit code 2.
@@ -13,7 +14,7 @@ import sys
 from act2comm.app import exit_on_error
 from act2comm.envs import env_names, make_env
 from act2comm.mdp import MDPError, TabularMDP
-from act2comm.study import capacity_report, plot_report, public
+from act2comm.study import capacity_report, plot_report, public, run_capacity_study
 from act2comm.theory import SOLVERS, capacity_curve
 
 
@@ -47,7 +48,30 @@ def _build_parser() -> argparse.ArgumentParser:
     cap.add_argument("--solver", choices=SOLVERS, default="cvxpy")
     cap.add_argument("--json", action="store_true", help="print one JSON object")
     cap.add_argument("--plot", metavar="FILE.png", help="draw C(V) (a 50-point curve if no V)")
+    study = sub.add_parser("study", help="C(V) of every environment of the paper, JSON + PNG")
+    study.add_argument("--out", default="results/capacity", help="output folder")
+    study.add_argument("--points", type=int, default=50, help="levels per curve")
+    study.add_argument("--solver", choices=SOLVERS, default="cvxpy")
     return parser
+
+
+PAPER_ENVS = (
+    ("lucky_wheel", {}),
+    ("catch_ball", {"p": 0.0}),
+    ("catch_ball", {"p": 0.2}),
+    ("erratic_robot", {}),
+)
+
+
+def run_study(args) -> None:
+    if args.points < 2:
+        raise MDPError(f"--points needs N >= 2, got {args.points}")
+    for name, kw in PAPER_ENVS:
+        report = run_capacity_study(make_env(name, **kw), args.out, args.points, args.solver)
+        print(
+            f"{report['env']}: V* = {report['max_reward']:.4f}, "
+            f"C = {report['capacity_bits']:.4f} bits/step -> {args.out}"
+        )
 
 
 def load_env(args) -> TabularMDP:
@@ -91,6 +115,9 @@ def _print_table(out: dict) -> None:
 @exit_on_error
 def main(argv: list[str] | None = None) -> int:
     args = _build_parser().parse_args(argv)
+    if args.command == "study":
+        run_study(args)
+        return 0
     if args.curve is not None and args.curve < 2:
         raise MDPError(f"--curve needs N >= 2, got {args.curve}")
     out = run_capacity(args)

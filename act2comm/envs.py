@@ -90,12 +90,13 @@ def catch_ball(p: float = 0.2, reward: float = 5.0) -> TabularMDP:
     p = _check_p(p)
     T = np.zeros((27, 3, 27))
     r = np.zeros((27, 3))
-    names = []
+    names, vectors = [], []
     for b in range(3):
         for y in range(3):
             for c in range(3):
                 s = 9 * b + 3 * y + c
                 names.append(f"b{b}y{y}c{c}")
+                vectors.append((b, 3 * y + c))  # [board, ball] (App. D, vector states)
                 if y == 2:
                     r[s, :] = reward if b == c else -reward
                 balls = [(y + 1, c, 1.0)] if y < 2 else [(0, c2, 1 / 3) for c2 in range(3)]
@@ -116,6 +117,7 @@ def catch_ball(p: float = 0.2, reward: float = 5.0) -> TabularMDP:
         state_names=tuple(names),
         action_names=("left", "stay", "right"),
         name=f"catch_ball(p={p:g})",
+        state_vectors=np.array(vectors),
     )
 
 

@@ -19,10 +19,12 @@ from pathlib import Path
 import numpy as np
 from scipy.sparse.csgraph import connected_components
 
+from act2comm.errors import Act2CommError
+
 ROW_SUM_TOL = 1e-9
 
 
-class MDPError(ValueError):
+class MDPError(Act2CommError):
     """An MDP or policy that is malformed; the message names the offending entry."""
 
 
@@ -44,6 +46,7 @@ class TabularMDP:
     state_names: tuple[str, ...] | None = None
     action_names: tuple[str, ...] | None = None
     name: str = field(default="mdp")
+    state_vectors: np.ndarray | None = None  # (S, d) vector representation of states, if any
 
     def __post_init__(self) -> None:
         T = _as_float_array(self.T, "T")
@@ -76,6 +79,11 @@ class TabularMDP:
         for names, size, what in ((self.state_names, S, "state"), (self.action_names, X, "action")):
             if names is not None and len(names) != size:
                 raise MDPError(f"{len(names)} {what} names given for {size} {what}s")
+        if self.state_vectors is not None:
+            vec = _as_float_array(self.state_vectors, "state_vectors")
+            if vec.ndim != 2 or vec.shape[0] != S:
+                raise MDPError(f"state_vectors must have shape (S, d) with S = {S}")
+            object.__setattr__(self, "state_vectors", vec)
         T.setflags(write=False)
         r.setflags(write=False)
         object.__setattr__(self, "T", T)

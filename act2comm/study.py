@@ -1,7 +1,7 @@
 """The capacity study: V*, C and a C(V) curve for one MDP, as JSON and a plot.
 
-``act2comm capacity`` prints it; ``train.py`` (the main job until the training loop lands)
-writes it to ``results/capacity/``.
+``act2comm capacity`` prints it; ``act2comm study`` (``make train``) writes it for the paper's
+environments to ``results/capacity/``.
 """
 
 from __future__ import annotations

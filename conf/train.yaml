@@ -1,18 +1,24 @@
-# The main job. Until the Act2Comm training loop lands, it is the capacity study of the
-# chosen environment: V*, C and a C(V) curve (Theorems 1-2), written as JSON and PNG.
+# Act2Comm training: python train.py +experiment=NAME [overrides]
 defaults:
   - env: lucky_wheel
+  - code: default
+  - model: act2comm
+  - data: default
+  - trainer: cpu
+  - logger: tensorboard
+  - callbacks: default
   - _self_
 
-study:
-  curve_points: 50
-  solver: cvxpy   # or gradient (Lemma 2 inside Frank-Wolfe)
-  output_dir: results/capacity
+seed: 0
+iterations: 1000      # training budget in Act2Comm iterations (s_in + 3 optimizer steps each)
+val_every: 100        # iterations between validations (and checkpoints)
+ckpt_path: null       # resume from a checkpoint, e.g. outputs/.../checkpoints/last.ckpt
 
 hydra:
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}
   job:
     chdir: false

@@ -1,0 +1,54 @@
+"""The extended action-state (EAS) channel (Sec. 5, "Channel transform"), batched in torch.
+
+The input at step t is a decision rule u_t (one action per state); the controller plays
+x_t = u_t(s_t) and the MDP moves to s_{t+1} ~ T(.|s_t, x_t). A codeword U is |S| x n decision
+rules. Everything is vectorized over a batch of B messages and seeded by a torch.Generator.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from act2comm.mdp import TabularMDP
+
+
+class EASChannel:
+    """Samples ``s_{t+1} ~ T[s_t, U[s_t, t]]`` exactly, by inverse CDF, for B messages at once."""
+
+    def __init__(self, mdp: TabularMDP):
+        self.mdp = mdp
+        self.n_states, self.n_actions = mdp.n_states, mdp.n_actions
+        T = torch.tensor(mdp.T, dtype=torch.float64)
+        cdf = T.cumsum(dim=-1)
+        cdf[..., -1] = 1.0  # rows sum to 1 within 1e-9: make the last bin absorb rounding
+        self.cdf_rows = cdf.reshape(-1, self.n_states)  # row s * X + x: CDF of T(.|s, x)
+        self.reward = torch.tensor(mdp.r, dtype=torch.float32)  # r[s, x]
+
+    def step(self, s: torch.Tensor, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """Next states for states ``s`` (B,), actions ``x`` (B,) and uniforms ``u`` (B,):
+        s' = min{j : u < CDF(j | s, x)}, i.e. s' ~ T(.|s, x)."""
+        cdf = self.cdf_rows.index_select(0, s * self.n_actions + x)  # (B, S)
+        return (u[:, None] >= cdf).sum(dim=-1).clamp_(max=self.n_states - 1)
+
+    def rollout(
+        self, s0: torch.Tensor, U: torch.Tensor, gen: torch.Generator
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Play codewords ``U`` (B, S, n) from states ``s0`` (B,).
+
+        Returns the states (B, n + 1), s_0 ... s_n, and the actions (B, n), x_t = U[s_t, t].
+        """
+        B, _, n = U.shape
+        states = torch.empty(B, n + 1, dtype=torch.long)
+        actions = torch.empty(B, n, dtype=torch.long)
+        states[:, 0] = s0
+        u = torch.rand(B, n, generator=gen, dtype=torch.float64)
+        rows = torch.arange(B)
+        for t in range(n):  # a loop over time only; messages are a batch
+            x = U[rows, states[:, t], t]
+            actions[:, t] = x
+            states[:, t + 1] = self.step(states[:, t], x, u[:, t])
+        return states, actions
+
+    def rewards(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """r(s_t, x_t) along rollouts: (B, n)."""
+        return self.reward[states[:, :-1], actions]

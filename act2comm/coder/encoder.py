@@ -1,0 +1,76 @@
+"""The Act2Comm encoder (Sec. 5 (2)-(3a), App. E): message and feedback blocks -> belief map Z.
+
+At coding round tau the encoder sees the message blocks B^(tau) = [2b_1 - 1; ...; 2b_tau - 1]
+and the feedback blocks C^(tau), whose row j holds (s_t, x_t, s_{t+1}) of round j - 1 (zeros
+for j = 1); an MLP embeds each, the two are concatenated, projected, position-encoded and
+passed through L_t transformer layers; the last row gives z^(tau) in R^{|S| mu / R}.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from act2comm.coder.layers import PositionalEncoding, StateFeatures, mlp, transformer
+from act2comm.coder.spec import CodeSpec
+
+
+class Encoder(nn.Module):
+    def __init__(
+        self,
+        spec: CodeSpec,
+        n_states: int,
+        features: StateFeatures,
+        d: int = 32,
+        layers: int = 2,
+        heads: int = 4,
+        feedback: bool = True,
+    ):
+        super().__init__()
+        self.spec, self.n_states, self.feedback = spec, n_states, feedback
+        self.features = features
+        self.message_mlp = mlp(spec.mu, d)
+        width = d
+        # one round's feedback rows c_t = [s_t, x_t, s_{t+1}], flattened
+        self.feedback_width = spec.steps_per_round * (2 * features.state_dim + features.action_dim)
+        if feedback:
+            self.feedback_mlp = mlp(self.feedback_width, d)
+            width = 2 * d
+        self.project = nn.Linear(width, d)
+        self.position = PositionalEncoding(d, spec.rounds)
+        self.transformer = transformer(d, layers, heads)
+        self.head = nn.Linear(d, n_states * spec.steps_per_round)
+
+    def feedback_rows(self, s: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+        """One round's feedback c_t = [s_t, x_t, s_{t+1}], t in the round, flattened:
+        states (N, steps + 1), actions (N, steps) -> (N, steps * per_step)."""
+        f = self.features
+        c = torch.cat([f.states(s[:, :-1]), f.actions(x), f.states(s[:, 1:])], dim=-1)
+        return c.flatten(1)
+
+    def beliefs(
+        self, message: torch.Tensor, feedback: torch.Tensor | None, rounds: list[int]
+    ) -> torch.Tensor:
+        """z^(tau) for each tau in ``rounds`` (0-based).
+
+        message (N, L, mu) in +-1 and feedback (N, L, steps * per_step) hold rows 0..L-1; the
+        encoder at round tau attends over rows 0..tau only (later rows are masked), exactly as
+        if it were run on the prefix. Returns (N, len(rounds), |S|, mu / R).
+        """
+        h = self.message_mlp(message)
+        if self.feedback:
+            h = torch.cat([h, self.feedback_mlp(feedback)], dim=-1)
+        h = self.position(self.project(h))  # F_0
+        N, L, d = h.shape
+        taus = torch.as_tensor(rounds)
+        hidden = torch.arange(L)[None, :] > taus[:, None]  # (len(rounds), L): keys after tau
+        h = h[:, None].expand(N, len(rounds), L, d).reshape(-1, L, d)
+        h = self.transformer(h, src_key_padding_mask=hidden.repeat(N, 1))  # F_{L_t}
+        h = h.reshape(N, len(rounds), L, d)[:, torch.arange(len(rounds)), taus]
+        return self.head(h).reshape(N, len(rounds), self.n_states, self.spec.steps_per_round)
+
+
+def belief_map(z: torch.Tensor) -> torch.Tensor:
+    """Z = [z^(1); ...; z^(l)] reshaped to |S| x n: (N, l, S, steps) -> (N, S, l * steps)."""
+    N, rounds, S, steps = z.shape
+    return z.permute(0, 2, 1, 3).reshape(N, S, rounds * steps)

@@ -1,0 +1,78 @@
+"""Building blocks shared by the encoder and decoder (App. E, Fig. 10b)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+from torch import nn
+
+from act2comm.errors import ConfigError
+
+STATE_REPRS = ("index", "onehot", "vector")
+
+
+class PositionalEncoding(nn.Module):
+    """The sinusoidal positional encoding of Vaswani et al., added to (N, L, d) inputs."""
+
+    def __init__(self, d: int, max_len: int):
+        super().__init__()
+        pos = torch.arange(max_len, dtype=torch.float32)[:, None]
+        freq = torch.exp(torch.arange(0, d, 2, dtype=torch.float32) * (-math.log(10000.0) / d))
+        pe = torch.zeros(max_len, d)
+        pe[:, 0::2] = torch.sin(pos * freq)
+        pe[:, 1::2] = torch.cos(pos * freq)[:, : d // 2]
+        self.register_buffer("pe", pe, persistent=False)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x + self.pe[: x.shape[1]]
+
+
+def transformer(d: int, layers: int, heads: int) -> nn.TransformerEncoder:
+    """L transformer layers of width d, feed-forward 4d (SPEC 2b: torch's default 2048 would
+    make the decoder ten times the paper's size), no dropout."""
+    layer = nn.TransformerEncoderLayer(
+        d, heads, dim_feedforward=4 * d, dropout=0.0, batch_first=True
+    )
+    return nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
+
+
+def mlp(n_in: int, d: int) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(n_in, d), nn.ReLU(), nn.Linear(d, d))
+
+
+class StateFeatures(nn.Module):
+    """How a state (and an action) enters a network: its ``index`` as one number (the
+    paper's c_t = [s_t, x_t, s_{t+1}]), a ``onehot`` vector, or the environment's ``vector``
+    representation (App. D, "Vector Representation of States and Actions")."""
+
+    def __init__(self, repr_: str, n_states: int, n_actions: int, vectors: np.ndarray | None):
+        super().__init__()
+        if repr_ not in STATE_REPRS:
+            raise ConfigError(f"model.state_repr must be one of {STATE_REPRS}, got {repr_!r}")
+        if repr_ == "vector" and vectors is None:
+            raise ConfigError("model.state_repr=vector: this environment has no state vectors")
+        self.repr, self.n_states, self.n_actions = repr_, n_states, n_actions
+        table = torch.tensor(vectors if repr_ == "vector" else np.zeros((n_states, 1)))
+        self.register_buffer("table", table.float(), persistent=False)
+
+    @property
+    def state_dim(self) -> int:
+        return {"index": 1, "onehot": self.n_states, "vector": self.table.shape[1]}[self.repr]
+
+    @property
+    def action_dim(self) -> int:
+        return self.n_actions if self.repr == "onehot" else 1
+
+    def states(self, s: torch.Tensor) -> torch.Tensor:
+        if self.repr == "index":
+            return s.float()[..., None]
+        if self.repr == "onehot":
+            return nn.functional.one_hot(s, self.n_states).float()
+        return self.table[s]
+
+    def actions(self, x: torch.Tensor) -> torch.Tensor:
+        if self.repr == "onehot":
+            return nn.functional.one_hot(x, self.n_actions).float()
+        return x.float()[..., None]

@@ -1,0 +1,32 @@
+"""The quantizer (Sec. 5 (3b)) and the control loss's frequency estimate (Sec. 5 (4))."""
+
+from __future__ import annotations
+
+import torch
+
+
+def quantize(Z: torch.Tensor, n_actions: int) -> torch.Tensor:
+    """U = floor(|X| sigmoid(Z)), clipped to |X| - 1 (eq. control_policy_eq; hard rounding as
+    the paper, App. D "Quantizer")."""
+    return torch.floor(n_actions * torch.sigmoid(Z)).clamp_(max=n_actions - 1).long()
+
+
+def hard_frequencies(U: torch.Tensor, n_actions: int) -> torch.Tensor:
+    """f_U(x|s): the frequency of action x in row s of each codeword U (B, S, n) -> (B, S, X)."""
+    return torch.nn.functional.one_hot(U, n_actions).float().mean(dim=2)
+
+
+def soft_frequencies(Z: torch.Tensor, n_actions: int, gamma: float) -> torch.Tensor:
+    """The differentiable estimate f_hat(x|s) of f_U(x|s), (B, S, n) -> (B, S, X).
+
+    Gamma(x) = sigmoid(gamma (|X| sigmoid(Z[s,:]) - x)) marks the entries with U >= x, so
+    f_hat(x|s) = (Gamma(x) - Gamma(x+1)) e^T / n with Gamma(0) = 1, Gamma(|X|) = 0.
+    Corrected form (SPEC 2b): the paper prints Gamma(x-1) - Gamma(x) over kR, off by one in x
+    and with kR for the row length n = k/R.
+    """
+    a = n_actions * torch.sigmoid(Z)
+    x = torch.arange(1, n_actions, dtype=Z.dtype, device=Z.device)
+    above = torch.sigmoid(gamma * (a[..., None] - x))  # Gamma(1) ... Gamma(|X|-1)
+    ones = torch.ones_like(a)[..., None]
+    G = torch.cat([ones, above, torch.zeros_like(ones)], dim=-1)  # Gamma(0) ... Gamma(|X|)
+    return (G[..., :-1] - G[..., 1:]).mean(dim=2)  # eq. for f_hat, Sec. 5 (4), corrected

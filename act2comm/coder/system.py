@@ -1,0 +1,78 @@
+"""One pass through the Act2Comm pipeline (Sec. 5 (1), Algorithm 1 lines 2-16): message ->
+belief map Z -> codeword U -> EAS channel -> states, round by round when the encoder uses
+feedback."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from act2comm.channel import EASChannel
+from act2comm.coder.encoder import Encoder, belief_map
+from act2comm.coder.quantizer import quantize
+from act2comm.coder.spec import CodeSpec
+
+
+def message_blocks(bits: torch.Tensor, spec: CodeSpec) -> torch.Tensor:
+    """m = [b_1; ...; b_l]: bits (N, k) -> the +-1 rows 2 b_tau - 1, (N, l, mu) (Sec. 5 (2a))."""
+    return 2.0 * bits.reshape(-1, spec.rounds, spec.mu).float() - 1.0
+
+
+def block_labels(bits: torch.Tensor, spec: CodeSpec) -> torch.Tensor:
+    """Each block's value in 0 .. 2^mu - 1 (most significant bit first): (N, l)."""
+    weights = 2 ** torch.arange(spec.mu - 1, -1, -1)
+    return (bits.reshape(-1, spec.rounds, spec.mu) * weights).sum(-1)
+
+
+def labels_to_bits(labels: torch.Tensor, spec: CodeSpec) -> torch.Tensor:
+    """Inverse of :func:`block_labels`: (N, l) -> bits (N, k)."""
+    weights = 2 ** torch.arange(spec.mu - 1, -1, -1)
+    return ((labels[..., None] // weights) % 2).reshape(labels.shape[0], -1)
+
+
+@dataclass
+class Transmission:
+    Z: torch.Tensor  # (N, S, n) belief map
+    U: torch.Tensor  # (N, S, n) codeword: decision rules
+    states: torch.Tensor  # (N, n + 1) s_0 ... s_n
+    actions: torch.Tensor  # (N, n) x_t = U[s_t, t]
+    feedback: torch.Tensor | None  # (N, l, F) encoder feedback rows, row tau from round tau-1
+
+
+@torch.no_grad()
+def transmit(
+    encoder: Encoder,
+    channel: EASChannel,
+    message: torch.Tensor,
+    s0: torch.Tensor,
+    gen: torch.Generator,
+) -> Transmission:
+    """Send messages (N, l, mu) in +-1 from states s0 (N,) through the EAS channel."""
+    spec = encoder.spec
+    rounds = list(range(spec.rounds))
+    if not encoder.feedback:  # Markov code: Z needs no channel output
+        Z = belief_map(encoder.beliefs(message, None, rounds))
+        U = quantize(Z, channel.n_actions)
+        states, actions = channel.rollout(s0, U, gen)
+        return Transmission(Z, U, states, actions, None)
+    feedback = torch.zeros(message.shape[0], spec.rounds, encoder.feedback_width)  # C^(1) = 0
+    zs, state_parts, action_parts = [], [s0[:, None]], []
+    s = s0
+    for tau in rounds:
+        z = encoder.beliefs(message[:, : tau + 1], feedback[:, : tau + 1], [tau])[:, 0]  # z^(tau)
+        st, ac = channel.rollout(s, quantize(z, channel.n_actions), gen)
+        if tau + 1 < spec.rounds:
+            feedback[:, tau + 1] = encoder.feedback_rows(st, ac)  # C_tau
+        zs.append(z)
+        state_parts.append(st[:, 1:])
+        action_parts.append(ac)
+        s = st[:, -1]
+    Z = torch.cat(zs, dim=2)
+    return Transmission(
+        Z,
+        quantize(Z, channel.n_actions),
+        torch.cat(state_parts, 1),
+        torch.cat(action_parts, 1),
+        feedback,
+    )

@@ -1,0 +1,46 @@
+"""The target policy pi that the coder's action frequencies should match (Sec. 5, code.target).
+
+``optimal``: an optimal deterministic policy (the default); ``capacity``: pi*_V of Theorem 2
+for ``code.min_reward = V`` (the unconstrained capacity-achieving policy without V); or a
+file (.npy, .json, .yaml) holding an (S, X) matrix, e.g. the paper's
+pi_bar = [[.7, .3], [.3, .7], [.7, .3]] for the wheel; an inline nested list works too.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from act2comm.errors import ConfigError
+from act2comm.mdp import MDPError, TabularMDP
+from act2comm.theory import capacity, solve_optimum
+
+
+def target_policy(mdp: TabularMDP, target, min_reward: float | None = None) -> np.ndarray:
+    if isinstance(target, str) and target == "optimal":
+        return np.eye(mdp.n_actions)[solve_optimum(mdp).policy]
+    if isinstance(target, str) and target == "capacity":
+        return capacity(mdp, min_reward).policy
+    matrix = _read_matrix(target) if isinstance(target, str) else target
+    try:
+        return mdp.policy_matrix(np.asarray(matrix, dtype=float))
+    except (MDPError, ValueError, TypeError) as e:
+        raise ConfigError(f"code.target: {e}") from None
+
+
+def _read_matrix(path: str):
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"code.target must be optimal, capacity or a policy file; no file {path}")
+    try:
+        if p.suffix == ".npy":
+            return np.load(p, allow_pickle=False)
+        if p.suffix == ".json":
+            return json.loads(p.read_text())
+        import yaml
+
+        return yaml.safe_load(p.read_text())
+    except Exception as e:
+        raise ConfigError(f"code.target: cannot read {path} ({type(e).__name__})") from None

@@ -1,0 +1,81 @@
+"""Messages and channel state for training (the design card's DataModule).
+
+Training batches are B uniformly random k-bit messages, drawn without end from a seeded
+generator; the DataModule also holds the channel's generator and the B slot states: in
+continuous operation (SPEC 2) slot b's next message starts where its last one ended, in
+``reset`` mode every message starts in the initial state. Both generators and the slots are
+part of the checkpoint, so a resumed run continues the same stream.
+"""
+
+from __future__ import annotations
+
+import lightning as L
+import torch
+from torch.utils.data import DataLoader, IterableDataset
+
+from act2comm.errors import ConfigError
+
+MODES = ("continuous", "reset")
+
+
+class _RandomMessages(IterableDataset):
+    def __init__(self, data: MessageDataModule):
+        self.data = data
+
+    def __iter__(self):
+        while True:
+            yield self.data.sample_messages()
+
+
+class MessageDataModule(L.LightningDataModule):
+    def __init__(
+        self,
+        k: int,
+        batch_size: int,
+        initial_state: int,
+        seed: int,
+        mode: str = "continuous",
+        val_messages: int = 4096,
+        val_batch_size: int = 1024,
+    ):
+        super().__init__()
+        if mode not in MODES:
+            raise ConfigError(f"data.mode must be one of {MODES}, got {mode!r}")
+        if batch_size < 1 or val_messages < 1 or val_batch_size < 1:
+            raise ConfigError(
+                "data.batch_size, data.val_messages and data.val_batch_size must be >= 1"
+            )
+        self.k, self.batch_size, self.mode = k, batch_size, mode
+        self.initial_state, self.seed = initial_state, seed
+        self.val_messages, self.val_batch_size = val_messages, val_batch_size
+        self.message_generator = torch.Generator().manual_seed(seed)
+        self.channel_generator = torch.Generator().manual_seed(seed + 10_000)
+        self.slots = torch.full((batch_size,), initial_state, dtype=torch.long)
+
+    def sample_messages(self) -> torch.Tensor:
+        return torch.randint(0, 2, (self.batch_size, self.k), generator=self.message_generator)
+
+    def advance(self, end_states: torch.Tensor) -> None:
+        """Move the slots on after an iteration (continuous mode) or keep them (reset)."""
+        if self.mode == "continuous":
+            self.slots = end_states.clone()
+
+    def train_dataloader(self) -> DataLoader:
+        return DataLoader(_RandomMessages(self), batch_size=None)
+
+    def val_dataloader(self) -> DataLoader:
+        gen = torch.Generator().manual_seed(self.seed + 20_000)  # the same set every time
+        bits = torch.randint(0, 2, (self.val_messages, self.k), generator=gen)
+        return DataLoader(bits, batch_size=self.val_batch_size)
+
+    def state_dict(self) -> dict:
+        return {
+            "slots": self.slots.clone(),
+            "message_generator": self.message_generator.get_state(),
+            "channel_generator": self.channel_generator.get_state(),
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        self.slots = state["slots"].clone()
+        self.message_generator.set_state(state["message_generator"])
+        self.channel_generator.set_state(state["channel_generator"])

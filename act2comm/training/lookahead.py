@@ -1,0 +1,57 @@
+"""Lookahead (Zhang et al., 2019) around any torch optimizer: the paper's "Adam-based
+lookahead optimizer" (App. E). torch ships none, and the maintained packages that do pull in
+large dependencies, so this is the small, tested wrapper: every ``k`` inner steps the slow
+weights move ``alpha`` of the way to the fast ones, and the fast weights restart from them.
+"""
+
+from __future__ import annotations
+
+import torch
+
+
+class Lookahead(torch.optim.Optimizer):
+    def __init__(self, inner: torch.optim.Optimizer, k: int = 5, alpha: float = 0.5):
+        if k < 1 or not 0.0 < alpha <= 1.0:
+            raise ValueError(f"Lookahead needs k >= 1 and 0 < alpha <= 1, got {k}, {alpha}")
+        self.inner, self.k, self.alpha = inner, k, alpha
+        self.param_groups = inner.param_groups
+        self.defaults = inner.defaults
+        self.state = inner.state
+        self.slow = [p.detach().clone() for g in self.param_groups for p in g["params"]]
+        self.inner_steps = 0
+        self._optimizer_step_pre_hooks: dict = {}
+        self._optimizer_step_post_hooks: dict = {}
+
+    def _params(self):
+        return [p for g in self.param_groups for p in g["params"]]
+
+    @torch.no_grad()
+    def step(self, closure=None):
+        loss = self.inner.step(closure)
+        self.inner_steps += 1
+        if self.inner_steps % self.k == 0:
+            for slow, fast in zip(self.slow, self._params(), strict=True):
+                slow.add_(fast - slow, alpha=self.alpha)
+                fast.copy_(slow)
+        return loss
+
+    def zero_grad(self, set_to_none: bool = True) -> None:
+        self.inner.zero_grad(set_to_none=set_to_none)
+
+    def state_dict(self) -> dict:
+        return {
+            "inner": self.inner.state_dict(),
+            "slow": [s.clone() for s in self.slow],
+            "inner_steps": self.inner_steps,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        self.inner.load_state_dict(state["inner"])
+        for slow, saved in zip(self.slow, state["slow"], strict=True):
+            slow.copy_(saved)
+        self.inner_steps = int(state["inner_steps"])
+        self.param_groups = self.inner.param_groups
+        self.state = self.inner.state
+
+    def __repr__(self) -> str:
+        return f"Lookahead(k={self.k}, alpha={self.alpha}, {self.inner!r})"

@@ -1,0 +1,211 @@
+"""The Act2Comm LightningModule: Algorithm 1 (App. D), one iteration per training batch.
+
+Each iteration, all rollouts start from the same slot states (continuous operation, SPEC 2):
+
+1. the main rollout: encode the messages round by round, quantize, play through the channel;
+2. the critic's ``s_in`` inner steps, on neighbours Z_k = Z + W_k, W_k ~ N(0, sigma_w^2),
+   each labelled with the frozen decoder's logits of its own rollout (one batched decoder
+   call for all s_in targets);
+3. one encoder step on L_com + lambda L_cont through the frozen critic, the feedback taken
+   from the main rollout;
+4. two decoder steps, each on a fresh rollout of the updated encoder;
+
+then the slots advance to the end states of the last decoder rollout. Lightning's
+``global_step`` counts optimizer steps, s_in + 3 per iteration (SPEC 2b); budgets and
+TensorBoard's x-axis are iterations.
+"""
+
+from __future__ import annotations
+
+import lightning as L
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from act2comm.channel import EASChannel
+from act2comm.coder.critic import Critic
+from act2comm.coder.decoder import Decoder
+from act2comm.coder.encoder import Encoder, belief_map
+from act2comm.coder.layers import StateFeatures
+from act2comm.coder.quantizer import hard_frequencies, quantize, soft_frequencies
+from act2comm.coder.spec import CodeSpec
+from act2comm.coder.system import block_labels, labels_to_bits, message_blocks, transmit
+from act2comm.coder.target import target_policy
+from act2comm.envs import env_from_config
+from act2comm.errors import Act2CommError, ConfigError
+from act2comm.training.lookahead import Lookahead
+from act2comm.training.metrics import BitErrorRate, BlockErrorRate
+
+
+def check_model_config(model: dict) -> None:
+    """The project's own checks on ``model.*`` (before any training)."""
+    if model["lam"] < 0:
+        raise ConfigError(f"model.lam must be >= 0, got {model['lam']}")
+    if model["gamma"] <= 0:
+        raise ConfigError(f"model.gamma must be > 0, got {model['gamma']}")
+    if model["sigma_w2"] < 0:
+        raise ConfigError(f"model.sigma_w2 must be >= 0, got {model['sigma_w2']}")
+    if int(model["s_in"]) < 1:
+        raise ConfigError(f"model.s_in must be >= 1, got {model['s_in']}")
+    for key in ("lr_encoder", "lr_decoder", "lr_critic"):
+        if model[key] <= 0:
+            raise ConfigError(f"model.{key} must be > 0, got {model[key]}")
+
+
+class Act2CommModule(L.LightningModule):
+    """Owns encoder, decoder and critic; ``config`` is the run's resolved config (a plain
+    dict, so a checkpoint alone rebuilds env, code, target policy and model)."""
+
+    def __init__(self, config: dict):
+        super().__init__()
+        self.save_hyperparameters({"config": config})
+        self.automatic_optimization = False
+        env, code, model = config["env"], config["code"], config["model"]
+        check_model_config(model)
+        self.mdp = env_from_config(env)
+        self.spec = CodeSpec.create(code["k"], code["mu"], code["rate"])
+        self.cfg = model
+        self.channel = EASChannel(self.mdp)
+        pi = target_policy(self.mdp, code["target"], code.get("min_reward"))
+        self.register_buffer("target", torch.tensor(pi, dtype=torch.float32))
+        self.register_buffer("iteration", torch.tensor(0, dtype=torch.long))
+        S, X = self.mdp.n_states, self.mdp.n_actions
+        features = StateFeatures(model["state_repr"], S, X, self.mdp.state_vectors)
+        d, heads = model["d"], model["heads"]
+        self.encoder = Encoder(
+            self.spec, S, features, d, model["encoder_layers"], heads, model["feedback"]
+        )
+        self.decoder = Decoder(
+            self.spec, features, d, model["decoder_layers"], heads, model["decoder_input"]
+        )
+        self.critic = Critic(self.spec, S, model["critic_hidden"])
+        self.train_ber, self.train_bler = BitErrorRate(), BlockErrorRate()
+        self.val_ber, self.val_bler = BitErrorRate(), BlockErrorRate()
+
+    def configure_optimizers(self):
+        m = self.cfg
+
+        def make(params, lr):
+            adam = torch.optim.Adam(params, lr=lr)
+            return Lookahead(adam, k=m["lookahead_k"], alpha=m["lookahead_alpha"])
+
+        return [
+            make(self.critic.parameters(), m["lr_critic"]),
+            make(self.encoder.parameters(), m["lr_encoder"]),
+            make(self.decoder.parameters(), m["lr_decoder"]),
+        ]
+
+    # --- one Act2Comm iteration -----------------------------------------------------------
+
+    def training_step(self, bits: torch.Tensor, batch_idx: int) -> None:
+        opt_critic, opt_encoder, opt_decoder = self.optimizers()
+        data = self.trainer.datamodule
+        s0, gen = data.slots, data.channel_generator
+        message, labels = message_blocks(bits, self.spec), block_labels(bits, self.spec)
+        main = transmit(self.encoder, self.channel, message, s0, gen)
+
+        critic_loss = self._critic_steps(opt_critic, main.Z, s0, gen)
+
+        Z = belief_map(self.encoder.beliefs(message, main.feedback, list(range(self.spec.rounds))))
+        L_com = F.cross_entropy(self.critic(Z).flatten(0, 1), labels.flatten())
+        f_hat = soft_frequencies(Z, self.mdp.n_actions, self.cfg["gamma"])  # Sec. 5 (4)
+        L_cont = F.mse_loss(f_hat, self.target.expand_as(f_hat))  # L_cont = MSE(pi, f_hat)
+        self._step(opt_encoder, L_com + self.cfg["lam"] * L_cont, "encoder")  # L_all
+
+        for _ in range(2):  # two decoder steps per encoder step (App. D)
+            sent = transmit(self.encoder, self.channel, message, s0, gen)
+            logits = self.decoder(sent.states)
+            decoder_loss = F.cross_entropy(logits.flatten(0, 1), labels.flatten())
+            self._step(opt_decoder, decoder_loss, "decoder")
+        data.advance(sent.states[:, -1])
+        self.iteration += 1
+
+        decoded = labels_to_bits(logits.argmax(-1), self.spec)
+        self.train_ber(decoded, bits)
+        self.train_bler(decoded, bits)
+        self.log_dict(
+            {
+                "train/ber": self.train_ber,
+                "train/bler": self.train_bler,
+                "train/reward": self.channel.rewards(sent.states, sent.actions).mean(),
+                "train/control_mse": self._control_mse(sent.U),
+                "train/critic_loss": critic_loss,
+                "train/L_com": L_com.detach(),
+                "train/L_cont": L_cont.detach(),
+                "train/decoder_loss": decoder_loss.detach(),
+                "step": self.iteration.float(),  # TensorBoard's x-axis: iterations
+            },
+            on_step=True,
+            prog_bar=False,
+        )
+        self.log("ber", self.train_ber, prog_bar=True, on_step=True)
+
+    def _critic_steps(self, opt, Z: torch.Tensor, s0: torch.Tensor, gen: torch.Generator):
+        """s_in inner steps on neighbours of Z; their targets come from one batched rollout
+        and one call of the frozen decoder."""
+        K, (N, S, n) = int(self.cfg["s_in"]), Z.shape
+        W = torch.randn(K, N, S, n, generator=gen) * float(np.sqrt(self.cfg["sigma_w2"]))
+        Zk = Z[None] + W  # Z_k = Z + W_k, W_k ~ N(0, sigma_w^2)
+        states, _ = self.channel.rollout(
+            s0.repeat(K), quantize(Zk.flatten(0, 1), self.mdp.n_actions), gen
+        )
+        with torch.no_grad():
+            Mk = self.decoder(states).reshape(K, N, self.spec.rounds, -1)  # frozen decoder
+        for k in range(K):
+            loss = F.mse_loss(self.critic(Zk[k]), Mk[k])  # L_cn
+            self._step(opt, loss, "critic")
+        return loss.detach()
+
+    def _step(self, opt, loss: torch.Tensor, name: str) -> None:
+        if not torch.isfinite(loss):
+            self._stop_on_nan(name, loss)
+        opt.zero_grad()
+        self.manual_backward(loss)
+        opt.step()
+
+    def _stop_on_nan(self, name: str, loss: torch.Tensor) -> None:
+        path = f"{self.trainer.default_root_dir}/nonfinite.ckpt"
+        self.trainer.save_checkpoint(path)
+        raise Act2CommError(
+            f"the {name} loss is {loss.item()} at iteration {int(self.iteration)}; "
+            f"checkpoint saved to {path}"
+        )
+
+    def _control_mse(self, U: torch.Tensor) -> torch.Tensor:
+        """MSE between the hard frequencies f_U of the played codewords and pi."""
+        f = hard_frequencies(U, self.mdp.n_actions)
+        return F.mse_loss(f, self.target.expand_as(f))
+
+    # --- validation: a fixed message set, hard rollouts -----------------------------------
+
+    def on_validation_epoch_start(self) -> None:
+        data = self.trainer.datamodule
+        self._val_slots = torch.full(
+            (data.val_batch_size,), self.mdp.initial_state, dtype=torch.long
+        )
+        self._val_gen = torch.Generator().manual_seed(int(self.hparams.config["seed"]) + 1)
+        self._val_reward, self._val_mse, self._val_freq = [], [], []
+
+    def validation_step(self, bits: torch.Tensor, batch_idx: int) -> None:
+        slots = self._val_slots[: bits.shape[0]]
+        sent = transmit(
+            self.encoder, self.channel, message_blocks(bits, self.spec), slots, self._val_gen
+        )
+        self._val_slots[: bits.shape[0]] = sent.states[:, -1]
+        decoded = labels_to_bits(self.decoder(sent.states).argmax(-1), self.spec)
+        self.val_ber(decoded, bits)
+        self.val_bler(decoded, bits)
+        self._val_reward.append(self.channel.rewards(sent.states, sent.actions).mean())
+        self._val_mse.append(self._control_mse(sent.U))
+        self._val_freq.append(hard_frequencies(sent.U, self.mdp.n_actions).mean(0))
+        self.val_frequencies = torch.stack(self._val_freq).mean(0)  # f_U, for PolicyFigure
+        self.log_dict({"val/ber": self.val_ber, "val/bler": self.val_bler}, on_epoch=True)
+
+    def on_validation_epoch_end(self) -> None:
+        self.log_dict(
+            {
+                "val/reward": torch.stack(self._val_reward).mean(),
+                "val/control_mse": torch.stack(self._val_mse).mean(),
+                "step": self.iteration.float(),
+            }
+        )

@@ -1,0 +1,74 @@
+"""``python train.py`` composes the config (Hydra) and calls :func:`train`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import lightning as L
+from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.pytorch.loggers import TensorBoardLogger
+from omegaconf import DictConfig, OmegaConf
+
+from act2comm.errors import ConfigError
+from act2comm.training.callbacks import IterationProgressBar, PolicyFigure
+from act2comm.training.data import MessageDataModule
+from act2comm.training.module import Act2CommModule
+
+
+def plain_config(cfg: DictConfig) -> dict:
+    """The run's config as plain containers (checkpoints load with weights_only=True)."""
+    config = OmegaConf.to_container(cfg, resolve=True)
+    config.pop("hydra", None)
+    return config
+
+
+def build(config: dict) -> tuple[Act2CommModule, MessageDataModule]:
+    """Validate the config (ConfigError before any training) and build module and data."""
+    if int(config["iterations"]) <= 0:
+        raise ConfigError(f"iterations must be > 0, got {config['iterations']}")
+    if int(config["val_every"]) <= 0:
+        raise ConfigError(f"val_every must be > 0, got {config['val_every']}")
+    L.seed_everything(int(config["seed"]), verbose=False)
+    module = Act2CommModule(config)
+    data = config["data"]
+    datamodule = MessageDataModule(
+        k=module.spec.k,
+        batch_size=int(data["batch_size"]),
+        initial_state=module.mdp.initial_state,
+        seed=int(config["seed"]),
+        mode=data["mode"],
+        val_messages=int(data["val_messages"]),
+        val_batch_size=int(data["val_batch_size"]),
+    )
+    return module, datamodule
+
+
+def train(cfg: DictConfig, out_dir: str | Path) -> dict:
+    """Train Act2Comm for ``iterations`` iterations; returns the last validation metrics."""
+    config = plain_config(cfg)
+    module, datamodule = build(config)
+    if config.get("ckpt_path") and not Path(config["ckpt_path"]).is_file():
+        raise ConfigError(f"ckpt_path: no such checkpoint {config['ckpt_path']}")
+    out = Path(out_dir)
+    progress_bar = config["trainer"].get("enable_progress_bar", True)
+    steps_per_iteration = int(config["model"]["s_in"]) + 3  # SPEC 2b
+    trainer = L.Trainer(
+        **config["trainer"],
+        default_root_dir=out,
+        max_steps=int(config["iterations"]) * steps_per_iteration,
+        val_check_interval=int(config["val_every"]),
+        check_val_every_n_epoch=None,
+        num_sanity_val_steps=0,
+        logger=TensorBoardLogger(out, name=config["logger"]["name"], default_hp_metric=False),
+        callbacks=[
+            ModelCheckpoint(
+                dirpath=out / "checkpoints", filename="best", **config["callbacks"]["checkpoint"]
+            ),
+            PolicyFigure(),
+        ]
+        + ([IterationProgressBar(steps_per_iteration)] if progress_bar else []),
+    )
+    trainer.fit(module, datamodule, ckpt_path=config.get("ckpt_path"))
+    metrics = {k: float(v) for k, v in trainer.callback_metrics.items() if k.startswith("val/")}
+    metrics["iterations"] = int(module.iteration)
+    return metrics

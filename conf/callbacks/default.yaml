@@ -1,0 +1,4 @@
+checkpoint:
+  monitor: val/ber
+  mode: min
+  save_last: true

@@ -1,0 +1,15 @@
+# @package _global_
+# Catch the Ball, p = 0, R = 1/5, the capacity-reward policy at V = 1.5 as the target.
+defaults:
+  - override /env: catch_ball
+env:
+  p: 0.0
+code:
+  rate: 1/5
+  target: capacity
+  min_reward: 1.5
+model:
+  lam: 20.0
+data:
+  batch_size: 4096
+iterations: 20000

@@ -1,0 +1,18 @@
+# Networks (SPEC 2b sizes) and training weights (SPEC 3).
+d: 32
+encoder_layers: 2     # L_t
+decoder_layers: 4     # L_r
+heads: 4
+critic_hidden: 48
+feedback: true        # false: the Markov variant (message blocks only)
+decoder_input: transitions  # transitions (s_t, s_{t+1}) | states (the paper's literal input)
+state_repr: index     # index | onehot | vector (Catch the Ball's [board, ball])
+lam: 0.0              # lambda, weight of the control loss
+gamma: 50.0           # temperature of f_hat
+s_in: 20              # critic inner steps per iteration
+sigma_w2: 0.1         # variance of the critic's neighbour noise
+lr_encoder: 1.0e-3
+lr_decoder: 1.0e-3
+lr_critic: 1.0e-3
+lookahead_k: 5
+lookahead_alpha: 0.5

@@ -1,0 +1,149 @@
+"""The Act2Comm coder's parts: sizes, quantizer, f_hat, channel statistics, round-by-round
+encoding, Lookahead, metrics."""
+
+import numpy as np
+import pytest
+import torch
+from scipy.stats import chisquare
+
+from act2comm.channel import EASChannel
+from act2comm.coder.critic import Critic
+from act2comm.coder.decoder import Decoder
+from act2comm.coder.encoder import Encoder, belief_map
+from act2comm.coder.layers import StateFeatures
+from act2comm.coder.quantizer import hard_frequencies, quantize, soft_frequencies
+from act2comm.coder.spec import CodeSpec
+from act2comm.coder.system import block_labels, labels_to_bits, message_blocks, transmit
+from act2comm.envs import make_env
+from act2comm.errors import ConfigError
+from act2comm.training.lookahead import Lookahead
+from act2comm.training.metrics import BitErrorRate, BlockErrorRate
+
+PAPER_COUNTS = {"encoder": 32_244, "decoder": 50_536, "critic": 7_568}
+
+
+def count(module) -> int:
+    return sum(p.numel() for p in module.parameters())
+
+
+def test_parameter_counts_at_the_papers_robot_configuration():
+    spec = CodeSpec.create(12, 3, "1/3")
+    features = StateFeatures("index", 16, 5, None)
+    ours = {
+        "encoder": count(Encoder(spec, 16, features)),
+        "decoder": count(Decoder(spec, features)),
+        "critic": count(Critic(spec, 16)),
+    }
+    for name, n in ours.items():
+        print(f"{name}: ours {n / 1e3:.1f}k, paper {PAPER_COUNTS[name] / 1e3:.1f}k")
+        assert abs(n - PAPER_COUNTS[name]) / PAPER_COUNTS[name] < 0.15
+
+
+def test_code_spec_sizes_and_errors():
+    spec = CodeSpec.create(12, 3, "1/3")
+    assert (spec.n, spec.rounds, spec.steps_per_round, spec.n_symbols) == (36, 4, 9, 8)
+    assert CodeSpec.create(12, 3, 0.5).n == 24
+    for bad in [(12, 5, "1/3"), (12, 3, "0.3333"), (12, 3, "2"), (12, 3, "a/b"), (0, 3, "1/2")]:
+        with pytest.raises(ConfigError):
+            CodeSpec.create(*bad)
+
+
+def test_quantizer_edges():
+    X = 3
+    Z = torch.tensor([-1e4, 1e4, float("inf"), 0.0])
+    np.testing.assert_array_equal(quantize(Z, X), [0, 2, 2, 1])
+    # at the thresholds sigmoid(Z) = x / X, floor gives x (and never X)
+    x = torch.arange(1, X, dtype=torch.float64)
+    edge = torch.logit(x / X) + 1e-9
+    np.testing.assert_array_equal(quantize(edge, X), [1, 2])
+    np.testing.assert_array_equal(quantize(edge - 2e-9, X), [0, 1])
+
+
+def test_soft_frequencies_converge_to_hard_ones_as_gamma_grows():
+    torch.manual_seed(0)
+    X = 5
+    # a hand-made Z whose entries sit away from the quantizer's thresholds
+    levels = torch.tensor([0.5, 1.5, 2.5, 3.5, 4.5]) / X
+    Z = torch.logit(levels[torch.randint(0, X, (2, 4, 30))])
+    f_U = hard_frequencies(quantize(Z, X), X)
+    errors = [(soft_frequencies(Z, X, g) - f_U).abs().max().item() for g in (1, 10, 100)]
+    assert errors[0] > errors[1] > errors[2] and errors[2] < 1e-6
+    np.testing.assert_allclose(soft_frequencies(Z, X, 10).sum(-1), 1.0, atol=1e-6)
+
+
+def test_channel_statistics_match_T():
+    mdp = make_env("erratic_robot")
+    channel = EASChannel(mdp)
+    gen = torch.Generator().manual_seed(0)
+    N = 40_000
+    for s, x in [(0, 1), (6, 3), (10, 0)]:
+        nxt = channel.step(
+            torch.full((N,), s),
+            torch.full((N,), x),
+            torch.rand(N, generator=gen, dtype=torch.float64),
+        )
+        observed = np.bincount(nxt.numpy(), minlength=16)
+        p = mdp.T[s, x]
+        assert observed[p == 0].sum() == 0
+        assert chisquare(observed[p > 0], N * p[p > 0]).pvalue > 1e-3
+
+
+def test_rollout_plays_the_decision_rules():
+    mdp = make_env("catch_ball", p=0.0)  # deterministic board moves
+    channel = EASChannel(mdp)
+    U = torch.randint(0, 3, (8, 27, 12))
+    states, actions = channel.rollout(torch.full((8,), 10), U, torch.Generator().manual_seed(1))
+    rows = torch.arange(8)
+    for t in range(12):
+        assert torch.equal(actions[:, t], U[rows, states[:, t], t])
+        assert (torch.tensor(mdp.T)[states[:, t], actions[:, t], states[:, t + 1]] > 0).all()
+
+
+@pytest.mark.parametrize("feedback", [True, False])
+def test_round_by_round_encoding_equals_teacher_forcing(feedback):
+    torch.manual_seed(0)
+    spec = CodeSpec.create(12, 3, "1/3")
+    encoder = Encoder(spec, 16, StateFeatures("index", 16, 5, None), feedback=feedback)
+    bits = torch.randint(0, 2, (32, 12))
+    sent = transmit(
+        encoder,
+        EASChannel(make_env("erratic_robot")),
+        message_blocks(bits, spec),
+        torch.zeros(32, dtype=torch.long),
+        torch.Generator().manual_seed(2),
+    )
+    Z = belief_map(encoder.beliefs(message_blocks(bits, spec), sent.feedback, [0, 1, 2, 3]))
+    torch.testing.assert_close(Z, sent.Z, atol=1e-5, rtol=0)
+    assert torch.equal(sent.U, quantize(sent.Z, 5))
+
+
+def test_block_labels_round_trip():
+    spec = CodeSpec.create(12, 3, "1/2")
+    bits = torch.randint(0, 2, (50, 12))
+    assert block_labels(bits, spec).max() < 8
+    assert torch.equal(labels_to_bits(block_labels(bits, spec), spec), bits)
+
+
+def test_lookahead_moves_slow_weights_and_round_trips():
+    w = torch.nn.Parameter(torch.tensor([1.0]))
+    opt = Lookahead(torch.optim.SGD([w], lr=0.1), k=2, alpha=0.5)
+    for _ in range(2):
+        opt.zero_grad()
+        (w**2).sum().backward()  # gradient 2w
+        opt.step()
+    # fast: 1 -> 0.8 -> 0.64; slow: 1 + 0.5 (0.64 - 1) = 0.82, fast reset to slow
+    assert w.item() == pytest.approx(0.82)
+    state = opt.state_dict()
+    w2 = torch.nn.Parameter(torch.tensor([5.0]))
+    opt2 = Lookahead(torch.optim.SGD([w2], lr=0.1), k=2, alpha=0.5)
+    opt2.load_state_dict(state)
+    assert opt2.inner_steps == 2 and opt2.slow[0].item() == pytest.approx(0.82)
+
+
+def test_ber_and_bler():
+    sent = torch.tensor([[0, 1, 1, 0], [1, 1, 1, 1]])
+    decoded = torch.tensor([[0, 1, 0, 0], [1, 1, 1, 1]])
+    ber, bler = BitErrorRate(), BlockErrorRate()
+    ber(decoded, sent)
+    bler(decoded, sent)
+    assert ber.compute().item() == pytest.approx(1 / 8) and bler.compute().item() == 0.5
