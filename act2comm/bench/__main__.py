@@ -1,4 +1,4 @@
-"""``python -m act2comm.bench capacity [--points N] [--repeats K] [--output FILE]``."""
+"""``python -m act2comm.bench capacity|train [options]``: a table on stdout, JSON to a file."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import json
 import sys
 from pathlib import Path
 
-from act2comm.bench import capacity
+from act2comm.bench import capacity, train
 
-BENCHMARKS = {"capacity": capacity}
+BENCHMARKS = {"capacity": capacity, "train": train}
 
 
 def main(argv: list[str] | None = None) -> int:

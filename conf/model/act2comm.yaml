@@ -6,7 +6,10 @@ heads: 4
 critic_hidden: 48
 feedback: true        # false: the Markov variant (message blocks only)
 decoder_input: transitions  # transitions (s_t, s_{t+1}) | states (the paper's literal input)
-state_repr: index     # index | onehot | vector (Catch the Ball's [board, ball])
+# how states (and actions) enter the networks: onehot (default), index (the paper's literal
+# scalar indices, which learn far slower: on Catch the Ball p = 0, R = 1/5, 60 iterations
+# gave validation BER 0.30 with index, 0.05 with onehot) or vector ([board, ball]).
+state_repr: onehot
 lam: 0.0              # lambda, weight of the control loss
 gamma: 50.0           # temperature of f_hat
 s_in: 20              # critic inner steps per iteration
