@@ -19,10 +19,12 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e ".[dev]"
 	touch $(STAMP)
 
-# The main job: the capacity study C(V) of every environment of the paper, written to
-# results/capacity/*.png and *.json.
+# The main job: the capacity study C(V) of every environment of the paper (written to
+# results/capacity/*.png and *.json), then Act2Comm on the Lucky Wheel at R = 1/3 (a few
+# minutes on 2 cores; its run folder is under outputs/).
 train: $(STAMP)
 	$(PY) -m act2comm.cli study --out results/capacity
+	$(PY) train.py +experiment=wheel
 
 test: $(STAMP)
 	$(PY) -m pytest

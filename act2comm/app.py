@@ -19,6 +19,8 @@ def exit_on_error(fn):
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         warnings.showwarning = _warn_line
+        # a deprecation inside Lightning's use of torch's pytree, not ours to fix
+        warnings.filterwarnings("ignore", message=".*LeafSpec.*")
         try:
             return fn(*args, **kwargs)
         except Act2CommError as e:

@@ -82,3 +82,18 @@ def test_short_training_on_the_noiseless_ball_learns(tmp_path):
     ber = float(out.split("val/ber = ")[1].split(",")[0])
     assert ber < 0.2, out
     assert list((tmp_path / "tb").rglob("events.out.tfevents.*"))  # TensorBoard scalars
+
+
+def test_same_seed_same_run(tmp_path):
+    finals = []
+    for name in ("a", "b"):
+        proc = train(
+            *SMALL, "iterations=3", "val_every=3", "seed=7", f"hydra.run.dir={tmp_path / name}"
+        )
+        out, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err
+        ckpt = torch.load(tmp_path / name / "checkpoints" / "last.ckpt", weights_only=True)
+        finals.append((out.split("done: ")[1].split("; run folder")[0], ckpt["state_dict"]))
+    assert finals[0][0] == finals[1][0]  # the same printed validation metrics
+    for key, value in finals[0][1].items():
+        assert torch.equal(value, finals[1][1][key]), key

@@ -59,11 +59,11 @@ def run(args) -> dict:
         for row in rows[-len(SOLVERS) :]:
             row["max_solver_diff_bits"] = diff
     print(
-        f"{'MDP':<22} {'S x X':>8} {'solver':>9} {'curve s':>9} {'ms/point':>9} {'|dC| bits':>10}"
+        f"{'MDP':<34} {'S x X':>8} {'solver':>9} {'curve s':>9} {'ms/point':>9} {'|dC| bits':>10}"
     )
     for row in rows:
         print(
-            f"{row['mdp']:<22} {row['states']:>4}x{row['actions']:<3} {row['solver']:>9} "
+            f"{row['mdp']:<34} {row['states']:>4}x{row['actions']:<3} {row['solver']:>9} "
             f"{row['median_s']:9.2f} {1e3 * row['median_s'] / row['points']:9.1f} "
             f"{row['max_solver_diff_bits']:10.1e}"
         )

@@ -69,6 +69,10 @@ def train(cfg: DictConfig, out_dir: str | Path) -> dict:
         + ([IterationProgressBar(steps_per_iteration)] if progress_bar else []),
     )
     trainer.fit(module, datamodule, ckpt_path=config.get("ckpt_path"))
+    # the final weights get their own validation and last.ckpt, wherever the budget ended
+    # relative to val_every (a resumed run's validation schedule is Lightning's, not ours)
+    trainer.validate(module, datamodule, verbose=False)
+    trainer.save_checkpoint(out / "checkpoints" / "last.ckpt")
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items() if k.startswith("val/")}
     metrics["iterations"] = int(module.iteration)
     return metrics
