@@ -36,6 +36,7 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m act2comm.bench capacity
+	$(PY) -m act2comm.bench train
 
 clean:
 	rm -rf $(VENV) outputs multirun .pytest_cache
