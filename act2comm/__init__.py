@@ -6,7 +6,10 @@ Markov Decision Processes" (ICLR 2025). Where each part of the paper lives:
 * ``act2comm.mdp``     -- finite MDPs (Sec. 3), policies, Cesaro-limit state distributions
 * ``act2comm.envs``    -- Lucky Wheel, Catch the Ball, Erratic Robot (App. E), user MDPs
 * ``act2comm.theory``  -- the average-reward optimum V* and C(V) (Sec. 4, Theorems 1-2)
-* ``act2comm.cli``     -- ``act2comm capacity``
+* ``act2comm.channel`` -- the extended action-state (EAS) channel, batched in torch (Sec. 5)
+* ``act2comm.coder``   -- encoder, quantizer, decoder, critic, f_hat (Sec. 5, App. D-E)
+* ``act2comm.training`` -- Algorithm 1 as a LightningModule, the data, Lookahead, metrics
+* ``act2comm.cli``     -- ``act2comm capacity`` and ``act2comm study``
 """
 
 from act2comm.envs import env_names, make_env

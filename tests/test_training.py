@@ -97,3 +97,21 @@ def test_same_seed_same_run(tmp_path):
     assert finals[0][0] == finals[1][0]  # the same printed validation metrics
     for key, value in finals[0][1].items():
         assert torch.equal(value, finals[1][1][key]), key
+
+
+def test_a_nonfinite_loss_stops_the_run_after_saving(tmp_path):
+    from types import SimpleNamespace
+
+    import pytest
+    from hydra import compose, initialize_config_dir
+
+    from act2comm.errors import Act2CommError
+    from act2comm.training.run import build, plain_config
+
+    with initialize_config_dir(version_base="1.3", config_dir=str(ROOT / "conf")):
+        module, _ = build(plain_config(compose("train")))
+    saved = []
+    module._trainer = SimpleNamespace(default_root_dir=str(tmp_path), save_checkpoint=saved.append)
+    with pytest.raises(Act2CommError, match="encoder loss is nan at iteration 0"):
+        module._step(None, torch.tensor(float("nan")), "encoder")
+    assert saved == [f"{tmp_path}/nonfinite.ckpt"]

@@ -6,37 +6,37 @@ import torch
 from torchmetrics import Metric
 
 
-class BitErrorRate(Metric):
+class _ErrorRate(Metric):
+    """errors / units, summed over updates (and over ranks)."""
+
+    full_state_update = False
+
+    def __init__(self):
+        super().__init__()
+        self.add_state("errors", torch.tensor(0, dtype=torch.long), dist_reduce_fx="sum")
+        self.add_state("units", torch.tensor(0, dtype=torch.long), dist_reduce_fx="sum")
+
+    def count(self, wrong: torch.Tensor) -> tuple[torch.Tensor, int]:
+        raise NotImplementedError
+
+    def update(self, decoded: torch.Tensor, sent: torch.Tensor) -> None:
+        errors, units = self.count(decoded != sent)
+        self.errors += errors
+        self.units += units
+
+    def compute(self) -> torch.Tensor:
+        return self.errors.float() / self.units.clamp(min=1)
+
+
+class BitErrorRate(_ErrorRate):
     """Bit errors / message bits."""
 
-    full_state_update = False
-
-    def __init__(self):
-        super().__init__()
-        self.add_state("errors", torch.tensor(0, dtype=torch.long), dist_reduce_fx="sum")
-        self.add_state("bits", torch.tensor(0, dtype=torch.long), dist_reduce_fx="sum")
-
-    def update(self, decoded: torch.Tensor, sent: torch.Tensor) -> None:
-        self.errors += (decoded != sent).sum()
-        self.bits += sent.numel()
-
-    def compute(self) -> torch.Tensor:
-        return self.errors.float() / self.bits.clamp(min=1)
+    def count(self, wrong):
+        return wrong.sum(), wrong.numel()
 
 
-class BlockErrorRate(Metric):
+class BlockErrorRate(_ErrorRate):
     """Messages with any bit wrong / messages."""
 
-    full_state_update = False
-
-    def __init__(self):
-        super().__init__()
-        self.add_state("errors", torch.tensor(0, dtype=torch.long), dist_reduce_fx="sum")
-        self.add_state("messages", torch.tensor(0, dtype=torch.long), dist_reduce_fx="sum")
-
-    def update(self, decoded: torch.Tensor, sent: torch.Tensor) -> None:
-        self.errors += (decoded != sent).any(dim=-1).sum()
-        self.messages += sent.shape[0]
-
-    def compute(self) -> torch.Tensor:
-        return self.errors.float() / self.messages.clamp(min=1)
+    def count(self, wrong):
+        return wrong.any(dim=-1).sum(), wrong.shape[0]
