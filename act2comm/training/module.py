@@ -106,11 +106,13 @@ class Act2CommModule(L.LightningModule):
 
         critic_loss = self._critic_steps(opt_critic, main.Z, s0, gen)
 
+        self.toggle_optimizer(opt_encoder)  # the critic is frozen: no gradients for it
         Z = belief_map(self.encoder.beliefs(message, main.feedback, list(range(self.spec.rounds))))
         L_com = F.cross_entropy(self.critic(Z).flatten(0, 1), labels.flatten())
         f_hat = soft_frequencies(Z, self.mdp.n_actions, self.cfg["gamma"])  # Sec. 5 (4)
         L_cont = F.mse_loss(f_hat, self.target.expand_as(f_hat))  # L_cont = MSE(pi, f_hat)
         self._step(opt_encoder, L_com + self.cfg["lam"] * L_cont, "encoder")  # L_all
+        self.untoggle_optimizer(opt_encoder)
 
         for _ in range(2):  # two decoder steps per encoder step (App. D)
             sent = transmit(self.encoder, self.channel, message, s0, gen)
@@ -138,7 +140,7 @@ class Act2CommModule(L.LightningModule):
             on_step=True,
             prog_bar=False,
         )
-        self.log("ber", self.train_ber, prog_bar=True, on_step=True)
+        self.log("ber", self.train_ber, prog_bar=True, on_step=True, logger=False)
 
     def _critic_steps(self, opt, Z: torch.Tensor, s0: torch.Tensor, gen: torch.Generator):
         """s_in inner steps on neighbours of Z; their targets come from one batched rollout
