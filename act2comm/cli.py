@@ -14,7 +14,7 @@ import sys
 from act2comm.app import exit_on_error
 from act2comm.envs import env_names, make_env
 from act2comm.mdp import MDPError, TabularMDP
-from act2comm.study import capacity_report, plot_report, public, run_capacity_study
+from act2comm.study import capacity_report, plot_report, run_capacity_study
 from act2comm.theory import SOLVERS, capacity_curve
 
 
@@ -86,12 +86,10 @@ def load_env(args) -> TabularMDP:
 
 def run_capacity(args) -> dict:
     mdp = load_env(args)
-    report = capacity_report(mdp, args.min_reward, args.curve, args.solver)
-    if args.plot:
-        if not report["points"]:  # nothing asked for: draw a 50-point curve
-            report["_points"] = capacity_curve(mdp, 50, args.solver)
-        plot_report(report, args.plot)
-    return public(report)
+    report, points = capacity_report(mdp, args.min_reward, args.curve, args.solver)
+    if args.plot:  # nothing asked for: draw a 50-point curve
+        plot_report(report, points or capacity_curve(mdp, 50, args.solver), args.plot)
+    return report
 
 
 def _print_table(out: dict) -> None:

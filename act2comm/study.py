@@ -13,7 +13,7 @@ from pathlib import Path
 
 from act2comm.mdp import TabularMDP
 from act2comm.plots import plot_capacity_curve
-from act2comm.theory import capacity, capacity_curve, solve_optimum
+from act2comm.theory import CapacityPoint, capacity, capacity_curve, solve_optimum
 
 
 def capacity_report(
@@ -21,14 +21,15 @@ def capacity_report(
     min_rewards: Iterable[float] = (),
     curve: int | None = None,
     solver: str = "cvxpy",
-) -> dict:
-    """V*, the unconstrained C (Theorem 1) and C(V) (Theorem 2) at the requested levels."""
+) -> tuple[dict, list[CapacityPoint]]:
+    """V*, the unconstrained C (Theorem 1) and C(V) (Theorem 2) at the requested levels:
+    a JSON-ready report and the points themselves."""
     opt = solve_optimum(mdp)
     free = capacity(mdp, None, solver)
     points = [capacity(mdp, v, solver) for v in min_rewards]
     if curve is not None:
         points += capacity_curve(mdp, curve, solver)
-    return {
+    report = {
         "env": mdp.name,
         "n_states": mdp.n_states,
         "n_actions": mdp.n_actions,
@@ -40,19 +41,14 @@ def capacity_report(
         "capacity_reward": free.reward,
         "capacity_policy": free.to_json()["policy"],
         "points": [p.to_json() for p in points],
-        "_points": points,  # CapacityPoint objects, dropped before JSON
     }
+    return report, points
 
 
-def plot_report(report: dict, path: str | Path) -> Path:
+def plot_report(report: dict, points: list[CapacityPoint], path: str | Path) -> Path:
     return plot_capacity_curve(
-        report["_points"], report["max_reward"], report["capacity_bits"], report["env"], path
+        points, report["max_reward"], report["capacity_bits"], report["env"], path
     )
-
-
-def public(report: dict) -> dict:
-    """The report without its Python objects, ready for json.dumps."""
-    return {k: v for k, v in report.items() if not k.startswith("_")}
 
 
 def slug(name: str) -> str:
@@ -64,8 +60,8 @@ def run_capacity_study(mdp: TabularMDP, out_dir: str | Path, n_points: int, solv
     """Write ``<slug>.json`` and ``<slug>.png`` (the C(V) curve) under ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    report = capacity_report(mdp, curve=n_points, solver=solver)
+    report, points = capacity_report(mdp, curve=n_points, solver=solver)
     stem = slug(mdp.name)
-    plot_report(report, out / f"{stem}.png")
-    (out / f"{stem}.json").write_text(json.dumps(public(report), indent=1) + "\n")
+    plot_report(report, points, out / f"{stem}.png")
+    (out / f"{stem}.json").write_text(json.dumps(report, indent=1) + "\n")
     return report
