@@ -73,8 +73,3 @@ def test_train_py_reports_config_errors_in_one_line(tmp_path):
     ]
     proc = run("train.py", "+experiment=nope", f"hydra.run.dir={tmp_path}")
     assert proc.returncode != 0 and "Traceback" not in proc.stderr
-
-
-def test_evaluate_refuses_until_it_is_built():
-    proc = run("evaluate.py")
-    assert proc.returncode == 2 and proc.stderr.startswith("error: ")

@@ -1,0 +1,1 @@
+"""Evaluation with honest statistics: intervals, message counts, provenance."""

@@ -1,0 +1,172 @@
+"""Checkpoint evaluation: honest intervals, the report, refusals of bad input."""
+
+import json
+import os
+import pickle
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from act2comm.errors import Act2CommError
+from act2comm.evaluation.evaluate import run
+from act2comm.evaluation.stats import ber_interval, clopper_pearson, mean_interval
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_clopper_pearson():
+    lo, hi = clopper_pearson(0, 1000)
+    assert lo == 0 and hi == pytest.approx(1 - 0.025 ** (1 / 1000))
+    lo, hi = clopper_pearson(50, 1000)
+    assert lo < 0.05 < hi and hi - lo < 0.03
+    assert clopper_pearson(10, 10)[1] == 1.0
+
+
+def test_ber_interval_counts_messages_not_bits():
+    assert ber_interval(np.zeros(600, int), 12) == (0.0, 3 / 600)  # rule of three
+    clustered = np.zeros(1000, int)
+    clustered[:10] = 12  # 120 bit errors in 10 messages
+    spread = np.zeros(1000, int)
+    spread[:120] = 1  # 120 bit errors in 120 messages
+    wide = np.subtract(*ber_interval(clustered, 12)[::-1])
+    narrow = np.subtract(*ber_interval(spread, 12)[::-1])
+    assert wide > 2 * narrow  # clustered errors are worth fewer independent units
+    lo, hi = ber_interval(spread, 12)
+    assert lo < 120 / 12000 < hi
+
+
+def test_mean_interval():
+    lo, hi = mean_interval(np.random.default_rng(0).normal(1.0, 1.0, 400))
+    assert lo < 1.0 < hi and hi - lo < 0.3
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "train.py",
+            "env=lucky_wheel",
+            "iterations=2",
+            "val_every=2",
+            "data.batch_size=64",
+            "data.val_messages=64",
+            "data.val_batch_size=64",
+            "model.s_in=2",
+            "trainer.enable_progress_bar=false",
+            f"hydra.run.dir={out}",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    return out / "checkpoints" / "last.ckpt"
+
+
+def test_report_fields_and_reproducibility(checkpoint):
+    a = run(str(checkpoint), 3000, 1000, seed=1, mode="continuous", decoder="neural")
+    for key in (
+        "ber",
+        "ber_ci95",
+        "bler",
+        "bler_ci95",
+        "reward",
+        "reward_ci95",
+        "rate",
+        "k",
+        "n",
+        "capacity_bits_at_reward",
+        "rate_over_capacity",
+        "policy_mse",
+        "n_messages",
+        "n_bits",
+        "decoder",
+        "env",
+        "messages_per_second",
+        "scheme",
+        "lam",
+        "mu",
+        "feedback",
+        "target",
+        "min_reward",
+        "seed",
+        "git_sha",
+        "versions",
+        "checkpoint_sha256",
+        "config",
+    ):
+        assert key in a, key
+    assert a["n_messages"] == 3000 and a["n_bits"] == 36000 and a["k"] == 12 and a["n"] == 36
+    assert a["ber_ci95"][0] <= a["ber"] <= a["ber_ci95"][1]
+    assert a["bler_ci95"][0] <= a["bler"] <= a["bler_ci95"][1]
+    b = run(str(checkpoint), 3000, 1000, seed=1, mode="continuous", decoder="neural")
+    same = ("ber", "bler", "reward", "ber_ci95", "policy_mse")
+    assert all(a[k] == b[k] for k in same)
+    json.dumps(a)  # JSON-ready
+
+
+def test_evaluate_py_prints_the_table_and_writes_json(checkpoint, tmp_path):
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "evaluate.py",
+            f"ckpt_path={checkpoint}",
+            "n_messages=2000",
+            "batch_size=1000",
+            f"output={tmp_path / 'e.json'}",
+            f"hydra.run.dir={tmp_path}",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "BER" in proc.stdout and "C(V) at that reward" in proc.stdout
+    assert json.loads((tmp_path / "e.json").read_text())["n_messages"] == 2000
+
+
+class _Payload:
+    def __reduce__(self):
+        return (os.system, ("echo pwned > /tmp/act2comm_pwned",))
+
+
+def test_bad_inputs_are_refused(checkpoint, tmp_path):
+    truncated = tmp_path / "truncated.ckpt"
+    truncated.write_bytes(checkpoint.read_bytes()[:2000])
+    foreign = tmp_path / "foreign.ckpt"
+    torch.save({"weights": torch.zeros(3)}, foreign)
+    payload = tmp_path / "payload.ckpt"
+    payload.write_bytes(pickle.dumps(_Payload()))
+    cases = [
+        (tmp_path / "missing.ckpt", "no such checkpoint"),
+        (truncated, "cannot read"),
+        (foreign, "not an act2comm checkpoint"),
+        (payload, "refused by the safe loader"),
+    ]
+    for path, match in cases:
+        with pytest.raises(Act2CommError, match=match):
+            run(str(path), 100, 100, seed=0, mode="continuous", decoder="neural")
+    assert not Path("/tmp/act2comm_pwned").exists()
+    with pytest.raises(Act2CommError, match="n_messages"):
+        run(str(checkpoint), 0, 100, seed=0, mode="continuous", decoder="neural")
+    with pytest.raises(Act2CommError, match="decoder='ml'"):
+        run(str(checkpoint), 100, 100, seed=0, mode="continuous", decoder="ml")
+    proc = subprocess.run(
+        [sys.executable, "evaluate.py", f"ckpt_path={payload}", f"hydra.run.dir={tmp_path}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 2 and proc.stderr.startswith("error: ")
+    assert len(proc.stderr.strip().splitlines()) == 1
