@@ -1,5 +1,6 @@
-# CPU image of act2comm: the theory CLI now, checkpoint evaluation once it lands.
+# CPU image of act2comm for checkpoint evaluation and the theory CLI.
 #   docker build -t act2comm .
+#   docker run --rm -v "$PWD/checkpoints:/ckpt" act2comm python evaluate.py ckpt_path=/ckpt/...
 #   docker run --rm act2comm act2comm capacity --env erratic_robot --curve 20
 # The base is pinned by version; pin it by digest too where your registry allows.
 FROM python:3.11.7-slim-bookworm
