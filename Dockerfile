@@ -30,7 +30,7 @@ RUN mkdir act2comm && touch act2comm/__init__.py \
 COPY act2comm ./act2comm
 COPY conf ./conf
 COPY train.py evaluate.py ./
-RUN pip install --no-deps .
+RUN pip install --no-deps . && mkdir outputs && chown 1000 outputs
 
 USER 1000
 CMD ["act2comm", "--help"]
