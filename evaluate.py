@@ -1,26 +1,30 @@
-"""Evaluate a checkpoint: ``python evaluate.py ckpt_path=PATH`` (Hydra, conf/evaluate.yaml)."""
+"""Evaluate a checkpoint or a baseline scheme: ``python evaluate.py ckpt_path=PATH`` or
+``python evaluate.py scheme=random_code env=... code.k=...`` (Hydra, conf/evaluate.yaml)."""
 
 import json
 from pathlib import Path
 
 import hydra
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from act2comm.app import exit_on_error
-from act2comm.evaluation.evaluate import format_table, run
+from act2comm.errors import ConfigError
+from act2comm.evaluation.evaluate import format_table, run_checkpoint, run_random_code
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="evaluate")
 @exit_on_error
 def main(cfg: DictConfig) -> None:
-    report = run(
-        cfg.ckpt_path,
-        int(cfg.n_messages),
-        int(cfg.batch_size),
-        int(cfg.seed),
-        cfg.mode,
-        cfg.decoder,
-    )
+    common = (int(cfg.n_messages), int(cfg.batch_size), int(cfg.seed), cfg.mode)
+    if cfg.scheme == "random_code":
+        config = OmegaConf.to_container(cfg, resolve=True)
+        report = run_random_code({"env": config["env"], "code": config["code"]}, *common)
+    elif cfg.scheme == "act2comm":
+        if cfg.ckpt_path is None:
+            raise ConfigError("scheme=act2comm needs ckpt_path=PATH")
+        report = run_checkpoint(cfg.ckpt_path, *common, cfg.decoder)
+    else:
+        raise ConfigError(f"scheme must be act2comm or random_code, got {cfg.scheme!r}")
     print(format_table(report))
     out = Path(cfg.output)
     out.parent.mkdir(parents=True, exist_ok=True)

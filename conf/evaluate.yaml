@@ -1,9 +1,18 @@
-# Checkpoint evaluation: python evaluate.py ckpt_path=PATH [overrides]
-ckpt_path: ???
+# Evaluation: python evaluate.py ckpt_path=PATH [overrides]            (a trained checkpoint)
+#         or: python evaluate.py scheme=random_code env=catch_ball env.p=0 code.k=12 \
+#                 code.rate=1/3 code.target=capacity code.min_reward=1.5   (no checkpoint)
+# env and code are used by scheme=random_code; a checkpoint carries its own.
+defaults:
+  - env: lucky_wheel
+  - code: default
+  - _self_
+
+scheme: act2comm      # act2comm (needs ckpt_path) | random_code
+ckpt_path: null
 n_messages: 100000
 batch_size: 4096       # independent slots, each sending its messages back to back
 mode: continuous       # continuous | reset
-decoder: neural        # exact MAP decoders arrive with the rest of the evaluation issue
+decoder: neural        # for act2comm; exact MAP decoders arrive with the rest of the issue
 seed: 0
 output: ${hydra:runtime.output_dir}/evaluation.json
 

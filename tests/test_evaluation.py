@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from act2comm.errors import Act2CommError
-from act2comm.evaluation.evaluate import run
+from act2comm.evaluation.evaluate import run_checkpoint as run
 from act2comm.evaluation.stats import ber_interval, clopper_pearson, mean_interval
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -170,3 +170,33 @@ def test_bad_inputs_are_refused(checkpoint, tmp_path):
     )
     assert proc.returncode == 2 and proc.stderr.startswith("error: ")
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_random_code_map_decoder_is_exact_and_meets_the_reward():
+    from act2comm.baselines.random_code import RandomCode
+    from act2comm.coder.spec import CodeSpec
+    from act2comm.envs import make_env
+    from act2comm.evaluation.evaluate import evaluate
+    from act2comm.theory import capacity
+
+    mdp = make_env("erratic_robot")
+    spec = CodeSpec.create(6, 3, "1/5")
+    code = RandomCode(mdp, spec, capacity(mdp, 0.45).policy, seed=3)
+    gen = torch.Generator().manual_seed(0)
+    bits = torch.randint(0, 2, (5, 6), generator=gen)
+    states, actions, U, _ = code.send(bits, torch.zeros(5, dtype=torch.long), gen)
+    ll = code.log_likelihood(states)
+    for b in range(5):  # brute force: the product of T along the path, for every codeword
+        for m in (0, 17, 63):
+            p = np.prod(
+                [
+                    mdp.T[states[b, t], code.codebook[m, states[b, t], t], states[b, t + 1]]
+                    for t in range(spec.n)
+                ]
+            )
+            assert np.log(p) == pytest.approx(ll[b, m].item()) if p > 0 else ll[b, m] == -np.inf
+        sent = int((bits[b] * code.weights).sum())
+        assert ll[b, sent] > -np.inf and torch.equal(U[b], code.codebook[sent])
+    report = evaluate(code, 4000, 1000, seed=1)
+    assert abs(report["reward"] - 0.45) < 0.05  # pi*_V keeps the reward at V
+    assert report["ber_ci95"][1] < 0.05

@@ -22,8 +22,12 @@ from pathlib import Path
 import torch
 
 import act2comm
+from act2comm.baselines.random_code import RandomCode
 from act2comm.coder.quantizer import hard_frequencies
+from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import labels_to_bits, message_blocks, transmit
+from act2comm.coder.target import target_policy
+from act2comm.envs import env_from_config
 from act2comm.errors import Act2CommError, ConfigError
 from act2comm.evaluation.stats import ber_interval, clopper_pearson, mean_interval
 from act2comm.theory import capacity, solve_optimum
@@ -56,16 +60,32 @@ def load_checkpoint(path: str | Path) -> tuple[Act2CommModule, dict]:
     return module.eval(), ckpt
 
 
+class NeuralScheme:
+    """A trained Act2Comm coder: encoder + quantizer to send, the neural decoder to decode."""
+
+    def __init__(self, module: Act2CommModule):
+        self.module, self.spec, self.mdp = module, module.spec, module.mdp
+        self.channel, self.target = module.channel, module.target.numpy()
+
+    def send(self, bits: torch.Tensor, slots: torch.Tensor, gen: torch.Generator):
+        m = self.module
+        sent = transmit(m.encoder, m.channel, message_blocks(bits, self.spec), slots, gen)
+        decoded = labels_to_bits(m.decoder(sent.states).argmax(-1), self.spec)
+        return sent.states, sent.actions, sent.U, decoded
+
+
 @torch.no_grad()
-def evaluate(
-    module: Act2CommModule, n_messages: int, batch_size: int, seed: int, mode: str = "continuous"
-) -> dict:
-    """Send ``n_messages`` (rounded up to whole batches) and measure."""
+def evaluate(scheme, n_messages: int, batch_size: int, seed: int, mode: str = "continuous") -> dict:
+    """Send ``n_messages`` (rounded up to whole batches) with a scheme and measure.
+
+    A scheme has ``spec``, ``mdp``, ``channel``, ``target`` (pi) and ``send(bits, slots,
+    gen) -> (states, actions, codewords, decoded bits)``.
+    """
     if n_messages <= 0 or batch_size <= 0:
         raise ConfigError("n_messages and batch_size must be > 0")
     if mode not in MODES:
         raise ConfigError(f"mode must be one of {MODES}, got {mode!r}")
-    spec, mdp = module.spec, module.mdp
+    spec, mdp = scheme.spec, scheme.mdp
     batch = min(batch_size, n_messages)
     rounds = math.ceil(n_messages / batch)
     gen = torch.Generator().manual_seed(seed)
@@ -74,13 +94,12 @@ def evaluate(
     t0 = time.perf_counter()
     for _ in range(rounds):
         bits = torch.randint(0, 2, (batch, spec.k), generator=gen)
-        sent = transmit(module.encoder, module.channel, message_blocks(bits, spec), slots, gen)
-        decoded = labels_to_bits(module.decoder(sent.states).argmax(-1), spec)
+        states, actions, U, decoded = scheme.send(bits, slots, gen)
         errors.append((decoded != bits).sum(1))
-        slot_reward += module.channel.rewards(sent.states, sent.actions).mean(1)
-        freq += hard_frequencies(sent.U, mdp.n_actions).sum(0)
+        slot_reward += scheme.channel.rewards(states, actions).mean(1)
+        freq += hard_frequencies(U, mdp.n_actions).sum(0)
         if mode == "continuous":
-            slots = sent.states[:, -1]
+            slots = states[:, -1]
     seconds = time.perf_counter() - t0
     e = torch.cat(errors).numpy()
     N = len(e)
@@ -103,7 +122,7 @@ def evaluate(
         "n": spec.n,
         "capacity_bits_at_reward": cap,
         "rate_over_capacity": rate / cap if cap > 0 else None,  # None: C(V) = 0
-        "policy_mse": float(((f_U - module.target.numpy()) ** 2).mean()),
+        "policy_mse": float(((f_U - scheme.target) ** 2).mean()),
         "n_messages": N,
         "n_bits": N * spec.k,
         "messages_per_second": N / seconds,
@@ -111,39 +130,67 @@ def evaluate(
     }
 
 
-def provenance(path: Path, module: Act2CommModule) -> dict:
-    config = module.hparams.config
-    model, code = config["model"], config["code"]
+def _versions() -> dict:
     return {
-        "scheme": "act2comm",
-        "env": module.mdp.name,
-        "lam": model["lam"],
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "lightning": _version("lightning"),
+        "act2comm": act2comm.__version__,
+    }
+
+
+def _point(config: dict, scheme: str) -> dict:
+    """What defines the evaluated point, and where the numbers come from."""
+    code, model = config["code"], config.get("model", {})
+    return {
+        "scheme": scheme,
+        "lam": model.get("lam"),
         "mu": code["mu"],
-        "feedback": model["feedback"],
+        "feedback": model.get("feedback"),
         "target": code["target"],
         "min_reward": code.get("min_reward"),
         "git_sha": _git_sha(),
-        "versions": {
-            "python": platform.python_version(),
-            "torch": torch.__version__,
-            "lightning": _version("lightning"),
-            "act2comm": act2comm.__version__,
-        },
-        "checkpoint_sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+        "versions": _versions(),
         "config": config,
     }
 
 
-def run(
+def run_checkpoint(
     ckpt_path: str, n_messages: int, batch_size: int, seed: int, mode: str, decoder: str
 ) -> dict:
+    """Evaluate a trained Act2Comm checkpoint."""
     if decoder not in DECODERS:
         raise ConfigError(
             f"decoder={decoder!r}: only {', '.join(DECODERS)} decoding is built so far"
         )
     module, _ = load_checkpoint(ckpt_path)
-    report = evaluate(module, n_messages, batch_size, seed, mode)
-    return {**report, "decoder": decoder, "seed": seed, **provenance(Path(ckpt_path), module)}
+    report = evaluate(NeuralScheme(module), n_messages, batch_size, seed, mode)
+    digest = hashlib.sha256(Path(ckpt_path).read_bytes()).hexdigest()
+    return {
+        **report,
+        "decoder": decoder,
+        "seed": seed,
+        "env": module.mdp.name,
+        "checkpoint_sha256": digest,
+        **_point(module.hparams.config, "act2comm"),
+    }
+
+
+def run_random_code(config: dict, n_messages: int, batch_size: int, seed: int, mode: str) -> dict:
+    """Evaluate the random-coding baseline on the ``env`` and ``code`` of a config."""
+    mdp = env_from_config(config["env"])
+    code = config["code"]
+    spec = CodeSpec.create(code["k"], code["mu"], code["rate"])
+    policy = target_policy(mdp, code["target"], code.get("min_reward"))
+    report = evaluate(RandomCode(mdp, spec, policy, seed), n_messages, batch_size, seed, mode)
+    return {
+        **report,
+        "decoder": "ml",
+        "seed": seed,
+        "env": mdp.name,
+        "checkpoint_sha256": None,
+        **_point(config, "random_code"),
+    }
 
 
 def _git_sha() -> str | None:

@@ -1,0 +1,1 @@
+"""Classical schemes the learned coders are judged against."""
