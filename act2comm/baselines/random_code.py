@@ -38,10 +38,11 @@ class RandomCode:
     def log_likelihood(self, states: torch.Tensor) -> torch.Tensor:
         """log P(s_1 .. s_n | s_0, U_m) for every codeword m: (B, n + 1) -> (B, M)."""
         total = torch.zeros(states.shape[0], self.codebook.shape[0], dtype=torch.float64)
+        rows = torch.arange(self.mdp.n_states)[:, None]
         for t in range(self.spec.n):
-            s, s_next = states[:, t], states[:, t + 1]
-            x = self.codebook[:, s, t].T  # (B, M): the action each codeword plays here
-            total += self.log_T[s[:, None], x, s_next[:, None]]
+            # L[s, s', m] = log T(s' | s, U_m[s, t]): one table per step, then a row per message
+            L = self.log_T[rows, self.codebook[:, :, t].T].permute(0, 2, 1)
+            total += L[states[:, t], states[:, t + 1]]
         return total
 
     def send(self, bits: torch.Tensor, slots: torch.Tensor, gen: torch.Generator):
