@@ -49,3 +49,21 @@ def value_iteration_gain(mdp: TabularMDP, tol: float = 1e-11, max_iter: int = 20
             return float(0.5 * (diff.max() + diff.min()))
         h = new - new[0]
     raise RuntimeError("relative value iteration did not converge")
+
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
+
+
+def run_python(*args: str, timeout: float = 600):
+    """Run ``python ARGS`` in the repository root, as a user would, capturing its output."""
+    import subprocess
+    import sys
+
+    return subprocess.run(
+        [sys.executable, *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=timeout,
+    )

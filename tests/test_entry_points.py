@@ -1,12 +1,11 @@
 """The entry points, run as a user runs them: config errors, the capacity study."""
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_python
 from hydra import compose, initialize_config_dir
 
 from act2comm.errors import ConfigError
@@ -16,10 +15,7 @@ from act2comm.training.run import build, plain_config
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, *args], cwd=ROOT, capture_output=True, text=True, check=False
-    )
+run = run_python
 
 
 def config(*overrides: str) -> dict:

@@ -3,19 +3,16 @@
 import json
 import os
 import pickle
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+from conftest import run_python
 
 from act2comm.errors import Act2CommError
 from act2comm.evaluation.evaluate import run_checkpoint as run
 from act2comm.evaluation.stats import ber_interval, clopper_pearson, mean_interval
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_clopper_pearson():
@@ -47,25 +44,17 @@ def test_mean_interval():
 @pytest.fixture(scope="module")
 def checkpoint(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "train.py",
-            "env=lucky_wheel",
-            "iterations=2",
-            "val_every=2",
-            "data.batch_size=64",
-            "data.val_messages=64",
-            "data.val_batch_size=64",
-            "model.s_in=2",
-            "trainer.enable_progress_bar=false",
-            f"hydra.run.dir={out}",
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        check=False,
-        timeout=300,
+    proc = run_python(
+        "train.py",
+        "env=lucky_wheel",
+        "iterations=2",
+        "val_every=2",
+        "data.batch_size=64",
+        "data.val_messages=64",
+        "data.val_batch_size=64",
+        "model.s_in=2",
+        "trainer.enable_progress_bar=false",
+        f"hydra.run.dir={out}",
     )
     assert proc.returncode == 0, proc.stderr
     return out / "checkpoints" / "last.ckpt"
@@ -114,21 +103,13 @@ def test_report_fields_and_reproducibility(checkpoint):
 
 
 def test_evaluate_py_prints_the_table_and_writes_json(checkpoint, tmp_path):
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "evaluate.py",
-            f"ckpt_path={checkpoint}",
-            "n_messages=2000",
-            "batch_size=1000",
-            f"output={tmp_path / 'e.json'}",
-            f"hydra.run.dir={tmp_path}",
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        check=False,
-        timeout=300,
+    proc = run_python(
+        "evaluate.py",
+        f"ckpt_path={checkpoint}",
+        "n_messages=2000",
+        "batch_size=1000",
+        f"output={tmp_path / 'e.json'}",
+        f"hydra.run.dir={tmp_path}",
     )
     assert proc.returncode == 0, proc.stderr
     assert "BER" in proc.stdout and "C(V) at that reward" in proc.stdout
@@ -161,13 +142,7 @@ def test_bad_inputs_are_refused(checkpoint, tmp_path):
         run(str(checkpoint), 0, 100, seed=0, mode="continuous", decoder="neural")
     with pytest.raises(Act2CommError, match="decoder='ml'"):
         run(str(checkpoint), 100, 100, seed=0, mode="continuous", decoder="ml")
-    proc = subprocess.run(
-        [sys.executable, "evaluate.py", f"ckpt_path={payload}", f"hydra.run.dir={tmp_path}"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        check=False,
-    )
+    proc = run_python("evaluate.py", f"ckpt_path={payload}", f"hydra.run.dir={tmp_path}")
     assert proc.returncode == 2 and proc.stderr.startswith("error: ")
     assert len(proc.stderr.strip().splitlines()) == 1
 
