@@ -18,11 +18,12 @@ def main(cfg: DictConfig) -> None:
     common = (int(cfg.n_messages), int(cfg.batch_size), int(cfg.seed), cfg.mode)
     if cfg.scheme == "random_code":
         config = OmegaConf.to_container(cfg, resolve=True)
-        report = run_random_code({"env": config["env"], "code": config["code"]}, *common)
+        code = {"env": config["env"], "code": config["code"]}
+        report = run_random_code(code, *common, cfg.decoder or "ml")
     elif cfg.scheme == "act2comm":
         if cfg.ckpt_path is None:
             raise ConfigError("scheme=act2comm needs ckpt_path=PATH")
-        report = run_checkpoint(cfg.ckpt_path, *common, cfg.decoder)
+        report = run_checkpoint(cfg.ckpt_path, *common, cfg.decoder or "neural")
     else:
         raise ConfigError(f"scheme must be act2comm or random_code, got {cfg.scheme!r}")
     print(format_table(report))

@@ -12,7 +12,7 @@ ckpt_path: null
 n_messages: 100000
 batch_size: 4096       # independent slots, each sending its messages back to back
 mode: continuous       # continuous | reset
-decoder: neural        # for act2comm; exact MAP decoders arrive with the rest of the issue
+decoder: null          # neural | ml | ml_bitwise; null: neural for act2comm, ml for random_code
 seed: 0
 output: ${hydra:runtime.output_dir}/evaluation.json
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from conftest import run_python
+from conftest import run_python, tiny_checkpoint
 
 from act2comm.errors import Act2CommError
 from act2comm.evaluation.evaluate import run_checkpoint as run
@@ -43,21 +43,7 @@ def test_mean_interval():
 
 @pytest.fixture(scope="module")
 def checkpoint(tmp_path_factory):
-    out = tmp_path_factory.mktemp("run")
-    proc = run_python(
-        "train.py",
-        "env=lucky_wheel",
-        "iterations=2",
-        "val_every=2",
-        "data.batch_size=64",
-        "data.val_messages=64",
-        "data.val_batch_size=64",
-        "model.s_in=2",
-        "trainer.enable_progress_bar=false",
-        f"hydra.run.dir={out}",
-    )
-    assert proc.returncode == 0, proc.stderr
-    return out / "checkpoints" / "last.ckpt"
+    return tiny_checkpoint(tmp_path_factory.mktemp("run"))
 
 
 def test_report_fields_and_reproducibility(checkpoint):
@@ -140,8 +126,10 @@ def test_bad_inputs_are_refused(checkpoint, tmp_path):
     assert not Path("/tmp/act2comm_pwned").exists()
     with pytest.raises(Act2CommError, match="n_messages"):
         run(str(checkpoint), 0, 100, seed=0, mode="continuous", decoder="neural")
-    with pytest.raises(Act2CommError, match="decoder='ml'"):
+    with pytest.raises(Act2CommError, match="feedback code"):
         run(str(checkpoint), 100, 100, seed=0, mode="continuous", decoder="ml")
+    with pytest.raises(Act2CommError, match="decoder must be one of"):
+        run(str(checkpoint), 100, 100, seed=0, mode="continuous", decoder="magic")
     proc = run_python("evaluate.py", f"ckpt_path={payload}", f"hydra.run.dir={tmp_path}")
     assert proc.returncode == 2 and proc.stderr.startswith("error: ")
     assert len(proc.stderr.strip().splitlines()) == 1
@@ -160,6 +148,7 @@ def test_random_code_map_decoder_is_exact_and_meets_the_reward():
     gen = torch.Generator().manual_seed(0)
     bits = torch.randint(0, 2, (5, 6), generator=gen)
     states, actions, U, _ = code.send(bits, torch.zeros(5, dtype=torch.long), gen)
+    assert torch.equal(code.decoder.decode(states), bits)  # noiseless enough at R = 1/5
     ll = code.log_likelihood(states)
     for b in range(5):  # brute force: the product of T along the path, for every codeword
         for m in (0, 17, 63):
@@ -175,3 +164,25 @@ def test_random_code_map_decoder_is_exact_and_meets_the_reward():
     report = evaluate(code, 4000, 1000, seed=1)
     assert abs(report["reward"] - 0.45) < 0.05  # pi*_V keeps the reward at V
     assert report["ber_ci95"][1] < 0.05
+
+
+def test_map_decoding_of_a_markov_code_beats_its_neural_decoder(tmp_path):
+    ckpt = str(tiny_checkpoint(tmp_path / "markov", "model.feedback=false"))
+    reports = {
+        d: run(ckpt, 2000, 1000, seed=4, mode="continuous", decoder=d)
+        for d in ("neural", "ml", "ml_bitwise")
+    }
+    assert reports["ml"]["reward"] == reports["neural"]["reward"]  # the same messages and noise
+    assert reports["ml"]["bler_ci95"][1] <= reports["neural"]["bler_ci95"][1]
+    assert reports["ml_bitwise"]["ber"] <= reports["neural"]["ber"]
+
+
+def test_map_refuses_long_messages():
+    from act2comm.evaluation.evaluate import run_random_code
+
+    config = {
+        "env": {"name": "lucky_wheel", "p": 0.2},
+        "code": {"k": 18, "mu": 3, "rate": "1/3", "target": "optimal", "min_reward": None},
+    }
+    with pytest.raises(Act2CommError, match="k = 18 > 16"):
+        run_random_code(config, 100, 100, seed=0, mode="continuous")

@@ -23,17 +23,19 @@ import torch
 
 import act2comm
 from act2comm.baselines.random_code import RandomCode
-from act2comm.coder.quantizer import hard_frequencies
+from act2comm.coder.encoder import belief_map
+from act2comm.coder.quantizer import hard_frequencies, quantize
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import labels_to_bits, message_blocks, transmit
 from act2comm.coder.target import target_policy
 from act2comm.envs import env_from_config
 from act2comm.errors import Act2CommError, ConfigError
+from act2comm.evaluation.map_decoder import MAX_K, CodebookDecoder
 from act2comm.evaluation.stats import ber_interval, clopper_pearson, mean_interval
 from act2comm.theory import capacity, solve_optimum
 from act2comm.training.module import Act2CommModule
 
-DECODERS = ("neural",)
+DECODERS = ("neural", "ml", "ml_bitwise")
 MODES = ("continuous", "reset")
 
 
@@ -61,16 +63,43 @@ def load_checkpoint(path: str | Path) -> tuple[Act2CommModule, dict]:
 
 
 class NeuralScheme:
-    """A trained Act2Comm coder: encoder + quantizer to send, the neural decoder to decode."""
+    """A trained Act2Comm coder: encoder + quantizer to send; its neural decoder, or exact
+    MAP over its codebook (``ml``: block, ``ml_bitwise``: bitwise) to decode."""
 
-    def __init__(self, module: Act2CommModule):
+    def __init__(self, module: Act2CommModule, decoder: str = "neural", seed: int = 0):
+        if decoder not in DECODERS:
+            raise ConfigError(f"decoder must be one of {DECODERS}, got {decoder!r}")
         self.module, self.spec, self.mdp = module, module.spec, module.mdp
         self.channel, self.target = module.channel, module.target.numpy()
+        self.decoder, self.map = decoder, None
+        if decoder != "neural":
+            self.map = CodebookDecoder(self.mdp, self._codebook(), self.spec.k, seed)
+
+    @torch.no_grad()
+    def _codebook(self) -> torch.Tensor:
+        """U_m for all 2^k messages; only a Markov code has one (SPEC 2: a feedback code's
+        codeword depends on the states, which needs the prefix-tree decoder)."""
+        if self.module.encoder.feedback:
+            raise ConfigError(
+                "exact MAP decoding of a feedback code (the prefix-tree decoder) is not built "
+                "yet; it works for Markov codes (model.feedback=false)"
+            )
+        if self.spec.k > MAX_K:
+            raise ConfigError(f"exact MAP decoding needs k <= {MAX_K}, got k = {self.spec.k}")
+        bits = (
+            torch.arange(2**self.spec.k)[:, None] // 2 ** torch.arange(self.spec.k - 1, -1, -1)
+        ) % 2
+        enc = self.module.encoder
+        z = enc.beliefs(message_blocks(bits, self.spec), None, list(range(self.spec.rounds)))
+        return quantize(belief_map(z), self.mdp.n_actions)
 
     def send(self, bits: torch.Tensor, slots: torch.Tensor, gen: torch.Generator):
         m = self.module
         sent = transmit(m.encoder, m.channel, message_blocks(bits, self.spec), slots, gen)
-        decoded = labels_to_bits(m.decoder(sent.states).argmax(-1), self.spec)
+        if self.map is None:
+            decoded = labels_to_bits(m.decoder(sent.states).argmax(-1), self.spec)
+        else:
+            decoded = self.map.decode(sent.states, bitwise=self.decoder == "ml_bitwise")
         return sent.states, sent.actions, sent.U, decoded
 
 
@@ -159,12 +188,8 @@ def run_checkpoint(
     ckpt_path: str, n_messages: int, batch_size: int, seed: int, mode: str, decoder: str
 ) -> dict:
     """Evaluate a trained Act2Comm checkpoint."""
-    if decoder not in DECODERS:
-        raise ConfigError(
-            f"decoder={decoder!r}: only {', '.join(DECODERS)} decoding is built so far"
-        )
     module, _ = load_checkpoint(ckpt_path)
-    report = evaluate(NeuralScheme(module), n_messages, batch_size, seed, mode)
+    report = evaluate(NeuralScheme(module, decoder, seed), n_messages, batch_size, seed, mode)
     digest = hashlib.sha256(Path(ckpt_path).read_bytes()).hexdigest()
     return {
         **report,
@@ -176,8 +201,13 @@ def run_checkpoint(
     }
 
 
-def run_random_code(config: dict, n_messages: int, batch_size: int, seed: int, mode: str) -> dict:
-    """Evaluate the random-coding baseline on the ``env`` and ``code`` of a config."""
+def run_random_code(
+    config: dict, n_messages: int, batch_size: int, seed: int, mode: str, decoder: str = "ml"
+) -> dict:
+    """Evaluate the random-coding baseline on the ``env`` and ``code`` of a config, decoded by
+    block (``ml``) or bitwise (``ml_bitwise``) MAP."""
+    if decoder not in ("ml", "ml_bitwise"):
+        raise ConfigError(f"scheme=random_code decodes with ml or ml_bitwise, got {decoder!r}")
     mdp = env_from_config(config["env"])
     code = config["code"]
     spec = CodeSpec.create(code["k"], code["mu"], code["rate"])
