@@ -9,6 +9,9 @@ Markov Decision Processes" (ICLR 2025). Where each part of the paper lives:
 * ``act2comm.channel`` -- the extended action-state (EAS) channel, batched in torch (Sec. 5)
 * ``act2comm.coder``   -- encoder, quantizer, decoder, critic, f_hat (Sec. 5, App. D-E)
 * ``act2comm.training`` -- Algorithm 1 as a LightningModule, the data, Lookahead, metrics
+* ``act2comm.evaluation`` -- checkpoint evaluation, intervals, exact MAP decoding
+* ``act2comm.baselines`` -- the random-coding baseline
+* ``act2comm.plugin``  -- Transmitter and Receiver, step by step
 * ``act2comm.cli``     -- ``act2comm capacity`` and ``act2comm study``
 """
 
@@ -18,9 +21,21 @@ from act2comm.theory import capacity, capacity_curve, solve_optimum
 
 __version__ = "0.1.0"
 
+
+def __getattr__(name: str):
+    """``Transmitter`` and ``Receiver`` (the plug-in API) load torch only when asked for."""
+    if name in ("Transmitter", "Receiver"):
+        from act2comm import plugin
+
+        return getattr(plugin, name)
+    raise AttributeError(f"module 'act2comm' has no attribute {name!r}")
+
+
 __all__ = [
     "MDPError",
+    "Receiver",
     "TabularMDP",
+    "Transmitter",
     "capacity",
     "capacity_curve",
     "env_names",

@@ -186,3 +186,34 @@ def test_map_refuses_long_messages():
     }
     with pytest.raises(Act2CommError, match="k = 18 > 16"):
         run_random_code(config, 100, 100, seed=0, mode="continuous")
+
+
+def test_plugin_step_by_step_agrees_with_the_batched_coder(checkpoint):
+    from act2comm.coder.system import labels_to_bits, message_blocks, transmit
+    from act2comm.evaluation.evaluate import load_checkpoint
+    from act2comm.plugin import Receiver, Transmitter
+
+    module, _ = load_checkpoint(checkpoint)
+    gen = torch.Generator().manual_seed(5)
+    bits = torch.randint(0, 2, (8, 12), generator=gen)
+    sent = transmit(
+        module.encoder,
+        module.channel,
+        message_blocks(bits, module.spec),
+        torch.zeros(8, dtype=torch.long),
+        gen,
+    )
+    batched = labels_to_bits(module.decoder(sent.states).argmax(-1), module.spec)
+    tx, rx = Transmitter(module), Receiver(module)
+    for b in range(8):
+        states = sent.states[b].tolist()
+        tx.start(bits[b], states[0])
+        rx.start(states[0])
+        for t in range(tx.n):  # the environment answers with the states the batch saw
+            assert tx.act(states[t]) == sent.actions[b, t].item()
+            rx.observe(states[t + 1])
+        assert rx.decode() == batched[b].tolist()
+    with pytest.raises(Act2CommError, match="message is sent"):
+        tx.act(0)
+    with pytest.raises(Act2CommError, match="12 bits"):
+        tx.start([0, 1], 0)
