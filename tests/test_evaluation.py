@@ -217,3 +217,24 @@ def test_plugin_step_by_step_agrees_with_the_batched_coder(checkpoint):
         tx.act(0)
     with pytest.raises(Act2CommError, match="12 bits"):
         tx.start([0, 1], 0)
+
+
+def test_plots_from_a_folder_of_evaluations(tmp_path, capsys):
+    from act2comm.evaluation.evaluate import run_random_code
+    from act2comm.plots import main
+
+    config = {
+        "env": {"name": "catch_ball", "p": 0.0, "reward": 5.0},
+        "code": {"k": 6, "mu": 3, "rate": "1/5", "target": "capacity", "min_reward": 1.5},
+    }
+    for seed in (0, 1):
+        report = run_random_code(config, 500, 500, seed=seed, mode="continuous")
+        (tmp_path / f"e{seed}.json").write_text(json.dumps(report))
+    (tmp_path / "other.json").write_text('{"not": "a report"}')
+    assert main([str(tmp_path)]) == 0
+    assert (tmp_path / "catch_ball_p0_tradeoff.png").stat().st_size > 20_000
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(SystemExit) as exit_:
+        main([str(empty)])
+    assert exit_.value.code == 2 and capsys.readouterr().err.startswith("error: no evaluation")
