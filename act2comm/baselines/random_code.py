@@ -13,8 +13,7 @@ import torch
 
 from act2comm.channel import EASChannel
 from act2comm.coder.spec import CodeSpec
-from act2comm.errors import ConfigError
-from act2comm.evaluation.map_decoder import MAX_K, CodebookDecoder
+from act2comm.evaluation.map_decoder import CodebookDecoder, check_enumerable
 from act2comm.mdp import TabularMDP
 
 
@@ -24,10 +23,7 @@ class RandomCode:
     def __init__(
         self, mdp: TabularMDP, spec: CodeSpec, policy: np.ndarray, seed: int, bitwise: bool = False
     ):
-        if spec.k > MAX_K:  # before drawing 2^k codewords
-            raise ConfigError(
-                f"exact MAP decoding enumerates 2^k codewords: k = {spec.k} > {MAX_K}"
-            )
+        check_enumerable(spec.k)  # before drawing 2^k codewords
         self.mdp, self.spec, self.channel, self.bitwise = mdp, spec, EASChannel(mdp), bitwise
         self.target = np.asarray(policy, dtype=float)
         gen = torch.Generator().manual_seed(seed)

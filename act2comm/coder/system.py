@@ -19,16 +19,19 @@ def message_blocks(bits: torch.Tensor, spec: CodeSpec) -> torch.Tensor:
     return 2.0 * bits.reshape(-1, spec.rounds, spec.mu).float() - 1.0
 
 
+def bit_weights(n_bits: int) -> torch.Tensor:
+    """2^(n-1) ... 1: the place values of n bits, most significant first."""
+    return 2 ** torch.arange(n_bits - 1, -1, -1)
+
+
 def block_labels(bits: torch.Tensor, spec: CodeSpec) -> torch.Tensor:
     """Each block's value in 0 .. 2^mu - 1 (most significant bit first): (N, l)."""
-    weights = 2 ** torch.arange(spec.mu - 1, -1, -1)
-    return (bits.reshape(-1, spec.rounds, spec.mu) * weights).sum(-1)
+    return (bits.reshape(-1, spec.rounds, spec.mu) * bit_weights(spec.mu)).sum(-1)
 
 
 def labels_to_bits(labels: torch.Tensor, spec: CodeSpec) -> torch.Tensor:
     """Inverse of :func:`block_labels`: (N, l) -> bits (N, k)."""
-    weights = 2 ** torch.arange(spec.mu - 1, -1, -1)
-    return ((labels[..., None] // weights) % 2).reshape(labels.shape[0], -1)
+    return ((labels[..., None] // bit_weights(spec.mu)) % 2).reshape(labels.shape[0], -1)
 
 
 @dataclass

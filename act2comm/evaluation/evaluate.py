@@ -30,7 +30,7 @@ from act2comm.coder.system import labels_to_bits, message_blocks, transmit
 from act2comm.coder.target import target_policy
 from act2comm.envs import env_from_config
 from act2comm.errors import Act2CommError, ConfigError
-from act2comm.evaluation.map_decoder import MAX_K, CodebookDecoder
+from act2comm.evaluation.map_decoder import CodebookDecoder, all_messages
 from act2comm.evaluation.stats import ber_interval, clopper_pearson, mean_interval
 from act2comm.theory import capacity, solve_optimum
 from act2comm.training.module import Act2CommModule
@@ -84,11 +84,7 @@ class NeuralScheme:
                 "exact MAP decoding of a feedback code (the prefix-tree decoder) is not built "
                 "yet; it works for Markov codes (model.feedback=false)"
             )
-        if self.spec.k > MAX_K:
-            raise ConfigError(f"exact MAP decoding needs k <= {MAX_K}, got k = {self.spec.k}")
-        bits = (
-            torch.arange(2**self.spec.k)[:, None] // 2 ** torch.arange(self.spec.k - 1, -1, -1)
-        ) % 2
+        bits = all_messages(self.spec.k)  # refuses k > 16
         enc = self.module.encoder
         z = enc.beliefs(message_blocks(bits, self.spec), None, list(range(self.spec.rounds)))
         return quantize(belief_map(z), self.mdp.n_actions)

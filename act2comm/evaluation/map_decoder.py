@@ -7,24 +7,35 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from act2comm.coder.system import bit_weights
 from act2comm.errors import ConfigError
 from act2comm.mdp import TabularMDP
 
 MAX_K = 16
 
 
+def check_enumerable(k: int) -> None:
+    """Exact MAP enumerates all 2^k messages: refuse k > MAX_K before any work."""
+    if k > MAX_K:
+        raise ConfigError(f"exact MAP decoding enumerates 2^k codewords: k = {k} > {MAX_K}")
+
+
+def all_messages(k: int) -> torch.Tensor:
+    """The bits of every message m = 0 .. 2^k - 1 (most significant bit first): (2^k, k)."""
+    check_enumerable(k)
+    return (torch.arange(2**k)[:, None] // bit_weights(k)) % 2
+
+
 class CodebookDecoder:
     """Scores received state sequences against all 2^k codewords ``codebook`` (M, S, n)."""
 
     def __init__(self, mdp: TabularMDP, codebook: torch.Tensor, k: int, seed: int = 0):
-        if k > MAX_K:
-            raise ConfigError(f"exact MAP decoding enumerates 2^k codewords: k = {k} > {MAX_K}")
+        self.message_bits = all_messages(k)  # (M, k)
         self.codebook, self.k = codebook, k
         with np.errstate(divide="ignore"):
             self.log_T = torch.tensor(np.log(mdp.T), dtype=torch.float64)  # -inf where 0
         self.rows = torch.arange(mdp.n_states)[:, None]
-        self.weights = 2 ** torch.arange(k - 1, -1, -1)
-        self.message_bits = (torch.arange(2**k)[:, None] // self.weights) % 2  # (M, k)
+        self.weights = bit_weights(k)
         # ties are broken with a generator of its own, so MAP and neural decoding of the same
         # checkpoint and seed see the same messages and channel noise
         self.gen = torch.Generator().manual_seed(seed)
