@@ -6,11 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import run_python
-from hydra import compose, initialize_config_dir
 
 from act2comm.errors import ConfigError
 from act2comm.mdp import MDPError
-from act2comm.training.run import build, plain_config
+from act2comm.training.run import build, compose_config
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -18,9 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 run = run_python
 
 
-def config(*overrides: str) -> dict:
-    with initialize_config_dir(version_base="1.3", config_dir=str(ROOT / "conf")):
-        return plain_config(compose("train", overrides=list(overrides)))
+config = compose_config
 
 
 def test_study_writes_every_environment(tmp_path):

@@ -103,13 +103,11 @@ def test_a_nonfinite_loss_stops_the_run_after_saving(tmp_path):
     from types import SimpleNamespace
 
     import pytest
-    from hydra import compose, initialize_config_dir
 
     from act2comm.errors import Act2CommError
-    from act2comm.training.run import build, plain_config
+    from act2comm.training.run import build, compose_config
 
-    with initialize_config_dir(version_base="1.3", config_dir=str(ROOT / "conf")):
-        module, _ = build(plain_config(compose("train")))
+    module, _ = build(compose_config())
     saved = []
     module._trainer = SimpleNamespace(default_root_dir=str(tmp_path), save_checkpoint=saved.append)
     with pytest.raises(Act2CommError, match="encoder loss is nan at iteration 0"):

@@ -16,10 +16,9 @@ import time
 
 import lightning as L
 import torch
-from hydra import compose, initialize_config_dir
 from torch.utils.flop_counter import FlopCounterMode
 
-from act2comm.training.run import build, plain_config
+from act2comm.training.run import build, compose_config
 
 EXPERIMENTS = ("wheel", "robot_p02")
 
@@ -30,17 +29,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--iterations", type=int, default=5)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--output", default="results/bench/train.json")
-
-
-def _config(experiment: str, batch_size: int) -> dict:
-    from pathlib import Path
-
-    conf = Path(__file__).resolve().parents[2] / "conf"
-    with initialize_config_dir(version_base="1.3", config_dir=str(conf)):
-        cfg = compose(
-            "train", overrides=[f"+experiment={experiment}", f"data.batch_size={batch_size}"]
-        )
-    return plain_config(cfg)
 
 
 def _fit(module, data, iterations: int) -> float:
@@ -76,7 +64,7 @@ def run(args) -> dict:
     rows = []
     for experiment in args.experiments:
         for batch in args.batch_sizes:
-            config = _config(experiment, batch)
+            config = compose_config(f"+experiment={experiment}", f"data.batch_size={batch}")
             module, data = build(config)
             with FlopCounterMode(display=False) as counter:
                 _fit(module, data, 1)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import lightning as L
+from hydra import compose, initialize_config_dir
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.loggers import TensorBoardLogger
 from omegaconf import DictConfig, OmegaConf
@@ -13,6 +14,14 @@ from act2comm.errors import ConfigError
 from act2comm.training.callbacks import IterationProgressBar, PolicyFigure
 from act2comm.training.data import MessageDataModule
 from act2comm.training.module import Act2CommModule
+
+CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+
+
+def compose_config(*overrides: str) -> dict:
+    """conf/train.yaml with Hydra overrides, outside a Hydra app (benchmarks, tests)."""
+    with initialize_config_dir(version_base="1.3", config_dir=str(CONF_DIR)):
+        return plain_config(compose("train", overrides=list(overrides)))
 
 
 def plain_config(cfg: DictConfig) -> dict:
