@@ -1,7 +1,6 @@
 """The entry points, run as a user runs them: config errors, the capacity study."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,9 +9,6 @@ from conftest import run_python
 from act2comm.errors import ConfigError
 from act2comm.mdp import MDPError
 from act2comm.training.run import build, compose_config
-
-ROOT = Path(__file__).resolve().parents[1]
-
 
 run = run_python
 

@@ -84,7 +84,7 @@ def mi_gradient(
     holds for any w_n); q is floored so a never-seen next state gives a large finite slope.
     ``lin`` is ``sum_s' T log T``, precomputed by callers in a loop.
     """
-    S, X = w.shape
+    X = w.shape[1]
     w = np.clip(w, 0.0, None)
     ws = w.sum(axis=1, keepdims=True)
     cond = np.where(ws > 0, w / np.where(ws > 0, ws, 1.0), 1.0 / X)  # pi(x|s)
