@@ -5,25 +5,32 @@ import json
 from pathlib import Path
 
 import hydra
+from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from act2comm.app import exit_on_error
 from act2comm.errors import ConfigError
-from act2comm.evaluation.evaluate import format_table, run_checkpoint, run_random_code
+from act2comm.evaluation.evaluate import (
+    format_table,
+    requested_settings,
+    run_checkpoint,
+    run_random_code,
+)
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="evaluate")
 @exit_on_error
 def main(cfg: DictConfig) -> None:
     common = (int(cfg.n_messages), int(cfg.batch_size), int(cfg.seed), cfg.mode)
+    config = OmegaConf.to_container(cfg, resolve=True)
     if cfg.scheme == "random_code":
-        config = OmegaConf.to_container(cfg, resolve=True)
         code = {"env": config["env"], "code": config["code"]}
         report = run_random_code(code, *common, cfg.decoder or "ml")
     elif cfg.scheme == "act2comm":
         if cfg.ckpt_path is None:
             raise ConfigError("scheme=act2comm needs ckpt_path=PATH")
-        report = run_checkpoint(cfg.ckpt_path, *common, cfg.decoder or "neural")
+        requested = requested_settings(config, HydraConfig.get().overrides.task)
+        report = run_checkpoint(cfg.ckpt_path, *common, cfg.decoder or "neural", requested)
     else:
         raise ConfigError(f"scheme must be act2comm or random_code, got {cfg.scheme!r}")
     print(format_table(report))

@@ -65,106 +65,121 @@ MARKERS = {
     "act2comm-neural": "o",
     "act2comm-ml": "s",
     "act2comm-ml_bitwise": "D",
-    "random_code": "^",
+    "random_code-ml": "^",
     "random_code-ml_bitwise": "P",
 }
 BER_FLOOR = 1e-6
+TARGET_BERS = (1e-2, 1e-3, 1e-4)
+REWARD_SLACK = 0.02  # a point is "at reward V" when it reaches V - 0.02 (SPEC 3)
 
 
-def scheme_label(report: dict) -> str:
-    if report["scheme"] == "act2comm":
-        return f"act2comm-{report['decoder']}"
-    return (
-        report["scheme"] if report["decoder"] == "ml" else f"{report['scheme']}-{report['decoder']}"
-    )
-
-
-def _ber_point(report: dict) -> tuple[float, bool]:
-    """The BER to draw, and whether it is an upper bound (no error seen)."""
-    if report["ber"] == 0:
-        return report["ber_ci95"][1], True
-    return report["ber"], False
-
-
-def plot_evaluations(reports: list[dict], mdp, out_dir: str | Path) -> list[Path]:
-    """For one environment: BER vs reward per rate, reward vs rate (with C(V) as the limit),
-    and BER vs rate at the reward levels reached (with C(V) marked); the paper's points for
-    reference. Zero-error points sit at their interval's upper end, drawn as downward
-    triangles: they are bounds."""
-    from act2comm.study import slug
-    from act2comm.theory import capacity_curve
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    curve = capacity_curve(mdp, 40)
-    paper = [p for p in PAPER_POINTS if mdp.name.startswith(p[0])]
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), dpi=110)
-    by_rate = sorted({r["rate"] for r in reports})
-    colors = {rate: f"C{i}" for i, rate in enumerate(by_rate)}
-    for r in reports:
-        ber, bound = _ber_point(r)
-        style = dict(
-            marker="v" if bound else MARKERS.get(scheme_label(r), "o"),
-            ls="none",
-            color=colors[r["rate"]],
-            ms=7,
-            mfc="none" if bound else colors[r["rate"]],
+def points(report: dict) -> list[dict]:
+    """One point per decoder of an evaluation report: its scheme label, rate, reward, the
+    BER to draw with its 95% upper end, and whether it is only a bound (no error seen)."""
+    out = []
+    for rule, r in report.get("decoders", {report["decoder"]: report}).items():
+        bound = r["ber"] == 0
+        out.append(
+            {
+                "label": f"{report['scheme']}-{rule}",
+                "rate": report["rate"],
+                "reward": report["reward"],
+                "min_reward": report.get("min_reward"),
+                "capacity": report["capacity_bits_at_reward"],
+                "ber": max(r["ber_ci95"][1] if bound else r["ber"], BER_FLOOR),
+                "ber_hi": r["ber_ci95"][1],
+                "bound": bound,
+            }
         )
-        axes[0].plot(r["reward"], max(ber, BER_FLOOR), **style)
-        axes[1].plot(r["rate"], r["reward"], **style)
-        axes[2].plot(r["rate"], max(ber, BER_FLOOR), **style)
-    for _, v, rate, ber in paper:
-        axes[0].plot(v, max(ber, BER_FLOOR), "kx", ms=8)
-        axes[1].plot(rate, v, "kx", ms=8)
-        axes[2].plot(rate, max(ber, BER_FLOOR), "kx", ms=8)
-    axes[1].plot(
-        [p.capacity_bits for p in curve],
-        [p.min_reward for p in curve],
-        "k-",
-        lw=1.2,
-        label="C(V): no rate beyond",
-    )
-    for r in reports:
-        axes[2].axvline(r["capacity_bits_at_reward"], color=colors[r["rate"]], ls=":", lw=1)
-    for ax, (x, y) in zip(
-        axes,
-        [
-            ("reward per step", "BER"),
-            ("rate R (bits per step)", "reward per step"),
-            ("rate R (bits per step)", "BER"),
-        ],
-        strict=True,
-    ):
-        ax.set_xlabel(x)
-        ax.set_ylabel(y)
-        ax.grid(alpha=0.3)
-    for ax in (axes[0], axes[2]):
-        ax.set_yscale("log")
-    axes[0].set_title("BER vs reward (colour: rate)")
-    axes[1].set_title("reward vs rate")
-    axes[2].set_title("BER vs rate (dotted: C(V) at the reward)")
+    return out
+
+
+def _draw(ax, x: float, y: float, p: dict, color: str) -> None:
+    """Marker by scheme; a hollow downward triangle for a zero-error bound."""
+    marker = "v" if p["bound"] else MARKERS.get(p["label"], "o")
+    ax.plot(x, y, marker=marker, ls="none", color=color, ms=7, mfc="none" if p["bound"] else color)
+
+
+def _level_name(level: float | None) -> str:
+    return "V: any" if level is None else f"V >= {level:g}"
+
+
+def _legend(fig, colors: dict[str, str]) -> None:
     handles = [
         plt.Line2D([], [], marker=m, ls="none", color="gray", label=name)
         for name, m in MARKERS.items()
     ]
     handles += [
         plt.Line2D(
-            [],
-            [],
-            marker="v",
-            ls="none",
-            mfc="none",
-            color="gray",
-            label="no error: 95% upper bound",
+            [], [], marker="v", ls="none", mfc="none", color="gray", label="no error: 95% bound"
         ),
         plt.Line2D([], [], marker="x", ls="none", color="k", label="paper (SPEC 3)"),
+        plt.Line2D([], [], color="k", lw=1.2, label="C(V): no rate beyond"),
     ]
-    handles += [
-        plt.Line2D([], [], color=colors[rate], lw=4, label=f"R = {rate:.3g}") for rate in by_rate
+    handles += [plt.Line2D([], [], color=c, lw=4, label=name) for name, c in colors.items()]
+    fig.legend(handles=handles, loc="lower center", ncol=7, fontsize=8)
+
+
+def plot_evaluations(reports: list[dict], mdp, out_dir: str | Path) -> list[Path]:
+    """For one environment, the paper's three views (Sec. 6), each point one scheme and
+    decoder, with C(V) as the limit and the paper's points (SPEC 3) for reference:
+
+    1. BER vs reward, colour by rate;
+    2. reward vs rate at target BERs: at each target, the points whose BER interval lies
+       below it, against the curve (C(V), V), beyond which no rate is reachable;
+    3. BER vs rate at target rewards: per reward level V asked for (``min_reward``; an
+       unconstrained run counts as "any"), the points that reached V - 0.02, with C(V)
+       marked.
+
+    Zero-error points sit at their interval's upper end, drawn as hollow downward triangles:
+    they are bounds."""
+    from act2comm.study import slug
+    from act2comm.theory import capacity, capacity_curve
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    curve = capacity_curve(mdp, 40)
+    paper = [p for p in PAPER_POINTS if mdp.name.startswith(p[0])]
+    pts = [p for r in reports for p in points(r)]
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.6), dpi=110)
+    colors: dict[str, str] = {}
+
+    def color(name: str) -> str:
+        return colors.setdefault(name, f"C{len(colors)}")
+
+    for p in pts:  # view 1
+        _draw(axes[0], p["reward"], p["ber"], p, color(f"R = {p['rate']:.3g}"))
+    for target in TARGET_BERS:  # view 2
+        for p in pts:
+            if p["ber_hi"] <= target:
+                _draw(axes[1], p["rate"], p["reward"], p, color(f"BER <= {target:g}"))
+    axes[1].plot([c.capacity_bits for c in curve], [c.min_reward for c in curve], "k-", lw=1.2)
+    for p in pts:  # view 3: grouped by the reward level asked for, if reached
+        level = p["min_reward"]
+        if level is None or p["reward"] >= level - REWARD_SLACK:
+            _draw(axes[2], p["rate"], p["ber"], p, color(_level_name(level)))
+    for level in {p["min_reward"] for p in pts}:
+        c_bits = curve[0].capacity_bits if level is None else capacity(mdp, level).capacity_bits
+        axes[2].axvline(c_bits, color=color(_level_name(level)), ls=":", lw=1)
+    for _, v, rate, ber in paper:
+        axes[0].plot(v, max(ber, BER_FLOOR), "kx", ms=8)
+        axes[1].plot(rate, v, "kx", ms=8)
+        axes[2].plot(rate, max(ber, BER_FLOOR), "kx", ms=8)
+    titles = [
+        ("BER vs reward", "reward per step", "BER"),
+        ("reward vs rate at target BERs", "rate R (bits per step)", "reward per step"),
+        ("BER vs rate at target rewards (dotted: C(V))", "rate R (bits per step)", "BER"),
     ]
-    fig.legend(handles=handles, loc="lower center", ncol=6, fontsize=8)
+    for ax, (title, x, y) in zip(axes, titles, strict=True):
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel(x)
+        ax.set_ylabel(y)
+        ax.grid(alpha=0.3)
+    for ax in (axes[0], axes[2]):
+        ax.set_yscale("log")
+    _legend(fig, colors)
     fig.suptitle(mdp.name)
-    fig.tight_layout(rect=(0, 0.1, 1, 1))
+    fig.tight_layout(rect=(0, 0.12, 1, 1))
     path = out / f"{slug(mdp.name)}_tradeoff.png"
     fig.savefig(path)
     plt.close(fig)

@@ -8,72 +8,66 @@ states alone, both step by step, for use inside any environment loop.
         state = env.step(tx.act(state))  # your environment's step
         rx.observe(state)
     decoded = rx.decode()
+
+Both wrap a *scheme* (see ``act2comm.evaluation.evaluate.evaluate``): a trained checkpoint
+(``NeuralScheme``) or a baseline such as ``act2comm.baselines.RandomCode``.
 """
 
 from __future__ import annotations
 
 import torch
 
-from act2comm.coder.quantizer import quantize
-from act2comm.coder.system import labels_to_bits, message_blocks
 from act2comm.errors import Act2CommError
-from act2comm.evaluation.evaluate import load_checkpoint
-from act2comm.training.module import Act2CommModule
+from act2comm.evaluation.evaluate import NeuralScheme, load_checkpoint
 
 
 class Transmitter:
-    """Act2Comm's encoder, round by round: at the start of round tau it encodes z^(tau) from
-    the message blocks and the feedback of the rounds before, then plays U[s_t, t]."""
+    """At the start of each coding round it asks the scheme for the round's decision rules
+    (Act2Comm: z^(tau) from the message blocks and the feedback of the rounds before), then
+    plays x_t = U[s_t, t]."""
 
-    def __init__(self, module: Act2CommModule):
-        self.module, self.spec = module, module.spec
+    def __init__(self, scheme):
+        self.scheme, self.spec = scheme, scheme.spec
         self.n = self.spec.n
 
     @classmethod
     def from_checkpoint(cls, path) -> Transmitter:
-        return cls(load_checkpoint(path)[0])
+        return cls(NeuralScheme(load_checkpoint(path)[0]))
 
     def start(self, bits, state: int) -> None:
-        bits = torch.as_tensor(bits, dtype=torch.long).reshape(1, -1)
-        if bits.shape[1] != self.spec.k or not ((bits == 0) | (bits == 1)).all():
+        bits = torch.as_tensor(bits, dtype=torch.long).reshape(-1)
+        if bits.shape[0] != self.spec.k or not ((bits == 0) | (bits == 1)).all():
             raise Act2CommError(f"a message is {self.spec.k} bits of 0 or 1")
-        self.message = message_blocks(bits, self.spec)
-        enc = self.module.encoder
-        self.feedback = torch.zeros(1, self.spec.rounds, enc.feedback_width)
-        self.states, self.actions, self.t = [int(state)], [], 0
+        self.bits, self.states, self.actions = bits, [int(state)], []
 
-    @torch.no_grad()
     def act(self, state: int) -> int:
         """The action for the state just observed (the first call gets the start state)."""
-        if self.t >= self.n:
+        t = len(self.actions)
+        if t >= self.n:
             raise Act2CommError("the message is sent; call start() for the next one")
-        if self.t > 0:
+        if t > 0:
             self.states.append(int(state))
         steps = self.spec.steps_per_round
-        tau, i = divmod(self.t, steps)
-        if i == 0:  # a new round: its feedback row holds the round before
-            enc = self.module.encoder
-            if tau > 0 and enc.feedback:
-                s = torch.tensor([self.states[-steps - 1 :]])
-                x = torch.tensor([self.actions[-steps:]])
-                self.feedback[:, tau] = enc.feedback_rows(s, x)
-            z = enc.beliefs(self.message[:, : tau + 1], self.feedback[:, : tau + 1], [tau])
-            self.U = quantize(z[0, 0], self.module.mdp.n_actions)  # (S, steps)
-        x = int(self.U[int(state), i])
+        if t % steps == 0:  # a new coding round
+            self.U = self.scheme.round_rules(self.bits, self.states, self.actions)
+        x = int(self.U[int(state), t % steps])
         self.actions.append(x)
-        self.t += 1
         return x
 
 
 class Receiver:
-    """Collects s_0 ... s_n, one state at a time, and decodes them with the neural decoder."""
+    """Collects s_0 ... s_n, one state at a time, and decodes them with one of the scheme's
+    decoders (a checkpoint: ``neural``, ``ml`` or ``ml_bitwise``)."""
 
-    def __init__(self, module: Act2CommModule):
-        self.module, self.spec = module, module.spec
+    def __init__(self, scheme, decoder: str | None = None):
+        decoder = decoder or scheme.decoders[0]
+        if decoder not in scheme.decoders:
+            raise Act2CommError(f"decoder must be one of {scheme.decoders}, got {decoder!r}")
+        self.scheme, self.spec, self.decoder = scheme, scheme.spec, decoder
 
     @classmethod
-    def from_checkpoint(cls, path) -> Receiver:
-        return cls(load_checkpoint(path)[0])
+    def from_checkpoint(cls, path, decoder: str = "neural") -> Receiver:
+        return cls(NeuralScheme(load_checkpoint(path)[0]), decoder)
 
     def start(self, state: int) -> None:
         self.states = [int(state)]
@@ -83,9 +77,8 @@ class Receiver:
             raise Act2CommError("all n states of this message are in; call decode()")
         self.states.append(int(state))
 
-    @torch.no_grad()
     def decode(self) -> list[int]:
         if len(self.states) != self.spec.n + 1:
             raise Act2CommError(f"decode needs s_0 ... s_n, {self.spec.n + 1} states")
-        logits = self.module.decoder(torch.tensor([self.states]))
-        return labels_to_bits(logits.argmax(-1), self.spec)[0].tolist()
+        states = torch.tensor([self.states])
+        return self.scheme.decode(states, (self.decoder,))[self.decoder][0].tolist()

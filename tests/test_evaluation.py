@@ -126,13 +126,31 @@ def test_bad_inputs_are_refused(checkpoint, tmp_path):
     assert not Path("/tmp/act2comm_pwned").exists()
     with pytest.raises(Act2CommError, match="n_messages"):
         run(str(checkpoint), 0, 100, seed=0, mode="continuous", decoder="neural")
-    with pytest.raises(Act2CommError, match="feedback code"):
-        run(str(checkpoint), 100, 100, seed=0, mode="continuous", decoder="ml")
     with pytest.raises(Act2CommError, match="decoder must be one of"):
         run(str(checkpoint), 100, 100, seed=0, mode="continuous", decoder="magic")
-    proc = run_python("evaluate.py", f"ckpt_path={payload}", f"hydra.run.dir={tmp_path}")
-    assert proc.returncode == 2 and proc.stderr.startswith("error: ")
-    assert len(proc.stderr.strip().splitlines()) == 1
+    altered = dict(torch.load(checkpoint, weights_only=True))
+    altered["hyper_parameters"]["config"]["code"]["rate"] = "1/2"  # weights are for R = 1/3
+    torch.save(altered, tmp_path / "altered.ckpt")
+    with pytest.raises(Act2CommError, match="weights do not fit"):
+        run(str(tmp_path / "altered.ckpt"), 100, 100, seed=0, mode="continuous", decoder="ml")
+    k18 = tiny_checkpoint(tmp_path / "k18", "code.k=18", "code.rate=1/2")
+    with pytest.raises(Act2CommError, match="k = 18 > 16"):
+        run(str(k18), 100, 100, seed=0, mode="continuous", decoder="ml")
+    for args in (
+        [f"ckpt_path={payload}"],
+        [f"ckpt_path={checkpoint}", "env=catch_ball"],  # trained on the wheel
+        [f"ckpt_path={checkpoint}", "code.rate=1/5"],  # trained at R = 1/3
+        [f"ckpt_path={checkpoint}", "n_messages=0"],
+    ):
+        proc = run_python("evaluate.py", *args, f"hydra.run.dir={tmp_path}")
+        assert proc.returncode == 2 and proc.stderr.startswith("error: "), (args, proc.stderr)
+        assert len(proc.stderr.strip().splitlines()) == 1
+    assert (
+        "not the requested env.name=catch_ball"
+        in run_python(
+            "evaluate.py", f"ckpt_path={checkpoint}", "env=catch_ball", f"hydra.run.dir={tmp_path}"
+        ).stderr
+    )
 
 
 def test_random_code_map_decoder_is_exact_and_meets_the_reward():
@@ -147,9 +165,10 @@ def test_random_code_map_decoder_is_exact_and_meets_the_reward():
     code = RandomCode(mdp, spec, capacity(mdp, 0.45).policy, seed=3)
     gen = torch.Generator().manual_seed(0)
     bits = torch.randint(0, 2, (5, 6), generator=gen)
-    states, actions, U, _ = code.send(bits, torch.zeros(5, dtype=torch.long), gen)
-    assert torch.equal(code.decoder.decode(states), bits)  # noiseless enough at R = 1/5
-    ll = code.log_likelihood(states)
+    sent = code.transmit(bits, torch.zeros(5, dtype=torch.long), gen)
+    states, U = sent.states, sent.U
+    assert torch.equal(code.decode(states)["ml"], bits)  # noiseless enough at R = 1/5
+    ll = code.decoder.log_likelihood(states)
     for b in range(5):  # brute force: the product of T along the path, for every codeword
         for m in (0, 17, 63):
             p = np.prod(
@@ -161,20 +180,74 @@ def test_random_code_map_decoder_is_exact_and_meets_the_reward():
             assert np.log(p) == pytest.approx(ll[b, m].item()) if p > 0 else ll[b, m] == -np.inf
         sent = int((bits[b] * code.weights).sum())
         assert ll[b, sent] > -np.inf and torch.equal(U[b], code.codebook[sent])
-    report = evaluate(code, 4000, 1000, seed=1)
+    report = evaluate(code, 4000, 1000, seed=1, decoders=("ml", "ml_bitwise"))
     assert abs(report["reward"] - 0.45) < 0.05  # pi*_V keeps the reward at V
     assert report["ber_ci95"][1] < 0.05
 
 
+def _check_map_report(report):
+    """ml and ml_bitwise beside neural on the same messages, and their paired gains."""
+    rules = report["decoders"]
+    assert set(rules) == {"neural", "ml", "ml_bitwise"}
+    assert report["ber"] == rules[report["decoder"]]["ber"]
+    gain = report["map_gain"]
+    # block MAP minimises BLER, bitwise MAP minimises BER: beyond noise, never worse
+    assert gain["bler_neural_minus_ml_ci95"][1] >= 0
+    assert gain["ber_neural_minus_ml_bitwise_ci95"][1] >= 0
+    assert gain["bler_neural_minus_ml"] == pytest.approx(
+        rules["neural"]["bler"] - rules["ml"]["bler"]
+    )
+    assert rules["ml"]["bler"] <= rules["neural"]["bler"]
+    assert rules["ml_bitwise"]["ber"] <= rules["neural"]["ber"]
+
+
 def test_map_decoding_of_a_markov_code_beats_its_neural_decoder(tmp_path):
     ckpt = str(tiny_checkpoint(tmp_path / "markov", "model.feedback=false"))
-    reports = {
-        d: run(ckpt, 2000, 1000, seed=4, mode="continuous", decoder=d)
-        for d in ("neural", "ml", "ml_bitwise")
-    }
-    assert reports["ml"]["reward"] == reports["neural"]["reward"]  # the same messages and noise
-    assert reports["ml"]["bler_ci95"][1] <= reports["neural"]["bler_ci95"][1]
-    assert reports["ml_bitwise"]["ber"] <= reports["neural"]["ber"]
+    neural = run(ckpt, 2000, 1000, seed=4, mode="continuous", decoder="neural")
+    report = run(ckpt, 2000, 1000, seed=4, mode="continuous", decoder="ml")
+    assert report["decoder"] == "ml" and report["reward"] == neural["reward"]  # same messages
+    assert report["decoders"]["neural"]["ber"] == neural["ber"]
+    _check_map_report(report)
+    bitwise = run(ckpt, 2000, 1000, seed=4, mode="continuous", decoder="ml_bitwise")
+    assert bitwise["decoders"] == report["decoders"]  # tie-breaking is per rule
+
+
+def test_prefix_tree_gives_a_feedback_code_its_exact_likelihoods(checkpoint):
+    """Each candidate's likelihood, from the tree, equals the one found by replaying that
+    candidate step by step through the plug-in path (round_rules) on the observed states."""
+    from act2comm.evaluation.evaluate import NeuralScheme, load_checkpoint
+    from act2comm.evaluation.map_decoder import PrefixTreeDecoder, all_messages
+
+    scheme = NeuralScheme(load_checkpoint(checkpoint)[0])
+    spec, T = scheme.spec, scheme.mdp.T
+    assert isinstance(scheme.map_decoder, PrefixTreeDecoder)
+    gen = torch.Generator().manual_seed(2)
+    bits = torch.randint(0, 2, (6, spec.k), generator=gen)
+    sent = scheme.transmit(bits, torch.zeros(6, dtype=torch.long), gen)
+    ll = scheme.map_decoder.log_likelihood(sent.states)
+    assert ll.shape == (6, 2**spec.k)
+    weights = 2 ** torch.arange(spec.k - 1, -1, -1)
+    steps = spec.steps_per_round
+    for b in range(6):
+        s = sent.states[b].tolist()
+        sent_m = int((bits[b] * weights).sum())
+        for m in (sent_m, 0, 1234, 2**spec.k - 1):
+            candidate, actions, logp = all_messages(spec.k)[m], [], 0.0
+            for t in range(spec.n):
+                if t % steps == 0:
+                    U = scheme.round_rules(candidate, s, actions)
+                actions.append(int(U[s[t], t % steps]))
+                with np.errstate(divide="ignore"):
+                    logp += np.log(T[s[t], actions[-1], s[t + 1]])
+            assert ll[b, m].item() == pytest.approx(logp, abs=1e-9)
+            if m == sent_m:
+                assert actions == sent.actions[b].tolist()
+
+
+def test_map_decoding_of_a_feedback_code_beats_its_neural_decoder(checkpoint):
+    report = run(str(checkpoint), 300, 100, seed=0, mode="continuous", decoder="ml_bitwise")
+    assert report["decoder"] == "ml_bitwise" and report["n_messages"] == 300
+    _check_map_report(report)
 
 
 def test_map_refuses_long_messages():
@@ -190,7 +263,7 @@ def test_map_refuses_long_messages():
 
 def test_plugin_step_by_step_agrees_with_the_batched_coder(checkpoint):
     from act2comm.coder.system import labels_to_bits, message_blocks, transmit
-    from act2comm.evaluation.evaluate import load_checkpoint
+    from act2comm.evaluation.evaluate import NeuralScheme, load_checkpoint
     from act2comm.plugin import Receiver, Transmitter
 
     module, _ = load_checkpoint(checkpoint)
@@ -204,7 +277,8 @@ def test_plugin_step_by_step_agrees_with_the_batched_coder(checkpoint):
         gen,
     )
     batched = labels_to_bits(module.decoder(sent.states).argmax(-1), module.spec)
-    tx, rx = Transmitter(module), Receiver(module)
+    scheme = NeuralScheme(module)
+    tx, rx = Transmitter(scheme), Receiver(scheme)
     for b in range(8):
         states = sent.states[b].tolist()
         tx.start(bits[b], states[0])
@@ -217,6 +291,38 @@ def test_plugin_step_by_step_agrees_with_the_batched_coder(checkpoint):
         tx.act(0)
     with pytest.raises(Act2CommError, match="12 bits"):
         tx.start([0, 1], 0)
+
+
+def test_plugin_runs_the_random_code_like_the_evaluator():
+    from act2comm.baselines.random_code import RandomCode
+    from act2comm.coder.spec import CodeSpec
+    from act2comm.envs import make_env
+    from act2comm.plugin import Receiver, Transmitter
+
+    mdp = make_env("lucky_wheel")
+    code = RandomCode(
+        mdp,
+        CodeSpec.create(6, 3, "1/3"),
+        np.full((mdp.n_states, mdp.n_actions), 1 / mdp.n_actions),
+        seed=1,
+    )
+    gen = torch.Generator().manual_seed(3)
+    bits = torch.randint(0, 2, (20, 6), generator=gen)
+    sent = code.transmit(bits, torch.zeros(20, dtype=torch.long), gen)
+    batched = RandomCode(
+        mdp, code.spec, np.full((mdp.n_states, mdp.n_actions), 1 / mdp.n_actions), seed=1
+    ).decode(sent.states)
+    tx, rx = Transmitter(code), Receiver(code, "ml")
+    for b in range(20):
+        states = sent.states[b].tolist()
+        tx.start(bits[b], states[0])
+        rx.start(states[0])
+        for t in range(tx.n):
+            assert tx.act(states[t]) == sent.actions[b, t].item()
+            rx.observe(states[t + 1])
+        assert rx.decode() == batched["ml"][b].tolist()
+    with pytest.raises(Act2CommError, match="decoder must be one of"):
+        Receiver(code, "neural")
 
 
 def test_plots_from_a_folder_of_evaluations(tmp_path, capsys):

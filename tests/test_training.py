@@ -47,7 +47,7 @@ def test_killed_run_resumes_from_last_checkpoint(tmp_path):
     assert "MessageDataModule" in state  # slots and generators travel with the checkpoint
     resumed = train(
         *SMALL,
-        "iterations=8",
+        f"iterations={done + 4}",  # the budget counts from iteration 0
         "val_every=2",
         f"ckpt_path={last}",
         f"hydra.run.dir={tmp_path / 'resumed'}",

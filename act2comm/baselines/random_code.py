@@ -1,6 +1,5 @@
 """The random-coding baseline (SPEC 4): decision rules drawn i.i.d. per (t, s) from a target
-policy pi, decoded by exact MAP over all 2^k codewords (block MAP by default, bitwise MAP
-with ``bitwise=True``).
+policy pi, decoded by exact MAP over all 2^k codewords (block or bitwise MAP).
 
 With pi = pi*_V of Theorem 2 the long-run reward is V by construction; this is the classical
 achievability scheme of information theory on the EAS channel.
@@ -13,18 +12,19 @@ import torch
 
 from act2comm.channel import EASChannel
 from act2comm.coder.spec import CodeSpec
-from act2comm.evaluation.map_decoder import CodebookDecoder, check_enumerable
+from act2comm.coder.system import Transmission, bit_weights
+from act2comm.evaluation.map_decoder import MAP_DECODERS, CodebookDecoder, check_enumerable
 from act2comm.mdp import TabularMDP
 
 
 class RandomCode:
     """A codebook U_m in X^{S x n} for every message m, shared by sender and receiver."""
 
-    def __init__(
-        self, mdp: TabularMDP, spec: CodeSpec, policy: np.ndarray, seed: int, bitwise: bool = False
-    ):
+    decoders = MAP_DECODERS
+
+    def __init__(self, mdp: TabularMDP, spec: CodeSpec, policy: np.ndarray, seed: int):
         check_enumerable(spec.k)  # before drawing 2^k codewords
-        self.mdp, self.spec, self.channel, self.bitwise = mdp, spec, EASChannel(mdp), bitwise
+        self.mdp, self.spec, self.channel = mdp, spec, EASChannel(mdp)
         self.target = np.asarray(policy, dtype=float)
         gen = torch.Generator().manual_seed(seed)
         M, S, n = 2**spec.k, mdp.n_states, spec.n
@@ -32,14 +32,19 @@ class RandomCode:
         draws = torch.multinomial(pi, M * n, replacement=True, generator=gen)  # (S, M n)
         codebook = draws.reshape(S, M, n).permute(1, 0, 2).contiguous()  # (M, S, n)
         self.decoder = CodebookDecoder(mdp, codebook, spec.k, seed)
-        self.codebook, self.weights = codebook, self.decoder.weights
+        self.codebook, self.weights = codebook, bit_weights(spec.k)
 
-    def log_likelihood(self, states: torch.Tensor) -> torch.Tensor:
-        return self.decoder.log_likelihood(states)
-
-    def send(self, bits: torch.Tensor, slots: torch.Tensor, gen: torch.Generator):
-        """Play each message's codeword from ``slots`` and decode it by exact MAP. Returns
-        states, actions, codewords and the decoded bits."""
+    def transmit(self, bits: torch.Tensor, slots: torch.Tensor, gen: torch.Generator):
+        """Play each message's codeword U_m from ``slots``."""
         U = self.codebook[(bits * self.weights).sum(1)]
         states, actions = self.channel.rollout(slots, U, gen)
-        return states, actions, U, self.decoder.decode(states, self.bitwise)
+        return Transmission(None, U, states, actions, None)
+
+    def round_rules(self, bits: torch.Tensor, states: list, actions: list) -> torch.Tensor:
+        """Round tau = len(actions) / steps of U_m (the plug-in transmitter): (S, steps)."""
+        steps = self.spec.steps_per_round
+        t = len(actions) // steps * steps
+        return self.codebook[int((bits * self.weights).sum())][:, t : t + steps]
+
+    def decode(self, states: torch.Tensor, rules=MAP_DECODERS) -> dict[str, torch.Tensor]:
+        return self.decoder.decode(states, rules)

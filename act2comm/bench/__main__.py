@@ -1,4 +1,4 @@
-"""``python -m act2comm.bench capacity|train [options]``: a table on stdout, JSON to a file."""
+"""``python -m act2comm.bench capacity|decode|train [options]``: a table, and JSON to a file."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import json
 import sys
 from pathlib import Path
 
-from act2comm.bench import capacity, train
+from act2comm.bench import capacity, decode, train
 
-BENCHMARKS = {"capacity": capacity, "train": train}
+BENCHMARKS = {"capacity": capacity, "decode": decode, "train": train}
 
 
 def main(argv: list[str] | None = None) -> int:

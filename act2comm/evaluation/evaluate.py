@@ -17,8 +17,10 @@ import subprocess
 import time
 import warnings
 import zipfile
+from fractions import Fraction
 from pathlib import Path
 
+import numpy as np
 import torch
 
 import act2comm
@@ -30,7 +32,14 @@ from act2comm.coder.system import labels_to_bits, message_blocks, transmit
 from act2comm.coder.target import target_policy
 from act2comm.envs import env_from_config
 from act2comm.errors import Act2CommError, ConfigError
-from act2comm.evaluation.map_decoder import CodebookDecoder, all_messages
+from act2comm.evaluation.map_decoder import (
+    MAP_DECODERS,
+    CodebookDecoder,
+    MapDecoder,
+    PrefixTreeDecoder,
+    all_messages,
+    check_enumerable,
+)
 from act2comm.evaluation.stats import ber_interval, clopper_pearson, mean_interval
 from act2comm.theory import capacity, solve_optimum
 from act2comm.training.module import Act2CommModule
@@ -58,88 +67,157 @@ def load_checkpoint(path: str | Path) -> tuple[Act2CommModule, dict]:
     if not isinstance(config, dict) or "state_dict" not in ckpt:
         raise Act2CommError(f"ckpt_path: {path} is not an act2comm checkpoint")
     module = Act2CommModule(config)
-    module.load_state_dict(ckpt["state_dict"])
+    try:
+        module.load_state_dict(ckpt["state_dict"])
+    except RuntimeError:
+        raise Act2CommError(f"ckpt_path: {path}: its weights do not fit its config") from None
     return module.eval(), ckpt
 
 
 class NeuralScheme:
     """A trained Act2Comm coder: encoder + quantizer to send; its neural decoder, or exact
-    MAP over its codebook (``ml``: block, ``ml_bitwise``: bitwise) to decode."""
+    MAP (``ml``: block, ``ml_bitwise``: bitwise) over its codebook (a Markov code) or over
+    the prefix tree of its candidates (a feedback code) to decode."""
 
-    def __init__(self, module: Act2CommModule, decoder: str = "neural", seed: int = 0):
-        if decoder not in DECODERS:
-            raise ConfigError(f"decoder must be one of {DECODERS}, got {decoder!r}")
+    decoders = DECODERS
+
+    def __init__(self, module: Act2CommModule, seed: int = 0):
         self.module, self.spec, self.mdp = module, module.spec, module.mdp
         self.channel, self.target = module.channel, module.target.numpy()
-        self.decoder, self.map = decoder, None
-        if decoder != "neural":
-            self.map = CodebookDecoder(self.mdp, self._codebook(), self.spec.k, seed)
+        self.seed, self._map = seed, None
+
+    @property
+    def map_decoder(self) -> MapDecoder:
+        """Built on first use: a Markov code enumerates its codebook once."""
+        if self._map is None:
+            enc = self.module.encoder
+            if enc.feedback:
+                self._map = PrefixTreeDecoder(enc, self.mdp, self.seed)
+            else:
+                self._map = CodebookDecoder(self.mdp, self.codebook(), self.spec.k, self.seed)
+        return self._map
 
     @torch.no_grad()
-    def _codebook(self) -> torch.Tensor:
-        """U_m for all 2^k messages; only a Markov code has one (SPEC 2: a feedback code's
-        codeword depends on the states, which needs the prefix-tree decoder)."""
-        if self.module.encoder.feedback:
-            raise ConfigError(
-                "exact MAP decoding of a feedback code (the prefix-tree decoder) is not built "
-                "yet; it works for Markov codes (model.feedback=false)"
-            )
+    def codebook(self) -> torch.Tensor:
+        """U_m for all 2^k messages of a Markov code: (2^k, S, n)."""
         bits = all_messages(self.spec.k)  # refuses k > 16
         enc = self.module.encoder
         z = enc.beliefs(message_blocks(bits, self.spec), None, list(range(self.spec.rounds)))
         return quantize(belief_map(z), self.mdp.n_actions)
 
-    def send(self, bits: torch.Tensor, slots: torch.Tensor, gen: torch.Generator):
+    @torch.no_grad()
+    def round_rules(self, bits: torch.Tensor, states: list, actions: list) -> torch.Tensor:
+        """One message's decision rules for round tau = len(actions) / steps, given its bits
+        (k,) and the states and actions so far (the plug-in transmitter): (S, steps)."""
+        enc, steps = self.module.encoder, self.spec.steps_per_round
+        tau = len(actions) // steps
+        message = message_blocks(bits[None], self.spec)[:, : tau + 1]
+        feedback = torch.zeros(1, tau + 1, enc.feedback_width)  # C^(1) = 0
+        if enc.feedback:
+            for j in range(1, tau + 1):  # row j: round j - 1's (s_t, x_t, s_{t+1})
+                s = torch.tensor([states[(j - 1) * steps : j * steps + 1]])
+                x = torch.tensor([actions[(j - 1) * steps : j * steps]])
+                feedback[:, j] = enc.feedback_rows(s, x)
+        z = enc.beliefs(message, feedback, [tau])
+        return quantize(z[0, 0], self.mdp.n_actions)
+
+    def transmit(self, bits: torch.Tensor, slots: torch.Tensor, gen: torch.Generator):
         m = self.module
-        sent = transmit(m.encoder, m.channel, message_blocks(bits, self.spec), slots, gen)
-        if self.map is None:
-            decoded = labels_to_bits(m.decoder(sent.states).argmax(-1), self.spec)
-        else:
-            decoded = self.map.decode(sent.states, bitwise=self.decoder == "ml_bitwise")
-        return sent.states, sent.actions, sent.U, decoded
+        return transmit(m.encoder, m.channel, message_blocks(bits, self.spec), slots, gen)
+
+    @torch.no_grad()
+    def decode(self, states: torch.Tensor, rules) -> dict[str, torch.Tensor]:
+        out = {}
+        if "neural" in rules:
+            out["neural"] = labels_to_bits(self.module.decoder(states).argmax(-1), self.spec)
+        exact = [r for r in rules if r in MAP_DECODERS]
+        if exact:
+            out.update(self.map_decoder.decode(states, exact))
+        return out
+
+
+def _rule_stats(errors: np.ndarray, k: int, seed: int) -> dict:
+    """BER and BLER with their 95% intervals from per-message bit-error counts."""
+    N, block_errors = len(errors), int((errors > 0).sum())
+    return {
+        "ber": float(errors.sum() / (N * k)),
+        "ber_ci95": list(ber_interval(errors, k, seed=seed)),
+        "bler": block_errors / N,
+        "bler_ci95": list(clopper_pearson(block_errors, N)),
+    }
+
+
+def _map_gain(errors: dict[str, np.ndarray], k: int) -> dict:
+    """How much exact MAP beats the neural decoder on the same messages: per-message paired
+    differences (neural - MAP) of block errors (vs ``ml``) and of bit errors / k (vs
+    ``ml_bitwise``), with t-intervals over messages."""
+    gain = {}
+    for rule, name, diff in (
+        ("ml", "bler_neural_minus_ml", lambda e: (e > 0).astype(float)),
+        ("ml_bitwise", "ber_neural_minus_ml_bitwise", lambda e: e / k),
+    ):
+        if rule in errors and "neural" in errors:
+            d = diff(errors["neural"]) - diff(errors[rule])
+            gain[name] = float(d.mean())
+            gain[name + "_ci95"] = list(mean_interval(d))
+    return gain
 
 
 @torch.no_grad()
-def evaluate(scheme, n_messages: int, batch_size: int, seed: int, mode: str = "continuous") -> dict:
-    """Send ``n_messages`` (rounded up to whole batches) with a scheme and measure.
+def evaluate(
+    scheme,
+    n_messages: int,
+    batch_size: int,
+    seed: int,
+    mode: str = "continuous",
+    decoders=("neural",),
+) -> dict:
+    """Send ``n_messages`` (rounded up to whole batches) with a scheme and decode each batch
+    with every rule in ``decoders`` (the first one heads the report).
 
-    A scheme has ``spec``, ``mdp``, ``channel``, ``target`` (pi) and ``send(bits, slots,
-    gen) -> (states, actions, codewords, decoded bits)``.
+    A scheme has ``spec``, ``mdp``, ``channel``, ``target`` (pi), ``decoders`` (the rules it
+    offers), ``transmit(bits, slots, gen) -> Transmission`` and ``decode(states, rules) ->
+    {rule: bits}``.
     """
     if n_messages <= 0 or batch_size <= 0:
         raise ConfigError("n_messages and batch_size must be > 0")
     if mode not in MODES:
         raise ConfigError(f"mode must be one of {MODES}, got {mode!r}")
+    unknown = [d for d in decoders if d not in scheme.decoders]
+    if unknown:
+        raise ConfigError(f"decoder must be one of {scheme.decoders}, got {unknown[0]!r}")
     spec, mdp = scheme.spec, scheme.mdp
     batch = min(batch_size, n_messages)
     rounds = math.ceil(n_messages / batch)
     gen = torch.Generator().manual_seed(seed)
     slots = torch.full((batch,), mdp.initial_state, dtype=torch.long)
-    errors, slot_reward, freq = [], torch.zeros(batch), torch.zeros(mdp.n_states, mdp.n_actions)
+    errors = {d: [] for d in decoders}
+    slot_reward, freq = torch.zeros(batch), torch.zeros(mdp.n_states, mdp.n_actions)
     t0 = time.perf_counter()
     for _ in range(rounds):
         bits = torch.randint(0, 2, (batch, spec.k), generator=gen)
-        states, actions, U, decoded = scheme.send(bits, slots, gen)
-        errors.append((decoded != bits).sum(1))
-        slot_reward += scheme.channel.rewards(states, actions).mean(1)
-        freq += hard_frequencies(U, mdp.n_actions).sum(0)
+        sent = scheme.transmit(bits, slots, gen)
+        for rule, decoded in scheme.decode(sent.states, decoders).items():
+            errors[rule].append((decoded != bits).sum(1))
+        slot_reward += scheme.channel.rewards(sent.states, sent.actions).mean(1)
+        freq += hard_frequencies(sent.U, mdp.n_actions).sum(0)
         if mode == "continuous":
-            slots = states[:, -1]
+            slots = sent.states[:, -1]
     seconds = time.perf_counter() - t0
-    e = torch.cat(errors).numpy()
-    N = len(e)
+    errors = {rule: torch.cat(e).numpy() for rule, e in errors.items()}
+    N = len(errors[decoders[0]])
     reward_per_slot = (slot_reward / rounds).numpy()
     reward = float(reward_per_slot.mean())
     f_U = (freq / N).numpy()  # mean over messages of each codeword's f_U(x|s)
-    bler_errors = int((e > 0).sum())
     v_star = solve_optimum(mdp).value
-    cap = capacity(mdp, min(reward, v_star)).capacity_bits
+    cap = capacity(mdp, min(reward, v_star)).capacity_bits  # C(V) at the reward reached
     rate = float(spec.rate)
+    per_rule = {rule: _rule_stats(e, spec.k, seed) for rule, e in errors.items()}
     return {
-        "ber": float(e.sum() / (N * spec.k)),
-        "ber_ci95": list(ber_interval(e, spec.k, seed=seed)),
-        "bler": bler_errors / N,
-        "bler_ci95": list(clopper_pearson(bler_errors, N)),
+        **per_rule[decoders[0]],
+        "decoder": decoders[0],
+        "decoders": per_rule,
+        "map_gain": _map_gain(errors, spec.k),
         "reward": reward,
         "reward_ci95": list(mean_interval(reward_per_slot)),
         "rate": rate,
@@ -150,9 +228,19 @@ def evaluate(scheme, n_messages: int, batch_size: int, seed: int, mode: str = "c
         "policy_mse": float(((f_U - scheme.target) ** 2).mean()),
         "n_messages": N,
         "n_bits": N * spec.k,
-        "messages_per_second": N / seconds,
+        "messages_per_second": N / seconds,  # encode + every decoder in ``decoders``
         "mode": mode,
     }
+
+
+def decoders_for(decoder: str, offered, spec_k: int) -> tuple[str, ...]:
+    """The rules run on the same messages: the requested one first; asking for an exact MAP
+    rule also runs every other rule the scheme offers (the MAP posterior is shared, the
+    neural decoder is cheap), so the report compares them."""
+    if decoder not in MAP_DECODERS:
+        return (decoder,)
+    check_enumerable(spec_k)  # before any message is sent
+    return (decoder, *[d for d in offered if d != decoder])
 
 
 def _versions() -> dict:
@@ -180,16 +268,62 @@ def _point(config: dict, scheme: str) -> dict:
     }
 
 
+def _same(a, b) -> bool:
+    """Config values equal as written or as numbers (``1/3`` and ``0.3333333333333333``)."""
+    if str(a) == str(b):
+        return True
+    try:
+        return abs(Fraction(str(a)) - Fraction(str(b))) < Fraction(1, 10**9)
+    except (ValueError, ZeroDivisionError):
+        return False
+
+
+def requested_settings(config: dict, overrides) -> dict[str, object]:
+    """The env and code settings named on the command line, flattened (``env.p``), with
+    their values in the composed ``config``; a whole group (``env=catch_ball``) names every
+    setting of that group."""
+    wanted = {}
+    for item in overrides:
+        key = item.split("=", 1)[0].lstrip("+~")
+        group = key.split(".", 1)[0]
+        if group in ("env", "code"):
+            names = config[group].keys() if key == group else [key.split(".", 1)[1]]
+            wanted.update({f"{group}.{name}": config[group].get(name) for name in names})
+    return wanted
+
+
+def check_requested(config: dict, requested: dict[str, object]) -> None:
+    """Refuse a checkpoint whose env or code differs from a setting asked for on the command
+    line (``requested``: flattened keys such as ``env.p``), rather than silently evaluating
+    something else."""
+    for key, want in requested.items():
+        group, name = key.split(".", 1)
+        have = config.get(group, {}).get(name)
+        if not _same(have, want):
+            raise ConfigError(
+                f"the checkpoint was trained with {key}={have}, not the requested {key}={want} "
+                "(a checkpoint carries its own env and code)"
+            )
+
+
 def run_checkpoint(
-    ckpt_path: str, n_messages: int, batch_size: int, seed: int, mode: str, decoder: str
+    ckpt_path: str,
+    n_messages: int,
+    batch_size: int,
+    seed: int,
+    mode: str,
+    decoder: str,
+    requested: dict[str, object] | None = None,
 ) -> dict:
-    """Evaluate a trained Act2Comm checkpoint."""
+    """Evaluate a trained Act2Comm checkpoint; ``requested`` env/code settings must match."""
     module, _ = load_checkpoint(ckpt_path)
-    report = evaluate(NeuralScheme(module, decoder, seed), n_messages, batch_size, seed, mode)
+    check_requested(module.hparams.config, requested or {})
+    scheme = NeuralScheme(module, seed)
+    rules = decoders_for(decoder, scheme.decoders, scheme.spec.k)
+    report = evaluate(scheme, n_messages, batch_size, seed, mode, rules)
     digest = hashlib.sha256(Path(ckpt_path).read_bytes()).hexdigest()
     return {
         **report,
-        "decoder": decoder,
         "seed": seed,
         "env": module.mdp.name,
         "checkpoint_sha256": digest,
@@ -202,16 +336,15 @@ def run_random_code(
 ) -> dict:
     """Evaluate the random-coding baseline on the ``env`` and ``code`` of a config, decoded by
     block (``ml``) or bitwise (``ml_bitwise``) MAP."""
-    if decoder not in ("ml", "ml_bitwise"):
-        raise ConfigError(f"scheme=random_code decodes with ml or ml_bitwise, got {decoder!r}")
     mdp = env_from_config(config["env"])
     code = config["code"]
     spec = CodeSpec.create(code["k"], code["mu"], code["rate"])
     policy = target_policy(mdp, code["target"], code.get("min_reward"))
-    report = evaluate(RandomCode(mdp, spec, policy, seed), n_messages, batch_size, seed, mode)
+    scheme = RandomCode(mdp, spec, policy, seed)
+    rules = decoders_for(decoder, scheme.decoders, scheme.spec.k)
+    report = evaluate(scheme, n_messages, batch_size, seed, mode, rules)
     return {
         **report,
-        "decoder": "ml",
         "seed": seed,
         "env": mdp.name,
         "checkpoint_sha256": None,
@@ -243,17 +376,28 @@ def _version(package: str) -> str | None:
         return None
 
 
+def _interval(value: float, ci: list, fmt: str = ".3e") -> str:
+    return f"{value:{fmt}}  [{ci[0]:{fmt}}, {ci[1]:{fmt}}]"
+
+
 def format_table(report: dict) -> str:
-    lo, hi = report["ber_ci95"]
-    blo, bhi = report["bler_ci95"]
-    rlo, rhi = report["reward_ci95"]
     rows = [
         ("env", report["env"]),
         ("rate R = k/n", f"{report['rate']:.4g} ({report['k']}/{report['n']})"),
         ("messages", f"{report['n_messages']} ({report['mode']})"),
-        ("BER", f"{report['ber']:.3e}  [{lo:.3e}, {hi:.3e}]"),
-        ("BLER", f"{report['bler']:.3e}  [{blo:.3e}, {bhi:.3e}]"),
-        ("reward", f"{report['reward']:.4f}  [{rlo:.4f}, {rhi:.4f}]"),
+    ]
+    for rule, r in report["decoders"].items():  # the requested decoder first
+        rows += [
+            (f"BER ({rule})", _interval(r["ber"], r["ber_ci95"])),
+            (f"BLER ({rule})", _interval(r["bler"], r["bler_ci95"])),
+        ]
+    for name, gain in report["map_gain"].items():
+        if not name.endswith("_ci95"):
+            rows.append(
+                (name.replace("_", " "), _interval(gain, report["map_gain"][name + "_ci95"]))
+            )
+    rows += [
+        ("reward", _interval(report["reward"], report["reward_ci95"], ".4f")),
         ("C(V) at that reward", f"{report['capacity_bits_at_reward']:.4f} bits/step"),
         ("R / C(V)", f"{report['rate_over_capacity'] or float('inf'):.3f}"),
         ("policy MSE (f_U vs pi)", f"{report['policy_mse']:.4g}"),

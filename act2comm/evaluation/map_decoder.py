@@ -1,17 +1,29 @@
-"""Exact MAP decoding of a codebook code over the EAS channel (SPEC 2b: block MAP minimises
-BLER, bitwise MAP minimises BER), for any code whose codeword U_m does not depend on the
-channel output: the random code and a Markov (no-feedback) Act2Comm encoder."""
+"""Exact MAP decoding over the EAS channel (SPEC 2b: block MAP minimises BLER, bitwise MAP
+minimises BER), both from one per-message posterior under a uniform prior.
+
+* :class:`CodebookDecoder` -- codes whose codeword U_m does not depend on the channel output:
+  the random code and a Markov (no-feedback) Act2Comm encoder; the 2^k codewords are
+  enumerated once.
+* :class:`PrefixTreeDecoder` -- a feedback Act2Comm encoder: round tau's decision rules depend
+  on the message blocks b_1 .. b_tau and on the states of the rounds before, so for each
+  received sequence the encoder is re-run on every candidate with the observed states as its
+  feedback. Candidates sharing b_1 .. b_tau share rounds 1 .. tau, so the rounds are computed
+  as a prefix tree: 2^mu nodes at round 1, 2^(2 mu) at round 2, ..., 2^k leaves.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 import torch
 
+from act2comm.coder.encoder import Encoder
+from act2comm.coder.quantizer import quantize
 from act2comm.coder.system import bit_weights
 from act2comm.errors import ConfigError
 from act2comm.mdp import TabularMDP
 
 MAX_K = 16
+MAP_DECODERS = ("ml", "ml_bitwise")  # block MAP, bitwise MAP
 
 
 def check_enumerable(k: int) -> None:
@@ -26,22 +38,60 @@ def all_messages(k: int) -> torch.Tensor:
     return (torch.arange(2**k)[:, None] // bit_weights(k)) % 2
 
 
-class CodebookDecoder:
+def log_transitions(mdp: TabularMDP) -> torch.Tensor:
+    """log T(s' | s, x), -inf where T = 0: (S, X, S)."""
+    with np.errstate(divide="ignore"):
+        return torch.tensor(np.log(mdp.T), dtype=torch.float64)
+
+
+class MapDecoder:
+    """Block and bitwise MAP from a log-likelihood over the 2^k messages; subclasses give
+    :meth:`log_likelihood`. Ties are broken at random with generators of their own (one per
+    rule), so neural and MAP decoding of the same seed see the same messages and noise, and
+    each rule's result does not depend on which other rules run."""
+
+    def __init__(self, k: int, seed: int = 0):
+        self.message_bits, self.k = all_messages(k), k  # (M, k)
+        self.block_gen = torch.Generator().manual_seed(seed)
+        self.bitwise_gen = torch.Generator().manual_seed(seed + 1)
+
+    def log_likelihood(self, states: torch.Tensor) -> torch.Tensor:
+        """log P(s_1 .. s_n | s_0, message m) for every m: (B, n + 1) -> (B, M)."""
+        raise NotImplementedError
+
+    def block_map(self, ll: torch.Tensor) -> torch.Tensor:
+        """The most likely message (uniform prior), ties broken at random: bits (B, k)."""
+        noise = torch.rand(ll.shape, generator=self.block_gen, dtype=torch.float64)
+        best = torch.where(ll == ll.max(1, keepdim=True).values, noise, -1.0).argmax(1)
+        return self.message_bits[best]
+
+    def bitwise_map(self, ll: torch.Tensor) -> torch.Tensor:
+        """Each bit's most likely value under the message posterior: bits (B, k)."""
+        one, zero = (
+            torch.stack(
+                [ll[:, self.message_bits[:, j] == v].logsumexp(1) for j in range(self.k)], 1
+            )
+            for v in (1, 0)
+        )
+        tie = torch.rand(one.shape, generator=self.bitwise_gen) < 0.5
+        return torch.where(one == zero, tie, one > zero).long()
+
+    def decode(self, states: torch.Tensor, rules=MAP_DECODERS) -> dict[str, torch.Tensor]:
+        """Decoded bits per rule (``ml``, ``ml_bitwise``) from one posterior computation."""
+        ll = self.log_likelihood(states)
+        rule = {"ml": self.block_map, "ml_bitwise": self.bitwise_map}
+        return {name: rule[name](ll) for name in rules}
+
+
+class CodebookDecoder(MapDecoder):
     """Scores received state sequences against all 2^k codewords ``codebook`` (M, S, n)."""
 
     def __init__(self, mdp: TabularMDP, codebook: torch.Tensor, k: int, seed: int = 0):
-        self.message_bits = all_messages(k)  # (M, k)
-        self.codebook, self.k = codebook, k
-        with np.errstate(divide="ignore"):
-            self.log_T = torch.tensor(np.log(mdp.T), dtype=torch.float64)  # -inf where 0
+        super().__init__(k, seed)
+        self.codebook, self.log_T = codebook, log_transitions(mdp)
         self.rows = torch.arange(mdp.n_states)[:, None]
-        self.weights = bit_weights(k)
-        # ties are broken with a generator of its own, so MAP and neural decoding of the same
-        # checkpoint and seed see the same messages and channel noise
-        self.gen = torch.Generator().manual_seed(seed)
 
     def log_likelihood(self, states: torch.Tensor) -> torch.Tensor:
-        """log P(s_1 .. s_n | s_0, U_m) for every codeword m: (B, n + 1) -> (B, M)."""
         n = self.codebook.shape[2]
         total = torch.zeros(states.shape[0], self.codebook.shape[0], dtype=torch.float64)
         for t in range(n):
@@ -50,23 +100,56 @@ class CodebookDecoder:
             total += L[states[:, t], states[:, t + 1]]
         return total
 
-    def block_map(self, ll: torch.Tensor) -> torch.Tensor:
-        """The most likely message (uniform prior), ties broken at random: bits (B, k)."""
-        noise = torch.rand(ll.shape, generator=self.gen, dtype=torch.float64)
-        best = torch.where(ll == ll.max(1, keepdim=True).values, noise, -1.0).argmax(1)
-        return self.message_bits[best]
 
-    def bitwise_map(self, ll: torch.Tensor) -> torch.Tensor:
-        """Each bit's most likely value under the message posterior: bits (B, k)."""
-        one = torch.stack(
-            [ll[:, self.message_bits[:, j] == 1].logsumexp(1) for j in range(self.k)], 1
-        )
-        zero = torch.stack(
-            [ll[:, self.message_bits[:, j] == 0].logsumexp(1) for j in range(self.k)], 1
-        )
-        tie = torch.rand(one.shape, generator=self.gen) < 0.5
-        return torch.where(one == zero, tie, one > zero).long()
+class PrefixTreeDecoder(MapDecoder):
+    """Exact likelihoods of a feedback encoder's 2^k candidates, round by round.
 
-    def decode(self, states: torch.Tensor, bitwise: bool = False) -> torch.Tensor:
-        ll = self.log_likelihood(states)
-        return self.bitwise_map(ll) if bitwise else self.block_map(ll)
+    At round tau every node (a prefix b_1 .. b_tau of one received sequence) gets z^(tau)
+    from the encoder, fed the prefix and the feedback rows built from the *observed* states
+    with the actions this candidate would have played; its decision rules then score the
+    round's observed transitions. A node of likelihood 0 is dropped with its whole subtree
+    (exact: its leaves all have likelihood 0). Received sequences are processed ``chunk`` at a
+    time so that at most about ``max_rows`` nodes are alive at once.
+    """
+
+    def __init__(self, encoder: Encoder, mdp: TabularMDP, seed: int = 0, max_rows: int = 1 << 16):
+        super().__init__(encoder.spec.k, seed)
+        self.encoder, self.spec, self.n_actions = encoder, encoder.spec, mdp.n_actions
+        self.log_T = log_transitions(mdp)
+        self.blocks = 2.0 * all_messages(self.spec.mu) - 1.0  # every block b as +-1, (2^mu, mu)
+        self.chunk = max(1, max_rows // 2**self.spec.k)
+
+    @torch.no_grad()
+    def log_likelihood(self, states: torch.Tensor) -> torch.Tensor:
+        return torch.cat([self._tree(part) for part in states.split(self.chunk)])
+
+    def _tree(self, states: torch.Tensor) -> torch.Tensor:
+        spec, enc, A = self.spec, self.encoder, len(self.blocks)
+        steps, B = spec.steps_per_round, states.shape[0]
+        # the live nodes: owner (received sequence), prefix (b_1 .. b_tau as a number),
+        # message prefix rows, feedback rows, log-likelihood so far
+        owner, prefix = torch.arange(B), torch.zeros(B, dtype=torch.long)
+        message = torch.empty(B, 0, spec.mu)
+        feedback = torch.zeros(B, 1, enc.feedback_width)  # C^(1) = 0
+        ll = torch.zeros(B, dtype=torch.float64)
+        for tau in range(spec.rounds):
+            nodes = len(owner)  # children: node p gets p * 2^mu + b, leaves in message order
+            owner, ll = owner.repeat_interleave(A), ll.repeat_interleave(A)
+            prefix = (prefix * A).repeat_interleave(A) + torch.arange(A).repeat(nodes)
+            message = torch.cat(
+                [message.repeat_interleave(A, 0), self.blocks.repeat(nodes, 1)[:, None]], 1
+            )
+            feedback = feedback.repeat_interleave(A, 0)
+            z = enc.beliefs(message, feedback, [tau])[:, 0]  # z^(tau), (nodes, S, steps)
+            U = quantize(z, self.n_actions)  # Sec. 5 (3b)
+            seg = states[owner, tau * steps : (tau + 1) * steps + 1]  # the round's states
+            x = U[torch.arange(len(U))[:, None], seg[:, :-1], torch.arange(steps)]  # u_t(s_t)
+            ll = ll + self.log_T[seg[:, :-1], x, seg[:, 1:]].sum(1)  # log T(s_{t+1}|s_t, x_t)
+            live = ll > -torch.inf
+            owner, prefix, ll, message = owner[live], prefix[live], ll[live], message[live]
+            if tau + 1 < spec.rounds:
+                rows = enc.feedback_rows(seg[live], x[live])[:, None]  # C_tau
+                feedback = torch.cat([feedback[live], rows], 1)
+        out = torch.full((B, 2**spec.k), -torch.inf, dtype=torch.float64)
+        out[owner, prefix] = ll
+        return out

@@ -1,0 +1,105 @@
+"""Time sending and decoding messages: ``python -m act2comm.bench decode``.
+
+For Lucky Wheel and Erratic Robot at k = 12, mu = 3, R = 1/3 (the paper's complexity
+setting, App. F), Markov and feedback codes: the latency per message of encoding (encoder,
+quantizer and the EAS channel, round by round) and of neural decoding at batch 1 and at batch
+4096, and the messages/s of exact MAP decoding (block and bitwise from one posterior: the
+codebook for a Markov code, the prefix tree for a feedback code) and of the random code's MAP
+decoder. Medians of ``--repeats`` runs. The networks are freshly initialised: the work per
+message does not depend on the weights -- except in the prefix tree, which drops candidates of
+likelihood 0 and so runs at a speed that depends on the code; an evaluation report's
+``messages_per_second`` gives it for a trained checkpoint.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import statistics
+import time
+
+import torch
+
+from act2comm.baselines.random_code import RandomCode
+from act2comm.evaluation.evaluate import NeuralScheme
+from act2comm.evaluation.map_decoder import MAP_DECODERS
+from act2comm.training.run import build, compose_config
+
+ENVS = {"wheel": "env=lucky_wheel", "robot": "env=erratic_robot"}
+PAPER_MS = {"encode": 6.691, "decode": 2.613}  # A5000 GPU, Erratic Robot, k = 12, R = 1/3
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--envs", nargs="+", default=list(ENVS), choices=list(ENVS))
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--map-batch", type=int, default=1024, help="codebook MAP batch")
+    parser.add_argument("--tree-batch", type=int, default=64, help="prefix-tree MAP batch")
+    parser.add_argument("--output", default="results/bench/decode.json")
+
+
+def _median_seconds(fn, repeats: int) -> float:
+    fn()  # warm-up
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def _scheme(env: str, feedback: bool) -> NeuralScheme:
+    config = compose_config(ENVS[env], "code.k=12", "code.rate=1/3", f"model.feedback={feedback}")
+    module, _ = build(config)
+    return NeuralScheme(module.eval())
+
+
+def _time_scheme(scheme, batch: int, repeats: int, rules) -> tuple[float, float]:
+    """Seconds per message to send ``batch`` messages, and to decode them with ``rules``."""
+    gen = torch.Generator().manual_seed(0)
+    bits = torch.randint(0, 2, (batch, scheme.spec.k), generator=gen)
+    slots = torch.zeros(batch, dtype=torch.long)
+    sent = scheme.transmit(bits, slots, gen)
+    send = _median_seconds(lambda: scheme.transmit(bits, slots, gen), repeats)
+    decode = _median_seconds(lambda: scheme.decode(sent.states, rules), repeats)
+    return send / batch, decode / batch
+
+
+def run(args) -> dict:
+    rows = []
+    for env in args.envs:
+        for feedback in (False, True):
+            scheme = _scheme(env, feedback)
+            code = "feedback" if feedback else "Markov"
+            t0 = time.perf_counter()
+            _ = scheme.map_decoder  # a Markov code enumerates its codebook here
+            setup = time.perf_counter() - t0
+            for batch in (1, 4096):
+                send, decode = _time_scheme(scheme, batch, args.repeats, ("neural",))
+                rows.append((env, code, "neural", batch, send, decode, 0.0))
+            batch = args.tree_batch if feedback else args.map_batch
+            _, decode = _time_scheme(scheme, batch, args.repeats, MAP_DECODERS)
+            rows.append((env, code, "ml+ml_bitwise", batch, None, decode, setup))
+        baseline = RandomCode(scheme.mdp, scheme.spec, scheme.target, seed=0)
+        send, decode = _time_scheme(baseline, args.map_batch, args.repeats, MAP_DECODERS)
+        rows.append((env, "random code", "ml+ml_bitwise", args.map_batch, send, decode, 0.0))
+    keys = ("env", "code", "decoder", "batch", "send_s", "decode_s", "setup_s")
+    rows = [dict(zip(keys, r, strict=True)) for r in rows]
+    print(f"paper (A5000 GPU, robot, k=12, R=1/3): encode {PAPER_MS['encode']} ms, ", end="")
+    print(f"decode {PAPER_MS['decode']} ms per message")
+    print(
+        f"{'env':<6} {'code':<12} {'decoder':<14} {'batch':>5} {'send ms/msg':>11} "
+        f"{'decode ms/msg':>13} {'decode msg/s':>12} {'setup s':>7}"
+    )
+    for r in rows:
+        send = "" if r["send_s"] is None else f"{1e3 * r['send_s']:.4g}"
+        print(
+            f"{r['env']:<6} {r['code']:<12} {r['decoder']:<14} {r['batch']:>5} {send:>11} "
+            f"{1e3 * r['decode_s']:13.4g} {1 / r['decode_s']:12.4g} {r['setup_s']:7.2f}"
+        )
+    return {
+        "benchmark": "decode",
+        "machine": platform.machine(),
+        "threads": torch.get_num_threads(),
+        "paper_ms_per_message": PAPER_MS,
+        "rows": rows,
+    }
