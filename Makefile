@@ -9,7 +9,7 @@ TORCH ?= torch==2.13.0
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: install train test lint bench clean
+.PHONY: install train test lint docker-check bench clean
 
 install: $(STAMP)
 
@@ -34,9 +34,17 @@ lint: $(STAMP)
 	$(PY) -m ruff format --check .
 	$(VENV)/bin/hadolint Dockerfile
 
+# Replays the Dockerfile's build steps in a fresh venv and smoke-tests the result (no Docker
+# engine runs on our machines). The image's default torch index (download.pytorch.org) is not
+# reachable from them; pip's local wheels still supply the pinned CPU build.
+DOCKER_TORCH_INDEX ?= https://pypi.org/simple
+docker-check: $(STAMP)
+	$(PY) .ci/docker_steps.py --build-arg TORCH_INDEX_URL=$(DOCKER_TORCH_INDEX)
+
 bench: $(STAMP)
 	$(PY) -m act2comm.bench capacity
 	$(PY) -m act2comm.bench train
+	$(PY) -m act2comm.bench decode
 
 clean:
 	rm -rf $(VENV) outputs multirun .pytest_cache

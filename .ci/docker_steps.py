@@ -5,9 +5,10 @@
 ARG, ENV, WORKDIR, COPY and RUN are executed in order in a scratch root: WORKDIR and COPY
 paths land under it, sources come from the build context filtered by .dockerignore, RUN lines
 run in bash with a fresh virtual environment's ``bin`` first on PATH (standing in for the
-image's Python), and CMD runs last as a smoke test, followed by a random-code evaluation as
-the image would run it. FROM and USER are checked for form only. What this does not verify:
-the base image itself, file ownership and the non-root user at run time.
+image's Python; system commands -- users, ownership, apt -- are shown, not run). CMD then
+runs as a smoke test, followed by the theory CLI and a random-code evaluation as the image
+would run them. FROM and USER are checked for form only. Not verified: the base image
+itself, file ownership and the non-root user at run time.
 """
 
 from __future__ import annotations
@@ -72,6 +73,19 @@ def copy(sources: list[str], dest: str, workdir: Path, patterns: list[str]) -> N
             shutil.copy2(path, target / path.name if into else target)
 
 
+SYSTEM = ("useradd", "groupadd", "chown", "apt-get")  # need the image's root: not replayed
+
+
+def host_part(command: str) -> str:
+    """A RUN line without its ``&&``-joined system commands (users, ownership, packages)."""
+    parts = [p.strip() for p in command.split("&&")]
+    kept = [p for p in parts if p.split()[0] not in SYSTEM]
+    for p in parts:
+        if p not in kept:
+            print(f"    (not replayed: {p})")
+    return " && ".join(kept) or "true"
+
+
 def main() -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument("--build-arg", action="append", default=[])
@@ -102,6 +116,7 @@ def main() -> int:
             *sources, dest = shlex.split(arg)
             copy(sources, dest, workdir, patterns)
         elif word == "RUN":
+            arg = host_part(arg)
             subprocess.run(
                 ["bash", "-euo", "pipefail", "-c", arg], cwd=workdir, env=env, check=True
             )

@@ -22,17 +22,26 @@ from act2comm.theory import capacity, capacity_curve, solve_optimum
 __version__ = "0.1.0"
 
 
-def __getattr__(name: str):
-    """``Transmitter`` and ``Receiver`` (the plug-in API) load torch only when asked for."""
-    if name in ("Transmitter", "Receiver"):
-        from act2comm import plugin
+_LAZY = {  # the plug-in API and its schemes load torch only when asked for
+    "Transmitter": "act2comm.plugin",
+    "Receiver": "act2comm.plugin",
+    "NeuralScheme": "act2comm.evaluation.evaluate",
+    "RandomCode": "act2comm.baselines.random_code",
+}
 
-        return getattr(plugin, name)
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'act2comm' has no attribute {name!r}")
 
 
 __all__ = [
     "MDPError",
+    "NeuralScheme",
+    "RandomCode",
     "Receiver",
     "TabularMDP",
     "Transmitter",

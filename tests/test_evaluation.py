@@ -344,3 +344,15 @@ def test_plots_from_a_folder_of_evaluations(tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_:
         main([str(empty)])
     assert exit_.value.code == 2 and capsys.readouterr().err.startswith("error: no evaluation")
+
+
+def test_requested_settings_name_what_the_command_line_set():
+    from act2comm.evaluation.evaluate import check_requested, requested_settings
+
+    config = {"env": {"name": "catch_ball", "p": 0.2}, "code": {"k": 12, "rate": "1/3"}}
+    wanted = requested_settings(config, ["env=catch_ball", "code.rate=1/3", "seed=2"])
+    assert wanted == {"env.name": "catch_ball", "env.p": 0.2, "code.rate": "1/3"}
+    trained = {"env": {"name": "catch_ball", "p": 0.2}, "code": {"k": 12, "rate": 1 / 3}}
+    check_requested(trained, wanted)  # 1/3 and 0.333... are the same rate
+    with pytest.raises(Act2CommError, match="trained with env.p=0.0"):
+        check_requested({**trained, "env": {"name": "catch_ball", "p": 0.0}}, wanted)

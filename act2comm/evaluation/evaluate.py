@@ -46,6 +46,7 @@ from act2comm.training.module import Act2CommModule
 
 DECODERS = ("neural", "ml", "ml_bitwise")
 MODES = ("continuous", "reset")
+CAPACITY_TOL = 1e-6  # bits: the C(V) solvers' accuracy; a smaller C(V) is reported as 0
 
 
 def load_checkpoint(path: str | Path) -> tuple[Act2CommModule, dict]:
@@ -211,6 +212,7 @@ def evaluate(
     f_U = (freq / N).numpy()  # mean over messages of each codeword's f_U(x|s)
     v_star = solve_optimum(mdp).value
     cap = capacity(mdp, min(reward, v_star)).capacity_bits  # C(V) at the reward reached
+    cap = 0.0 if cap < CAPACITY_TOL else cap
     rate = float(spec.rate)
     per_rule = {rule: _rule_stats(e, spec.k, seed) for rule, e in errors.items()}
     return {
