@@ -6,6 +6,7 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 import torch
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -113,3 +114,19 @@ def test_a_nonfinite_loss_stops_the_run_after_saving(tmp_path):
     with pytest.raises(Act2CommError, match="encoder loss is nan at iteration 0"):
         module._step(None, torch.tensor(float("nan")), "encoder")
     assert saved == [f"{tmp_path}/nonfinite.ckpt"]
+
+
+def test_cosine_schedule_decays_every_rate_to_its_floor(tmp_path):
+    from conftest import tiny_checkpoint
+
+    ckpt = tiny_checkpoint(
+        tmp_path,
+        "iterations=4",
+        "val_every=4",
+        "model.lr_schedule=cosine",
+        "model.lr_min_ratio=0.1",
+    )
+    state = torch.load(ckpt, weights_only=True)
+    lrs = [o["inner"]["param_groups"][0]["lr"] for o in state["optimizer_states"]]
+    assert lrs == [pytest.approx(1e-4)] * 3  # 0.1 of 1e-3 after the whole budget
+    assert len(state["lr_schedulers"]) == 3

@@ -17,6 +17,8 @@ TensorBoard's x-axis are iterations.
 
 from __future__ import annotations
 
+import math
+
 import lightning as L
 import numpy as np
 import torch
@@ -37,6 +39,9 @@ from act2comm.training.lookahead import Lookahead
 from act2comm.training.metrics import BitErrorRate, BlockErrorRate
 
 
+LATER_KEYS = {"lr_schedule": "constant", "lr_min_ratio": 0.05}  # model keys added later
+
+
 def check_model_config(model: dict) -> None:
     """The project's own checks on ``model.*`` (before any training)."""
     if model["lam"] < 0:
@@ -47,6 +52,12 @@ def check_model_config(model: dict) -> None:
         raise ConfigError(f"model.sigma_w2 must be >= 0, got {model['sigma_w2']}")
     if int(model["s_in"]) < 1:
         raise ConfigError(f"model.s_in must be >= 1, got {model['s_in']}")
+    if model["lr_schedule"] not in ("constant", "cosine"):
+        raise ConfigError(
+            f"model.lr_schedule must be constant or cosine, got {model['lr_schedule']!r}"
+        )
+    if not 0 <= model["lr_min_ratio"] <= 1:
+        raise ConfigError(f"model.lr_min_ratio must be in [0, 1], got {model['lr_min_ratio']}")
     for key in ("lr_encoder", "lr_decoder", "lr_critic"):
         if model[key] <= 0:
             raise ConfigError(f"model.{key} must be > 0, got {model[key]}")
@@ -61,6 +72,7 @@ class Act2CommModule(L.LightningModule):
         self.save_hyperparameters({"config": config})
         self.automatic_optimization = False
         env, code, model = config["env"], config["code"], config["model"]
+        model = {**LATER_KEYS, **model}  # checkpoints from before these keys existed
         check_model_config(model)
         self.mdp = env_from_config(env)
         self.spec = CodeSpec.create(code["k"], code["mu"], code["rate"])
@@ -89,11 +101,20 @@ class Act2CommModule(L.LightningModule):
             adam = torch.optim.Adam(params, lr=lr)
             return Lookahead(adam, k=m["lookahead_k"], alpha=m["lookahead_alpha"])
 
-        return [
+        optimizers = [
             make(self.critic.parameters(), m["lr_critic"]),
             make(self.encoder.parameters(), m["lr_encoder"]),
             make(self.decoder.parameters(), m["lr_decoder"]),
         ]
+        if m["lr_schedule"] == "constant":  # the paper's setting
+            return optimizers
+        # cosine decay over the run's budget, to lr_min_ratio of each rate (our addition)
+        total, floor = max(1, int(self.hparams.config["iterations"])), m["lr_min_ratio"]
+
+        def factor(i: int) -> float:
+            return floor + (1 - floor) * 0.5 * (1 + math.cos(math.pi * min(i, total) / total))
+
+        return optimizers, [torch.optim.lr_scheduler.LambdaLR(o, factor) for o in optimizers]
 
     # --- one Act2Comm iteration -----------------------------------------------------------
 
@@ -121,6 +142,8 @@ class Act2CommModule(L.LightningModule):
             self._step(opt_decoder, decoder_loss, "decoder")
         data.advance(sent.states[:, -1])
         self.iteration += 1
+        for scheduler in self.lr_schedulers() or []:  # once per iteration
+            scheduler.step()
 
         decoded = labels_to_bits(logits.argmax(-1), self.spec)
         self.train_ber(decoded, bits)

@@ -17,5 +17,7 @@ sigma_w2: 0.1         # variance of the critic's neighbour noise
 lr_encoder: 1.0e-3
 lr_decoder: 1.0e-3
 lr_critic: 1.0e-3
+lr_schedule: constant # constant (the paper) | cosine: decay over `iterations` to lr_min_ratio
+lr_min_ratio: 0.05
 lookahead_k: 5
 lookahead_alpha: 0.5
