@@ -38,7 +38,6 @@ from act2comm.errors import Act2CommError, ConfigError
 from act2comm.training.lookahead import Lookahead
 from act2comm.training.metrics import BitErrorRate, BlockErrorRate
 
-
 LATER_KEYS = {"lr_schedule": "constant", "lr_min_ratio": 0.05}  # model keys added later
 
 

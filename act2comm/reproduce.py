@@ -1,0 +1,144 @@
+"""Re-run one row of results/README.md: ``python -m act2comm.reproduce ROW [--seed N]``
+(``make reproduce ROW=…``).
+
+The row (``conf/rows.yaml``) is trained with ``train.py`` (resuming its run folder under
+``outputs/reproduce/`` if a killed run left a checkpoint there), then evaluated with
+``evaluate.py`` -- the neural decoder, exact MAP, and the random-coding baseline at the same
+env, k, R and reward level. Into ``checkpoints/ROW[_sN]/`` go ``last.ckpt``,
+``evaluation.json``, ``evaluation_ml.json``, ``random_code.json`` and ``train.json`` (the
+exact command, iterations, wall time on this machine and the validation learning curve).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+from act2comm.errors import Act2CommError, ConfigError
+
+ROOT = Path(__file__).resolve().parents[1]
+ROWS = ROOT / "conf" / "rows.yaml"
+
+
+def load_rows(path: Path = ROWS) -> dict[str, dict]:
+    """Every row of ``conf/rows.yaml`` with the defaults filled in."""
+    doc = yaml.safe_load(path.read_text())
+    return {name: {**doc["defaults"], **row} for name, row in doc["rows"].items()}
+
+
+def row_dir_name(name: str, seed: int) -> str:
+    return name if seed == 0 else f"{name}_s{seed}"
+
+
+def learning_curve(tb_dir: Path) -> list[dict]:
+    """Validation BER per iteration and wall seconds since the first validation."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    curve = []
+    for events in sorted(tb_dir.rglob("events.out.tfevents.*")):
+        acc = EventAccumulator(str(events))
+        acc.Reload()
+        if "val/ber" in acc.Tags()["scalars"]:
+            curve += [
+                {"iteration": e.step, "ber": e.value, "time": e.wall_time}
+                for e in acc.Scalars("val/ber")
+            ]
+    curve = list({p["iteration"]: p for p in curve}.values())  # a final validation repeats
+    if curve:
+        t0 = curve[0]["time"]
+        for point in curve:
+            point["wall_s"] = round(point.pop("time") - t0, 1)
+    return curve
+
+
+def _python(*args: str) -> float:
+    """Run a project entry point; seconds it took."""
+    command = [sys.executable, *args]
+    print("+", shlex.join(command), flush=True)
+    t0 = time.perf_counter()
+    code = subprocess.run(command, cwd=ROOT).returncode
+    if code:
+        raise Act2CommError(f"{args[0]} failed (exit code {code}); its own message is above")
+    return time.perf_counter() - t0
+
+
+def random_code_args(config: dict, messages: int) -> list[str]:
+    """``evaluate.py scheme=random_code`` at a checkpoint's env, k, mu, R and reward level."""
+    env, code = config["env"], config["code"]
+    args = [f"env={env['name']}", *[f"env.{k}={v}" for k, v in env.items() if k != "name"]]
+    args += [f"code.{k}={code[k]}" for k in ("k", "mu", "rate")]
+    level = code.get("min_reward") if code.get("target") == "capacity" else None
+    args += ["code.target=capacity", f"code.min_reward={'null' if level is None else level}"]
+    return ["scheme=random_code", *args, f"n_messages={messages}"]
+
+
+def reproduce(name: str, row: dict, seed: int, zoo: Path, runs: Path) -> Path:
+    out = zoo / row_dir_name(name, seed)
+    run = runs / out.name
+    last = run / "checkpoints" / "last.ckpt"
+    train = ["train.py", *row["train"], f"seed={seed}", "trainer.enable_progress_bar=false"]
+    resume = [f"ckpt_path={last}"] if last.exists() else []  # a killed run goes on
+    wall = _python(*train, f"hydra.run.dir={run}", *resume)
+    out.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(last, out / "last.ckpt")
+    import torch
+
+    ckpt = torch.load(out / "last.ckpt", map_location="cpu", weights_only=True)
+    config = ckpt["hyper_parameters"]["config"]
+    record = {
+        "row": name,
+        "what": row["what"],
+        "paper_ber": row["paper"],
+        "command": shlex.join(["python", *train]),
+        "iterations": int(ckpt["state_dict"]["iteration"]),
+        "wall_seconds_last_session": round(wall, 1),
+        "threads": int(os.environ.get("OMP_NUM_THREADS", os.cpu_count() or 1)),
+        "learning_curve": learning_curve(run / "tb"),
+    }
+    (out / "train.json").write_text(json.dumps(record, indent=1) + "\n")
+    ckpt_arg = f"ckpt_path={out / 'last.ckpt'}"
+    evaluations = [
+        ("evaluation.json", [ckpt_arg, f"n_messages={row['messages']}"]),
+        ("random_code.json", random_code_args(config, row["random_code_messages"])),
+    ]
+    if row["map"]:
+        map_args = [ckpt_arg, "decoder=ml", f"n_messages={row['map_messages']}", "batch_size=1024"]
+        evaluations.insert(1, ("evaluation_ml.json", map_args))
+    for filename, args in evaluations:
+        _python("evaluate.py", *args, f"output={out / filename}", f"hydra.run.dir={run}/eval")
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    from act2comm.app import exit_on_error
+
+    @exit_on_error
+    def run() -> int:
+        parser = argparse.ArgumentParser(prog="python -m act2comm.reproduce")
+        parser.add_argument("row", help=f"a row of {ROWS.relative_to(ROOT)}")
+        parser.add_argument("--seed", type=int, default=0)
+        parser.add_argument("--zoo", default=str(ROOT / "checkpoints"))
+        parser.add_argument("--runs", default=str(ROOT / "outputs" / "reproduce"))
+        parser.add_argument("--rows", default=str(ROWS), help="the rows file")
+        args = parser.parse_args(argv)
+        rows = load_rows(Path(args.rows))
+        if args.row not in rows:
+            raise ConfigError(f"no row {args.row!r}; the rows are: {', '.join(rows)}")
+        out = reproduce(args.row, rows[args.row], args.seed, Path(args.zoo), Path(args.runs))
+        print(f"wrote {out}")
+        return 0
+
+    return run()
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,168 @@
+"""Regenerate ``results/README.md`` and its figures from the checkpoint zoo:
+``python -m act2comm.results [--zoo checkpoints] [--out results]``.
+
+For every row of ``conf/rows.yaml`` found in the zoo (its seeds ``ROW``, ``ROW_s1``, ...):
+the paper's BER, ours with the neural decoder and with exact MAP (95% intervals, message
+counts), the random-coding baseline at the same env, k, R and reward level, the reward
+reached, C(V) and R / C(V), the training budget and its wall time; then the paper-style
+trade-off figures per environment and the learning curves.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from act2comm.reproduce import ROOT, ROWS, load_rows, row_dir_name
+
+
+def _read(path: Path) -> dict | None:
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _ber(report: dict | None, rule: str | None = None) -> str:
+    if report is None:
+        return "—"
+    r = report["decoders"][rule] if rule else report
+    lo, hi = r["ber_ci95"]
+    if r["ber"] == 0:
+        return f"0 [0, {hi:.2g}] ({report['n_messages']})"
+    return f"{r['ber']:.3g} [{lo:.2g}, {hi:.2g}] ({report['n_messages']})"
+
+
+def entries(zoo: Path, rows: dict[str, dict]) -> list[dict]:
+    """One entry per zoo folder that holds a row's evaluation."""
+    out = []
+    for name, row in rows.items():
+        for seed in range(10):
+            folder = zoo / row_dir_name(name, seed)
+            neural = _read(folder / "evaluation.json")
+            if neural is None:
+                continue
+            out.append(
+                {
+                    "row": name,
+                    "seed": seed,
+                    "folder": folder,
+                    "spec": row,
+                    "train": _read(folder / "train.json") or {},
+                    "neural": neural,
+                    "map": _read(folder / "evaluation_ml.json"),
+                    "random": _read(folder / "random_code.json"),
+                }
+            )
+    return out
+
+
+def table(items: list[dict]) -> str:
+    head = (
+        "| row | seed | paper BER | ours, neural BER [95%] (messages) | ours, MAP BER | "
+        "random code BER | reward [95%] (target) | C(V) | R / C(V) | iterations | wall |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|\n"
+    )
+    lines = []
+    for e in items:
+        n, t = e["neural"], e["train"]
+        lo, hi = n["reward_ci95"]
+        target = "—" if n.get("min_reward") is None else f"{n['min_reward']:g}"
+        paper = e["spec"]["paper"]
+        wall = t.get("wall_seconds_last_session")
+        lines.append(
+            f"| {e['row']} | {e['seed']} | {'—' if paper is None else f'{paper:g}'} | "
+            f"{_ber(n)} | {_ber(e['map'], 'ml_bitwise') if e['map'] else '—'} | "
+            f"{_ber(e['random'], 'ml_bitwise') if e['random'] else '—'} | "
+            f"{n['reward']:.3f} [{lo:.3f}, {hi:.3f}] ({target}) | "
+            f"{n['capacity_bits_at_reward']:.4f} | {n['rate_over_capacity'] or float('inf'):.3f} | "
+            f"{t.get('iterations', '—')} | {'—' if wall is None else f'{wall / 60:.0f} min'} |"
+        )
+    return head + "\n".join(lines) + "\n"
+
+
+def spread(items: list[dict]) -> str:
+    """Rows with several seeds: the spread of the neural BER."""
+    lines = []
+    for name in dict.fromkeys(e["row"] for e in items):
+        bers = [e["neural"]["ber"] for e in items if e["row"] == name]
+        if len(bers) > 1:
+            lines.append(
+                f"| {name} | {len(bers)} | {min(bers):.3g} | {sum(bers) / len(bers):.3g} | "
+                f"{max(bers):.3g} |"
+            )
+    if not lines:
+        return ""
+    head = "| row | seeds | min BER | mean BER | max BER |\n|---|---|---|---|---|\n"
+    return head + "\n".join(lines) + "\n"
+
+
+def plot_learning_curves(items: list[dict], path: Path) -> Path | None:
+    from act2comm.plots import plt
+
+    curves = [(e, e["train"].get("learning_curve", [])) for e in items]
+    curves = [(e, c) for e, c in curves if c]
+    if not curves:
+        return None
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), dpi=110)
+    for e, c in curves:
+        label = f"{e['row']} s{e['seed']}"
+        axes[0].plot([p["iteration"] for p in c], [p["ber"] for p in c], "o-", ms=3, label=label)
+        axes[1].plot([p["wall_s"] / 60 for p in c], [p["ber"] for p in c], "o-", ms=3)
+    for ax, x in zip(axes, ("iterations", "wall minutes (2-core CPU)"), strict=True):
+        ax.set_xlabel(x)
+        ax.set_ylabel("validation BER")
+        ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle("learning curves of the zoo")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def write(zoo: Path, out: Path, rows: dict[str, dict]) -> Path:
+    from act2comm.envs import env_from_config
+    from act2comm.plots import plot_evaluations
+
+    items = entries(zoo, rows)
+    figures = out / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+    reports = [r for e in items for r in (e["neural"], e["map"], e["random"]) if r]
+    by_env: dict[str, list[dict]] = {}
+    for r in reports:
+        by_env.setdefault(r["env"], []).append(r)
+    pictures = []
+    for group in by_env.values():
+        pictures += plot_evaluations(group, env_from_config(group[0]["config"]["env"]), figures)
+    curves = plot_learning_curves(items, figures / "learning_curves.png")
+    pictures += [curves] if curves else []
+    text = [
+        "# Results: the checkpoint zoo against the paper\n",
+        "Generated by `python -m act2comm.results` from `checkpoints/*/` — do not edit. "
+        "Each row: `make reproduce ROW=name` re-trains and re-evaluates it "
+        "(`conf/rows.yaml`); `python evaluate.py ckpt_path=checkpoints/ROW/last.ckpt` "
+        "re-checks a checkpoint. BER intervals are 95% over messages (the count in "
+        "brackets); a zero-error BER is given with its upper end. MAP and random code: "
+        "bitwise MAP (minimum BER). Wall times are on 2 CPU cores.\n",
+        table(items),
+        spread(items),
+        "\n## Figures\n",
+        *[f"![{p.stem}](figures/{p.name})\n" for p in pictures],
+    ]
+    path = out / "README.md"
+    path.write_text("\n".join(t for t in text if t))
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m act2comm.results")
+    parser.add_argument("--zoo", default=str(ROOT / "checkpoints"))
+    parser.add_argument("--out", default=str(ROOT / "results"))
+    parser.add_argument("--rows", default=str(ROWS), help="the rows file")
+    args = parser.parse_args(argv)
+    print(f"wrote {write(Path(args.zoo), Path(args.out), load_rows(Path(args.rows)))}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,65 @@
+"""One zoo row end to end at a tiny size: train, evaluate three ways, regenerate the table."""
+
+import json
+
+import yaml
+
+from act2comm.reproduce import main as reproduce
+from act2comm.reproduce import random_code_args
+from act2comm.results import main as results
+
+TINY = [
+    "env=lucky_wheel",
+    "iterations=2",
+    "val_every=2",
+    "data.batch_size=64",
+    "data.val_messages=64",
+    "data.val_batch_size=64",
+    "model.s_in=2",
+    "code.k=6",
+]
+
+
+def test_a_row_is_trained_evaluated_and_tabulated(tmp_path):
+    rows = tmp_path / "rows.yaml"
+    doc = {
+        "defaults": {"messages": 300, "map": True, "map_messages": 30, "random_code_messages": 300},
+        "rows": {"tiny": {"what": "a tiny wheel", "train": TINY, "paper": 1.06e-3}},
+    }
+    rows.write_text(yaml.safe_dump(doc))
+    zoo = tmp_path / "zoo"
+    args = ["tiny", "--rows", str(rows), "--zoo", str(zoo), "--runs", str(tmp_path / "runs")]
+    assert reproduce(args) == 0
+    folder = zoo / "tiny"
+    train = json.loads((folder / "train.json").read_text())
+    assert train["iterations"] == 2 and train["command"].startswith("python train.py env=")
+    assert [p["iteration"] for p in train["learning_curve"]] == [2]
+    ml = json.loads((folder / "evaluation_ml.json").read_text())
+    assert set(ml["decoders"]) == {"ml", "neural", "ml_bitwise"} and ml["n_messages"] == 30
+    random = json.loads((folder / "random_code.json").read_text())
+    assert random["scheme"] == "random_code" and random["k"] == 6 and random["rate"] == 1 / 3
+    out = tmp_path / "results"
+    assert results(["--zoo", str(zoo), "--out", str(out), "--rows", str(rows)]) == 0
+    text = (out / "README.md").read_text()
+    assert "| tiny | 0 | 0.00106 |" in text
+    assert (out / "figures" / "lucky_wheel_p0.2_tradeoff.png").exists()
+    assert (out / "figures" / "learning_curves.png").exists()
+
+
+def test_random_code_runs_at_the_rows_reward_level():
+    config = {
+        "env": {"name": "catch_ball", "p": 0.0, "reward": 5.0},
+        "code": {"k": 12, "mu": 3, "rate": "1/5", "target": "capacity", "min_reward": 1.5},
+    }
+    args = random_code_args(config, 1000)
+    assert "code.min_reward=1.5" in args and "env.p=0.0" in args and "n_messages=1000" in args
+    config["code"]["target"] = "optimal"  # lambda = 0 rows: the unconstrained capacity policy
+    assert "code.min_reward=null" in random_code_args(config, 1000)
+
+
+def test_an_unknown_row_is_refused(capsys):
+    import pytest
+
+    with pytest.raises(SystemExit) as exit_:
+        reproduce(["nope"])
+    assert exit_.value.code == 2 and "no row 'nope'" in capsys.readouterr().err
