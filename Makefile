@@ -9,7 +9,7 @@ TORCH ?= torch==2.13.0
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: install train test lint docker-check bench clean
+.PHONY: install train test lint docker-check bench reproduce results clean
 
 install: $(STAMP)
 
@@ -45,6 +45,14 @@ bench: $(STAMP)
 	$(PY) -m act2comm.bench capacity
 	$(PY) -m act2comm.bench train
 	$(PY) -m act2comm.bench decode
+
+# One row of results/README.md (conf/rows.yaml): make reproduce ROW=wheel_r13 [SEED=1]
+SEED ?= 0
+reproduce: $(STAMP)
+	$(PY) -m act2comm.reproduce $(ROW) --seed $(SEED)
+
+results: $(STAMP)
+	$(PY) -m act2comm.results
 
 clean:
 	rm -rf $(VENV) outputs multirun .pytest_cache

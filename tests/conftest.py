@@ -69,20 +69,20 @@ def run_python(*args: str, timeout: float = 600):
     )
 
 
+TINY_TRAINING = [  # the wheel for 2 iterations at a tiny size
+    "env=lucky_wheel",
+    "iterations=2",
+    "val_every=2",
+    "data.batch_size=64",
+    "data.val_messages=64",
+    "data.val_batch_size=64",
+    "model.s_in=2",
+    "trainer.enable_progress_bar=false",
+]
+
+
 def tiny_checkpoint(out_dir, *overrides: str):
     """Train the wheel for 2 iterations at a tiny size; returns its last.ckpt."""
-    proc = run_python(
-        "train.py",
-        "env=lucky_wheel",
-        "iterations=2",
-        "val_every=2",
-        "data.batch_size=64",
-        "data.val_messages=64",
-        "data.val_batch_size=64",
-        "model.s_in=2",
-        "trainer.enable_progress_bar=false",
-        f"hydra.run.dir={out_dir}",
-        *overrides,
-    )
+    proc = run_python("train.py", *TINY_TRAINING, f"hydra.run.dir={out_dir}", *overrides)
     assert proc.returncode == 0, proc.stderr
     return out_dir / "checkpoints" / "last.ckpt"

@@ -3,21 +3,13 @@
 import json
 
 import yaml
+from conftest import TINY_TRAINING
 
 from act2comm.reproduce import main as reproduce
 from act2comm.reproduce import random_code_args
 from act2comm.results import main as results
 
-TINY = [
-    "env=lucky_wheel",
-    "iterations=2",
-    "val_every=2",
-    "data.batch_size=64",
-    "data.val_messages=64",
-    "data.val_batch_size=64",
-    "model.s_in=2",
-    "code.k=6",
-]
+TINY = [*TINY_TRAINING, "code.k=6"]
 
 
 def test_a_row_is_trained_evaluated_and_tabulated(tmp_path):
