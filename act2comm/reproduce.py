@@ -85,7 +85,8 @@ def reproduce(name: str, row: dict, seed: int, zoo: Path, runs: Path) -> Path:
     out = zoo / row_dir_name(name, seed)
     run = runs / out.name
     last = run / "checkpoints" / "last.ckpt"
-    train = ["train.py", *row["train"], f"seed={seed}", "trainer.enable_progress_bar=false"]
+    train = ["train.py", *row["train"], *row["budget"], f"seed={seed}"]
+    train.append("trainer.enable_progress_bar=false")
     resume = [f"ckpt_path={last}"] if last.exists() else []  # a killed run goes on
     wall = _python(*train, f"hydra.run.dir={run}", *resume)
     out.mkdir(parents=True, exist_ok=True)

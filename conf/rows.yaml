@@ -1,39 +1,65 @@
 # The rows of results/README.md: how each is trained and evaluated, and the paper's number
-# (SPEC 3). `make reproduce ROW=name` (python -m act2comm.reproduce name) re-runs one:
-#   train:   overrides of `python train.py` (the budget is sized for 2 CPU cores)
+# (SPEC 3). `make reproduce ROW=name [SEED=n]` (python -m act2comm.reproduce) re-runs one:
+#   train:   overrides of `python train.py` that define the point
+#   budget:  overrides that size the training for 2 CPU cores (appended to train)
 #   map:     also evaluate with decoder=ml (exact MAP) on map_messages messages
 #   paper:   the paper's BER at this point (null: not in the paper)
 # Every row is also evaluated against the random-coding baseline at the same env, k, R and
 # reward level (scheme=random_code, code.target=capacity at the row's min_reward, or the
 # unconstrained capacity-achieving policy for lambda = 0 rows).
-defaults:             # every row's unless it says otherwise
-  messages: 100000    # neural decoder
+defaults:               # every row's unless it says otherwise
+  budget: [iterations=600, data.batch_size=256, model.lr_schedule=cosine,
+           model.lr_encoder=3e-3, model.lr_decoder=3e-3, model.lr_critic=3e-3]
+  messages: 100000      # neural decoder
   map: true
-  map_messages: 10000  # exact MAP (the prefix tree for a feedback code is slow)
+  map_messages: 10000   # exact MAP (the prefix tree of a feedback code is the slow one)
   random_code_messages: 20000
 
 rows:
-  wheel_r13:
-    what: Lucky Wheel, lambda = 0, k = 12, R = 1/3
-    train: [+experiment=wheel, iterations=1500, data.batch_size=512, model.lr_schedule=cosine]
-    paper: 1.06e-3
+  # --- pure communication, Lucky Wheel, k = 12, mu = 3 (the paper's message-length table)
   wheel_r12:
-    what: Lucky Wheel, lambda = 0, k = 12, R = 1/2
-    train: [+experiment=wheel, code.rate=1/2, iterations=1500, data.batch_size=512,
-            model.lr_schedule=cosine]
+    what: Lucky Wheel, lambda = 0, R = 1/2
+    train: [+experiment=wheel, code.rate=1/2]
     paper: 1.16e-2
+  wheel_r13:
+    what: Lucky Wheel, lambda = 0, R = 1/3
+    train: [+experiment=wheel]
+    paper: 1.06e-3
   wheel_r15:
-    what: Lucky Wheel, lambda = 0, k = 12, R = 1/5
-    train: [+experiment=wheel, code.rate=1/5, iterations=1500, data.batch_size=512,
-            model.lr_schedule=cosine]
+    what: Lucky Wheel, lambda = 0, R = 1/5
+    train: [+experiment=wheel, code.rate=1/5]
     paper: 2.84e-5
+  # --- trade-off points (SPEC 3, second table): target pi*_V, lambda = 20
+  wheel_v15_r13:
+    what: Lucky Wheel, V = 1.5, R = 1/3
+    train: [+experiment=wheel, code.target=capacity, code.min_reward=1.5, model.lam=20]
+    paper: 4.5e-2
+  wheel_v15_r15:
+    what: Lucky Wheel, V = 1.5, R = 1/5
+    train: [+experiment=wheel, code.rate=1/5, code.target=capacity, code.min_reward=1.5,
+            model.lam=20]
+    paper: 8.0e-3
   ball_p0_v15_r15:
     what: Catch the Ball p = 0, V = 1.5, R = 1/5
-    train: [+experiment=ball_p0, iterations=600, data.batch_size=512, model.lr_encoder=3e-3,
-            model.lr_decoder=3e-3, model.lr_critic=3e-3, model.lr_schedule=cosine]
+    train: [+experiment=ball_p0]
     paper: 0.0
+  ball_p0_v128_r13:
+    what: Catch the Ball p = 0, V = 1.28, R = 1/3
+    train: [+experiment=ball_p0, code.rate=1/3, code.min_reward=1.28]
+    paper: 0.0
+  ball_p02_v08_r14:
+    what: Catch the Ball p = 0.2, V = 0.8, R = 1/4
+    train: [+experiment=ball_p02]
+    paper: 1.5e-2
+  ball_p02_v08_r15:
+    what: Catch the Ball p = 0.2, V = 0.8, R = 1/5
+    train: [+experiment=ball_p02, code.rate=1/5]
+    paper: null
   robot_v045_r15:
     what: Erratic Robot p = 0.2, V = 0.45, R = 1/5
-    train: [+experiment=robot_p02, iterations=600, data.batch_size=512, model.lr_encoder=3e-3,
-            model.lr_decoder=3e-3, model.lr_critic=3e-3, model.lr_schedule=cosine]
+    train: [+experiment=robot_p02]
+    paper: 0.0
+  robot_v023_r13:
+    what: Erratic Robot p = 0.2, V = 0.23, R = 1/3
+    train: [+experiment=robot_p02, code.rate=1/3, code.min_reward=0.23]
     paper: 0.0

@@ -16,7 +16,7 @@ def test_a_row_is_trained_evaluated_and_tabulated(tmp_path):
     rows = tmp_path / "rows.yaml"
     doc = {
         "defaults": {"messages": 300, "map": True, "map_messages": 30, "random_code_messages": 300},
-        "rows": {"tiny": {"what": "a tiny wheel", "train": TINY, "paper": 1.06e-3}},
+        "rows": {"tiny": {"what": "a tiny wheel", "train": TINY, "budget": [], "paper": 1.06e-3}},
     }
     rows.write_text(yaml.safe_dump(doc))
     zoo = tmp_path / "zoo"
