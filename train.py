@@ -13,8 +13,9 @@ from act2comm.training.run import train
 def main(cfg: DictConfig) -> None:
     out = HydraConfig.get().runtime.output_dir
     metrics = train(cfg, out)
-    shown = ", ".join(f"{k} = {v:.4g}" for k, v in sorted(metrics.items()))
-    print(f"done: {shown}; run folder {out}")
+    if metrics:  # rank 0 of a DDP run, or the only process
+        shown = ", ".join(f"{k} = {v:.4g}" for k, v in sorted(metrics.items()))
+        print(f"done: {shown}; run folder {out}")
 
 
 if __name__ == "__main__":

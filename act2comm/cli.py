@@ -28,7 +28,7 @@ def _build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     cap = sub.add_parser("capacity", help="the optimum V* and the capacity-reward curve C(V)")
     src = cap.add_mutually_exclusive_group(required=True)
-    src.add_argument("--env", help=f"a registered environment: {', '.join(env_names())}")
+    src.add_argument("--env", help=f"a registered environment ({', '.join(env_names())}) or gym:ID")
     src.add_argument("--mdp", help="an MDP file (.npz, .json or .yaml with T, r)")
     cap.add_argument("--p", type=float, help="the environment's slip probability p")
     cap.add_argument(

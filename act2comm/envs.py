@@ -31,7 +31,10 @@ def env_names() -> list[str]:
 
 
 def make_env(name: str, **kwargs) -> TabularMDP:
-    """Build a registered environment; unknown names or parameters raise MDPError."""
+    """Build a registered environment; unknown names or parameters raise MDPError.
+    ``gym:ID`` is any gymnasium environment with a tabular model (:func:`gym_env`)."""
+    if name.startswith("gym:"):
+        name, kwargs = "gym", {"id": name[4:], **kwargs}
     if name not in _REGISTRY:
         raise MDPError(f"unknown environment {name!r} (known: {', '.join(env_names())})")
     try:
@@ -188,6 +191,59 @@ def erratic_robot(p: float = 0.2) -> TabularMDP:
         action_names=("left", "right", "up", "down", "stay"),
         name=f"erratic_robot(p={p:g})",
     )
+
+
+@register("gym")
+def gym_env(id: str, kwargs: dict | None = None, **more) -> TabularMDP:
+    """A gymnasium environment with a tabular model (``env.unwrapped.P[s][a]`` = a list of
+    ``(probability, next state, reward, terminated)``: FrozenLake, CliffWalking, Taxi) as an
+    MDP. r(s, x) is the expected reward of the step. The theory needs a chain that never
+    ends, so a terminal state (one that a ``terminated`` transition enters) restarts: every
+    action there leads to the environment's initial-state distribution, with reward 0. The
+    start state is the most likely initial state (the first of them on a tie); long-run
+    quantities of a unichain do not depend on it. ``kwargs`` (or keyword arguments) go to
+    ``gymnasium.make``."""
+    try:
+        import gymnasium
+    except ImportError:
+        raise MDPError("gym environments need gymnasium: pip install act2comm[gym]") from None
+    options = {**(kwargs or {}), **more}
+    try:
+        env = gymnasium.make(id, **options).unwrapped
+    except Exception as e:  # gymnasium raises many kinds for unknown ids and bad options
+        raise MDPError(f"gymnasium cannot make {id!r}: {e}") from None
+    model = getattr(env, "P", None)
+    S, X = getattr(env.observation_space, "n", None), getattr(env.action_space, "n", None)
+    if not isinstance(model, dict) or S is None or X is None:
+        raise MDPError(f"{id} has no tabular model (env.unwrapped.P over Discrete spaces)")
+    start = _gym_start(env, S)
+    T, r, terminal = np.zeros((S, X, S)), np.zeros((S, X)), set()
+    for s in range(S):
+        for x in range(X):
+            for prob, s2, reward, done in model[s][x]:
+                T[s, x, int(s2)] += prob
+                r[s, x] += prob * reward
+                if done:
+                    terminal.add(int(s2))
+    for s in terminal:  # restart: the chain never ends
+        T[s], r[s] = start, 0.0
+    suffix = ", ".join(f"{k}={v}" for k, v in sorted(options.items()))
+    return TabularMDP(
+        T,
+        r,
+        initial_state=int(np.argmax(start)),
+        name=f"gym:{id}" + (f"({suffix})" if suffix else ""),
+    )
+
+
+def _gym_start(env, n_states: int) -> np.ndarray:
+    """The initial-state distribution: ``initial_state_distrib`` where the env has one (the
+    toy-text environments do), else the empirical law of 1000 seeded resets."""
+    isd = getattr(env, "initial_state_distrib", None)
+    if isd is not None:
+        return np.asarray(isd, dtype=float) / np.sum(isd)
+    counts = np.bincount([env.reset(seed=i)[0] for i in range(1000)], minlength=n_states)
+    return counts / counts.sum()
 
 
 def env_from_config(cfg) -> TabularMDP:

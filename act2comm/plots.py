@@ -186,6 +186,20 @@ def plot_evaluations(reports: list[dict], mdp, out_dir: str | Path) -> list[Path
     return [path]
 
 
+def plot_by_env(reports: list[dict], out_dir: str | Path) -> list[Path]:
+    """:func:`plot_evaluations` for each environment among the reports."""
+    from act2comm.envs import env_from_config
+
+    by_env: dict[str, list[dict]] = {}
+    for r in reports:
+        by_env.setdefault(r["env"], []).append(r)
+    return [
+        path
+        for group in by_env.values()
+        for path in plot_evaluations(group, env_from_config(group[0]["config"]["env"]), out_dir)
+    ]
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m act2comm.plots DIR [--out DIR]``: the trade-off views of every
     environment found among DIR's evaluation JSONs."""
@@ -193,7 +207,6 @@ def main(argv: list[str] | None = None) -> int:
     import json
 
     from act2comm.app import exit_on_error
-    from act2comm.envs import env_from_config
     from act2comm.errors import Act2CommError
 
     @exit_on_error
@@ -212,13 +225,8 @@ def main(argv: list[str] | None = None) -> int:
                 reports.append(doc)
         if not reports:
             raise Act2CommError(f"no evaluation JSON under {args.dir}")
-        by_env: dict[str, list[dict]] = {}
-        for r in reports:
-            by_env.setdefault(r["env"], []).append(r)
-        for group in by_env.values():
-            mdp = env_from_config(group[0]["config"]["env"])
-            for path in plot_evaluations(group, mdp, args.out or args.dir):
-                print(f"wrote {path}")
+        for path in plot_by_env(reports, args.out or args.dir):
+            print(f"wrote {path}")
         return 0
 
     return run()

@@ -121,19 +121,13 @@ def plot_learning_curves(items: list[dict], path: Path) -> Path | None:
 
 
 def write(zoo: Path, out: Path, rows: dict[str, dict]) -> Path:
-    from act2comm.envs import env_from_config
-    from act2comm.plots import plot_evaluations
+    from act2comm.plots import plot_by_env
 
     items = entries(zoo, rows)
     figures = out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     reports = [r for e in items for r in (e["neural"], e["map"], e["random"]) if r]
-    by_env: dict[str, list[dict]] = {}
-    for r in reports:
-        by_env.setdefault(r["env"], []).append(r)
-    pictures = []
-    for group in by_env.values():
-        pictures += plot_evaluations(group, env_from_config(group[0]["config"]["env"]), figures)
+    pictures = plot_by_env(reports, figures)
     curves = plot_learning_curves(items, figures / "learning_curves.png")
     pictures += [curves] if curves else []
     text = [

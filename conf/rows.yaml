@@ -8,7 +8,7 @@
 # reward level (scheme=random_code, code.target=capacity at the row's min_reward, or the
 # unconstrained capacity-achieving policy for lambda = 0 rows).
 defaults:               # every row's unless it says otherwise
-  budget: [iterations=600, data.batch_size=256, model.lr_schedule=cosine,
+  budget: [iterations=600, data.batch_size=256,
            model.lr_encoder=3e-3, model.lr_decoder=3e-3, model.lr_critic=3e-3]
   messages: 100000      # neural decoder
   map: true

@@ -3,6 +3,7 @@ import pytest
 
 from act2comm.envs import env_from_config, make_env
 from act2comm.mdp import MDPError
+from act2comm.theory import solve_optimum
 
 
 def test_lucky_wheel_dynamics():
@@ -47,3 +48,35 @@ def test_registry_and_config(tmp_path):
     with pytest.raises(MDPError, match="probability"):
         make_env("erratic_robot", p=1.5)
     assert env_from_config({"name": "lucky_wheel", "p": 0.1}).T[0, 0, 0] == pytest.approx(0.1)
+
+
+def test_gymnasium_frozen_lake_becomes_a_never_ending_mdp():
+    """FrozenLake 4x4 slippery, checked by hand: a move goes the intended way or to either
+    side with 1/3 each; holes (5, 7, 11, 12) and the goal (15) restart at the start, state 0;
+    the reward 1 is earned on the step into the goal."""
+    mdp = make_env("gym:FrozenLake-v1", is_slippery=True)
+    assert (mdp.n_states, mdp.n_actions, mdp.initial_state) == (16, 4, 0)
+    left, down, right, up = range(4)
+    assert mdp.T[0, left] == pytest.approx(np.eye(16)[0] * 2 / 3 + np.eye(16)[4] / 3)
+    assert mdp.T[14, right] == pytest.approx((np.eye(16)[15] + np.eye(16)[10] + np.eye(16)[14]) / 3)
+    assert mdp.r[14, right] == pytest.approx(1 / 3) and mdp.r[14, left] == 0.0
+    for terminal in (5, 7, 11, 12, 15):
+        assert np.array_equal(mdp.T[terminal], np.tile(np.eye(16)[0], (4, 1)))
+        assert not mdp.r[terminal].any()
+    # without slip the best cycle is 6 moves to the goal and one restart step: V* = 1/7
+    assert solve_optimum(make_env("gym:FrozenLake-v1", is_slippery=False)).value == pytest.approx(
+        1 / 7
+    )
+
+
+def test_gym_environments_need_a_tabular_model():
+    with pytest.raises(MDPError, match="cannot make 'Nope-v0'"):
+        make_env("gym:Nope-v0")
+    with pytest.raises(MDPError, match="no tabular model"):
+        make_env("gym:CartPole-v1")
+    assert (
+        env_from_config(
+            {"name": "gym", "id": "FrozenLake-v1", "kwargs": {"map_name": "8x8"}}
+        ).n_states
+        == 64
+    )

@@ -130,3 +130,33 @@ def test_cosine_schedule_decays_every_rate_to_its_floor(tmp_path):
     lrs = [o["inner"]["param_groups"][0]["lr"] for o in state["optimizer_states"]]
     assert lrs == [pytest.approx(1e-4)] * 3  # 0.1 of 1e-3 after the whole budget
     assert len(state["lr_schedulers"]) == 3
+
+
+def test_ddp_on_two_cpu_processes_keeps_ranks_in_step(tmp_path):
+    """gloo DDP: identical parameters on both ranks after training, different messages per
+    rank, and the torchmetrics BER equal to the BER pooled over both ranks' messages."""
+    import json
+
+    out = tmp_path / "ddp.json"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "tests/ddp_check.py",
+            str(out),
+            "iterations=3",
+            "data.batch_size=64",
+            "model.s_in=2",
+            "trainer.enable_progress_bar=false",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    result = json.loads(out.read_text())
+    (sum0, sq0, msg0, _), (sum1, sq1, msg1, _) = result["ranks"]
+    assert (sum0, sq0) == (sum1, sq1)  # the same weights, bit for bit
+    assert msg0 != msg1  # each rank drew its own messages
+    assert result["torchmetrics_ber"] == pytest.approx(result["pooled_ber"], rel=1e-6)
+    assert result["rank_bers"][0] != result["rank_bers"][1]

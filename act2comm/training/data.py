@@ -4,7 +4,8 @@ Training batches are B uniformly random k-bit messages, drawn without end from a
 generator; the DataModule also holds the channel's generator and the B slot states: in
 continuous operation (SPEC 2) slot b's next message starts where its last one ended, in
 ``reset`` mode every message starts in the initial state. Both generators and the slots are
-part of the checkpoint, so a resumed run continues the same stream.
+part of the checkpoint, so a resumed run continues the same stream. Under DDP each process
+draws its own streams (rank 0 keeps the seeded ones, the others are offset from them).
 """
 
 from __future__ import annotations
@@ -52,6 +53,20 @@ class MessageDataModule(L.LightningDataModule):
         self.channel_generator = torch.Generator().manual_seed(seed + 10_000)
         self.slots = torch.full((batch_size,), initial_state, dtype=torch.long)
 
+    @property
+    def rank(self) -> int:
+        return self.trainer.global_rank if self.trainer is not None else 0
+
+    def setup(self, stage: str) -> None:
+        """Under DDP every process draws its own messages and channel noise."""
+        if self.rank:
+            self._offset_generators()
+
+    def _offset_generators(self) -> None:
+        for gen in (self.message_generator, self.channel_generator):
+            base = int(torch.randint(0, 2**62, (1,), generator=gen))
+            gen.manual_seed(base + self.rank)
+
     def sample_messages(self) -> torch.Tensor:
         return torch.randint(0, 2, (self.batch_size, self.k), generator=self.message_generator)
 
@@ -79,3 +94,5 @@ class MessageDataModule(L.LightningDataModule):
         self.slots = state["slots"].clone()
         self.message_generator.set_state(state["message_generator"])
         self.channel_generator.set_state(state["channel_generator"])
+        if self.rank:  # a checkpoint holds rank 0's streams: the other ranks move off them
+            self._offset_generators()

@@ -38,13 +38,15 @@ from act2comm.errors import Act2CommError, ConfigError
 from act2comm.training.lookahead import Lookahead
 from act2comm.training.metrics import BitErrorRate, BlockErrorRate
 
-LATER_KEYS = {"lr_schedule": "constant", "lr_min_ratio": 0.05}  # model keys added later
+LATER_KEYS = {"lr_schedule": "constant", "lr_min_ratio": 0.05, "lam_warmup": 0}  # added later
 
 
 def check_model_config(model: dict) -> None:
     """The project's own checks on ``model.*`` (before any training)."""
     if model["lam"] < 0:
         raise ConfigError(f"model.lam must be >= 0, got {model['lam']}")
+    if int(model["lam_warmup"]) < 0:
+        raise ConfigError(f"model.lam_warmup must be >= 0, got {model['lam_warmup']}")
     if model["gamma"] <= 0:
         raise ConfigError(f"model.gamma must be > 0, got {model['gamma']}")
     if model["sigma_w2"] < 0:
@@ -131,7 +133,7 @@ class Act2CommModule(L.LightningModule):
         L_com = F.cross_entropy(self.critic(Z).flatten(0, 1), labels.flatten())
         f_hat = soft_frequencies(Z, self.mdp.n_actions, self.cfg["gamma"])  # Sec. 5 (4)
         L_cont = F.mse_loss(f_hat, self.target.expand_as(f_hat))  # L_cont = MSE(pi, f_hat)
-        self._step(opt_encoder, L_com + self.cfg["lam"] * L_cont, "encoder")  # L_all
+        self._step(opt_encoder, L_com + self._lam() * L_cont, "encoder")  # L_all
         self.untoggle_optimizer(opt_encoder)
 
         for _ in range(2):  # two decoder steps per encoder step (App. D)
@@ -163,6 +165,13 @@ class Act2CommModule(L.LightningModule):
             prog_bar=False,
         )
         self.log("ber", self.train_ber, prog_bar=True, on_step=True, logger=False)
+
+    def _lam(self) -> float:
+        """lambda, ramped up linearly over the first ``lam_warmup`` iterations (our addition:
+        the code learns to communicate before the control loss pulls its rows to pi)."""
+        warmup = int(self.cfg["lam_warmup"])
+        ramp = 1.0 if warmup <= 0 else min(1.0, float(self.iteration) / warmup)
+        return self.cfg["lam"] * ramp
 
     def _critic_steps(self, opt, Z: torch.Tensor, s0: torch.Tensor, gen: torch.Generator):
         """s_in inner steps on neighbours of Z; their targets come from one batched rollout
@@ -231,5 +240,6 @@ class Act2CommModule(L.LightningModule):
                 "val/reward": torch.stack(self._val_reward).mean(),
                 "val/control_mse": torch.stack(self._val_mse).mean(),
                 "step": self.iteration.float(),
-            }
+            },
+            sync_dist=True,  # DDP: the mean over ranks (BER and BLER sync as torchmetrics)
         )

@@ -53,7 +53,8 @@ def build(config: dict) -> tuple[Act2CommModule, MessageDataModule]:
 
 
 def train(cfg: DictConfig, out_dir: str | Path) -> dict:
-    """Train Act2Comm for ``iterations`` iterations; returns the last validation metrics."""
+    """Train Act2Comm for ``iterations`` iterations; returns the last validation metrics
+    (on DDP's rank 0; other ranks get an empty dict)."""
     config = plain_config(cfg)
     module, datamodule = build(config)
     if config.get("ckpt_path") and not Path(config["ckpt_path"]).is_file():
@@ -82,6 +83,8 @@ def train(cfg: DictConfig, out_dir: str | Path) -> dict:
     # relative to val_every (a resumed run's validation schedule is Lightning's, not ours)
     trainer.validate(module, datamodule, verbose=False)
     trainer.save_checkpoint(out / "checkpoints" / "last.ckpt")
+    if not trainer.is_global_zero:  # DDP: rank 0 reports
+        return {}
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items() if k.startswith("val/")}
     metrics["iterations"] = int(module.iteration)
     return metrics

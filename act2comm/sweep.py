@@ -1,0 +1,80 @@
+"""From a Hydra sweep to the paper's trade-off figures: ``python -m act2comm.sweep DIR``.
+
+``python train.py -m hydra/launcher=joblib +experiment=wheel model.lam=0,2 code.rate=1/2,1/3``
+leaves one job folder per setting under ``multirun/DATE/TIME/N``. This evaluates each job's
+``checkpoints/last.ckpt`` (``evaluation.json`` beside it), prints one line per job with the
+overrides that define it, and draws the trade-off views of every environment in the sweep
+(``DIR/ENV_tradeoff.png``, see :mod:`act2comm.plots`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import yaml
+
+from act2comm.app import exit_on_error
+from act2comm.errors import Act2CommError
+
+
+def jobs(sweep_dir: Path) -> list[Path]:
+    """Job folders of a sweep: those holding a final checkpoint."""
+    found = sorted(p.parents[1] for p in sweep_dir.rglob("checkpoints/last.ckpt"))
+    if not found:
+        raise Act2CommError(f"no job with checkpoints/last.ckpt under {sweep_dir}")
+    return found
+
+
+def overrides(job: Path) -> list[str]:
+    path = job / ".hydra" / "overrides.yaml"
+    return yaml.safe_load(path.read_text()) if path.is_file() else []
+
+
+def collect(sweep_dir: Path, n_messages: int, batch_size: int, decoder: str, seed: int) -> list:
+    from act2comm.evaluation.evaluate import run_checkpoint
+
+    reports = []
+    for job in jobs(sweep_dir):
+        report = run_checkpoint(
+            str(job / "checkpoints" / "last.ckpt"),
+            n_messages,
+            batch_size,
+            seed,
+            "continuous",
+            decoder,
+        )
+        report["overrides"] = overrides(job)
+        (job / "evaluation.json").write_text(json.dumps(report, indent=1) + "\n")
+        lo, hi = report["ber_ci95"]
+        point = f"reward {report['reward']:.4f}  R {report['rate']:.3g}"
+        print(f"{job.name:>4}  BER {report['ber']:.3e} [{lo:.2e}, {hi:.2e}]  {point}  ", end="")
+        print(" ".join(report["overrides"]))
+        reports.append(report)
+    return reports
+
+
+def main(argv: list[str] | None = None) -> int:
+    @exit_on_error
+    def run() -> int:
+        parser = argparse.ArgumentParser(prog="python -m act2comm.sweep")
+        parser.add_argument("dir", help="a sweep folder (multirun/DATE/TIME)")
+        parser.add_argument("--n-messages", type=int, default=20000)
+        parser.add_argument("--batch-size", type=int, default=4096)
+        parser.add_argument("--decoder", default="neural")
+        parser.add_argument("--seed", type=int, default=0)
+        args = parser.parse_args(argv)
+        sweep_dir = Path(args.dir)
+        reports = collect(sweep_dir, args.n_messages, args.batch_size, args.decoder, args.seed)
+        from act2comm.plots import plot_by_env
+
+        for path in plot_by_env(reports, sweep_dir):
+            print(f"wrote {path}")
+        return 0
+
+    return run()
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,5 @@
+# Any gymnasium environment with a tabular model: env=gym env.id=FrozenLake-v1
+# [env.kwargs.is_slippery=false]; terminal states restart (see act2comm.envs.gym_env).
+name: gym
+id: FrozenLake-v1
+kwargs: {}

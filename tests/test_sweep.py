@@ -1,0 +1,30 @@
+"""A 2x2 Hydra sweep with the joblib launcher, collected into trade-off figures."""
+
+import json
+
+from conftest import TINY_TRAINING, run_python
+
+from act2comm.sweep import main as collect
+
+
+def test_a_joblib_sweep_goes_to_its_tradeoff_figure(tmp_path, capsys):
+    sweep = tmp_path / "sweep"
+    proc = run_python(
+        "train.py",
+        "-m",
+        "hydra/launcher=joblib",
+        "hydra.launcher.n_jobs=2",
+        *TINY_TRAINING,
+        "model.lam=0,2",
+        "code.rate=1/2,1/3",
+        f"hydra.sweep.dir={sweep}",
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert collect([str(sweep), "--n-messages", "200", "--batch-size", "200"]) == 0
+    reports = [json.loads((sweep / str(n) / "evaluation.json").read_text()) for n in range(4)]
+    points = {(r["lam"], r["rate"]) for r in reports}
+    assert points == {(0.0, 0.5), (0.0, 1 / 3), (2.0, 0.5), (2.0, 1 / 3)}
+    assert {r["seed"] for r in reports} == {0} and {r["config"]["seed"] for r in reports} == {0}
+    assert (sweep / "lucky_wheel_p0.2_tradeoff.png").stat().st_size > 20_000
+    assert "model.lam=2 code.rate=1/3" in capsys.readouterr().out
