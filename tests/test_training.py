@@ -116,8 +116,11 @@ def test_a_nonfinite_loss_stops_the_run_after_saving(tmp_path):
     assert saved == [f"{tmp_path}/nonfinite.ckpt"]
 
 
-def test_cosine_schedule_decays_every_rate_to_its_floor(tmp_path):
+def test_cosine_schedule_and_what_tensorboard_gets(tmp_path):
+    """The cosine schedule ends each rate at its floor; TensorBoard gets the f_U and message
+    figures and the HParams summary with the final metrics."""
     from conftest import tiny_checkpoint
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     ckpt = tiny_checkpoint(
         tmp_path,
@@ -130,6 +133,17 @@ def test_cosine_schedule_decays_every_rate_to_its_floor(tmp_path):
     lrs = [o["inner"]["param_groups"][0]["lr"] for o in state["optimizer_states"]]
     assert lrs == [pytest.approx(1e-4)] * 3  # 0.1 of 1e-3 after the whole budget
     assert len(state["lr_schedulers"]) == 3
+    images, scalars, plugins = set(), set(), set()
+    for events in (tmp_path / "tb").rglob("events.out.tfevents.*"):
+        acc = EventAccumulator(str(events))
+        acc.Reload()
+        images |= set(acc.Tags()["images"])
+        scalars |= set(acc.Tags()["scalars"])
+        if "hp/ber" in acc.Tags()["scalars"]:
+            plugins |= set(acc.PluginTagToContent("hparams"))
+    assert {"val/policy", "val/message"} <= images
+    assert {"hp/ber", "hp/bler", "hp/reward", "hp/rate"} <= scalars
+    assert "_hparams_/session_start_info" in plugins
 
 
 def test_ddp_on_two_cpu_processes_keeps_ranks_in_step(tmp_path):
@@ -160,3 +174,14 @@ def test_ddp_on_two_cpu_processes_keeps_ranks_in_step(tmp_path):
     assert msg0 != msg1  # each rank drew its own messages
     assert result["torchmetrics_ber"] == pytest.approx(result["pooled_ber"], rel=1e-6)
     assert result["rank_bers"][0] != result["rank_bers"][1]
+
+
+def test_a_gymnasium_frozen_lake_trains_and_evaluates(tmp_path):
+    from conftest import run_python, tiny_checkpoint
+
+    ckpt = tiny_checkpoint(tmp_path, "env=gym", "env.id=FrozenLake-v1", "code.rate=1/5")
+    proc = run_python(
+        "evaluate.py", f"ckpt_path={ckpt}", "n_messages=200", f"hydra.run.dir={tmp_path}/e"
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "gym:FrozenLake-v1" in proc.stdout

@@ -1,4 +1,5 @@
-"""What a user watches: the progress bar in iterations and the f_U-vs-pi figure."""
+"""What a user watches: the progress bar in iterations, the f_U-vs-pi figure and one message
+going through."""
 
 from __future__ import annotations
 
@@ -19,12 +20,21 @@ class IterationProgressBar(TQDMProgressBar):
         return (self.trainer.max_steps - self.trainer.global_step) // self.steps_per_iteration
 
 
+def _tensorboard(trainer: L.Trainer):
+    """The TensorBoard writer on rank 0, or None (no logger, another logger, other ranks)."""
+    logger = trainer.logger
+    if not trainer.is_global_zero or logger is None:
+        return None
+    return logger.experiment if hasattr(logger.experiment, "add_figure") else None
+
+
 class PolicyFigure(L.Callback):
     """At each validation, the hard frequencies f_U(x|s) of the played codewords next to the
     target policy pi(x|s), as a figure in TensorBoard."""
 
     def on_validation_epoch_end(self, trainer: L.Trainer, module) -> None:
-        if trainer.logger is None or not hasattr(trainer.logger.experiment, "add_figure"):
+        board = _tensorboard(trainer)
+        if board is None:
             return
         import matplotlib
 
@@ -39,5 +49,22 @@ class PolicyFigure(L.Callback):
             ax.set_xlabel("action x")
         axes[0].set_ylabel("state s")
         fig.colorbar(im, ax=axes, shrink=0.8)
-        trainer.logger.experiment.add_figure("val/policy", fig, int(module.iteration))
+        board.add_figure("val/policy", fig, int(module.iteration))
+        plt.close(fig)
+
+
+class MessageFigure(L.Callback):
+    """At each validation, one random message sent step by step through the plug-in API,
+    drawn as the states over time with the actions and the bits decoded (``val/message``)."""
+
+    def on_validation_epoch_end(self, trainer: L.Trainer, module) -> None:
+        board = _tensorboard(trainer)
+        if board is None:
+            return
+        from act2comm.demo import plt, send_one, trace_figure
+        from act2comm.evaluation.evaluate import NeuralScheme
+
+        iteration = int(module.iteration)
+        fig = trace_figure(send_one(NeuralScheme(module), seed=iteration), module.mdp)
+        board.add_figure("val/message", fig, iteration)
         plt.close(fig)

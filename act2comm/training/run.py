@@ -11,7 +11,7 @@ from lightning.pytorch.loggers import TensorBoardLogger
 from omegaconf import DictConfig, OmegaConf
 
 from act2comm.errors import ConfigError
-from act2comm.training.callbacks import IterationProgressBar, PolicyFigure
+from act2comm.training.callbacks import IterationProgressBar, MessageFigure, PolicyFigure
 from act2comm.training.data import MessageDataModule
 from act2comm.training.module import Act2CommModule
 
@@ -75,6 +75,7 @@ def train(cfg: DictConfig, out_dir: str | Path) -> dict:
                 dirpath=out / "checkpoints", filename="best", **config["callbacks"]["checkpoint"]
             ),
             PolicyFigure(),
+            MessageFigure(),
         ]
         + ([IterationProgressBar(steps_per_iteration)] if progress_bar else []),
     )
@@ -87,4 +88,23 @@ def train(cfg: DictConfig, out_dir: str | Path) -> dict:
         return {}
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items() if k.startswith("val/")}
     metrics["iterations"] = int(module.iteration)
+    log_hparams(trainer.logger, config, metrics, float(module.spec.rate))
     return metrics
+
+
+def hparams(config: dict) -> dict:
+    """The run's settings as flat scalars (``model.lam``), for TensorBoard's HParams view."""
+    flat = {"seed": config["seed"], "iterations": config["iterations"]}
+    for group in ("env", "code", "model", "data"):
+        for key, value in config[group].items():
+            flat[f"{group}.{key}"] = (
+                value if isinstance(value, int | float | str | bool) else str(value)
+            )
+    return flat
+
+
+def log_hparams(logger, config: dict, metrics: dict, rate: float) -> None:
+    """The settings with the final validation BER, BLER, reward and the rate, so a sweep
+    compares at a glance."""
+    final = {f"hp/{k[4:]}": v for k, v in metrics.items() if k.startswith("val/")}
+    logger.log_hyperparams(hparams(config), {**final, "hp/rate": rate})

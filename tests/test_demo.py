@@ -1,0 +1,36 @@
+"""The demo: one message going through, as a GIF; every environment can be drawn."""
+
+import pytest
+from conftest import tiny_checkpoint
+from PIL import Image
+
+from act2comm.demo import draw_state, main, plt
+from act2comm.envs import make_env
+
+
+def test_the_demo_gif_shows_every_step(tmp_path, capsys):
+    ckpt = tiny_checkpoint(tmp_path / "run")
+    out = tmp_path / "demo.gif"
+    assert main([f"ckpt_path={ckpt}", f"output={out}", "fps=8"]) == 0
+    assert Image.open(out).n_frames == 36 + 1  # s_0 and one frame per step (n = 36)
+    assert "decoded" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "name", ["lucky_wheel", "catch_ball", "erratic_robot", "gym:FrozenLake-v1"]
+)
+def test_every_environment_can_be_drawn(name):
+    mdp = make_env(name)
+    fig, ax = plt.subplots()
+    for s in range(mdp.n_states):
+        draw_state(ax, mdp, s)
+    assert ax.patches  # something was drawn
+    plt.close(fig)
+
+
+def test_bad_demo_arguments(capsys):
+    for args in (["output=x.gif"], ["ckpt_path=x", "output=x.png"], ["colour=red"]):
+        with pytest.raises(SystemExit) as exit_:
+            main(args)
+        assert exit_.value.code == 2
+        assert capsys.readouterr().err.startswith("error: ")
