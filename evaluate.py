@@ -13,8 +13,8 @@ from act2comm.errors import ConfigError
 from act2comm.evaluation.evaluate import (
     format_table,
     requested_settings,
+    run_baseline,
     run_checkpoint,
-    run_random_code,
 )
 
 
@@ -23,16 +23,18 @@ from act2comm.evaluation.evaluate import (
 def main(cfg: DictConfig) -> None:
     common = (int(cfg.n_messages), int(cfg.batch_size), int(cfg.seed), cfg.mode)
     config = OmegaConf.to_container(cfg, resolve=True)
-    if cfg.scheme == "random_code":
+    if cfg.scheme in ("random_code", "posterior_matching"):
         code = {"env": config["env"], "code": config["code"]}
-        report = run_random_code(code, *common, cfg.decoder or "ml")
+        report = run_baseline(cfg.scheme, code, *common, cfg.decoder or "ml", cfg.order)
     elif cfg.scheme == "act2comm":
         if cfg.ckpt_path is None:
             raise ConfigError("scheme=act2comm needs ckpt_path=PATH")
         requested = requested_settings(config, HydraConfig.get().overrides.task)
         report = run_checkpoint(cfg.ckpt_path, *common, cfg.decoder or "neural", requested)
     else:
-        raise ConfigError(f"scheme must be act2comm or random_code, got {cfg.scheme!r}")
+        raise ConfigError(
+            f"scheme must be act2comm, random_code or posterior_matching, got {cfg.scheme!r}"
+        )
     print(format_table(report))
     out = Path(cfg.output)
     out.parent.mkdir(parents=True, exist_ok=True)

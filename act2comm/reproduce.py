@@ -87,7 +87,12 @@ def reproduce(name: str, row: dict, seed: int, zoo: Path, runs: Path) -> Path:
     last = run / "checkpoints" / "last.ckpt"
     train = ["train.py", *row["train"], *row["budget"], f"seed={seed}"]
     train.append("trainer.enable_progress_bar=false")
-    resume = [f"ckpt_path={last}"] if last.exists() else []  # a killed run goes on
+    stamp = run / "command.txt"  # a killed run goes on, if it was this very command
+    if run.exists() and not (stamp.is_file() and stamp.read_text() == shlex.join(train)):
+        shutil.rmtree(run)  # another command's run: start afresh
+    resume = [f"ckpt_path={last}"] if last.exists() else []
+    run.mkdir(parents=True, exist_ok=True)
+    stamp.write_text(shlex.join(train))
     wall = _python(*train, f"hydra.run.dir={run}", *resume)
     out.mkdir(parents=True, exist_ok=True)
     shutil.copy2(last, out / "last.ckpt")

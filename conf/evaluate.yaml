@@ -1,19 +1,21 @@
 # Evaluation: python evaluate.py ckpt_path=PATH [overrides]            (a trained checkpoint)
 #         or: python evaluate.py scheme=random_code env=catch_ball env.p=0 code.k=12 \
 #                 code.rate=1/3 code.target=capacity code.min_reward=1.5   (no checkpoint)
-# env and code are used by scheme=random_code; a checkpoint carries its own.
+# env and code are used by scheme=random_code and scheme=posterior_matching; a checkpoint
+# carries its own.
 defaults:
   - env: lucky_wheel
   - code: default
   - _self_
 
-scheme: act2comm      # act2comm (needs ckpt_path) | random_code
+scheme: act2comm      # act2comm (needs ckpt_path) | random_code | posterior_matching
 ckpt_path: null
 n_messages: 100000
 batch_size: 4096       # independent slots, each sending its messages back to back
 mode: continuous       # continuous | reset
 decoder: null          # neural | ml | ml_bitwise; null: neural for act2comm, ml for random_code
 seed: 0
+order: posterior       # posterior_matching: lay messages out by posterior (ties by index) | index
 output: ${hydra:runtime.output_dir}/evaluation.json
 
 hydra:

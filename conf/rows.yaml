@@ -15,6 +15,11 @@ defaults:               # every row's unless it says otherwise
   map_messages: 10000   # exact MAP (the prefix tree of a feedback code is the slow one)
   random_code_messages: 20000
 
+# the trade-off rows: lambda = 20 ramped up over 200 iterations (lambda = 20 from the start
+# collapsed the code on Catch the Ball: README, "Training"), and a longer budget
+tradeoff_budget: &tradeoff [iterations=800, data.batch_size=256, model.lam_warmup=200,
+                            model.lr_encoder=3e-3, model.lr_decoder=3e-3, model.lr_critic=3e-3]
+
 rows:
   # --- pure communication, Lucky Wheel, k = 12, mu = 3 (the paper's message-length table)
   wheel_r12:
@@ -34,32 +39,40 @@ rows:
     what: Lucky Wheel, V = 1.5, R = 1/3
     train: [+experiment=wheel, code.target=capacity, code.min_reward=1.5, model.lam=20]
     paper: 4.5e-2
+    budget: *tradeoff
   wheel_v15_r15:
     what: Lucky Wheel, V = 1.5, R = 1/5
     train: [+experiment=wheel, code.rate=1/5, code.target=capacity, code.min_reward=1.5,
             model.lam=20]
     paper: 8.0e-3
+    budget: *tradeoff
   ball_p0_v15_r15:
     what: Catch the Ball p = 0, V = 1.5, R = 1/5
     train: [+experiment=ball_p0]
     paper: 0.0
+    budget: *tradeoff
   ball_p0_v128_r13:
     what: Catch the Ball p = 0, V = 1.28, R = 1/3
     train: [+experiment=ball_p0, code.rate=1/3, code.min_reward=1.28]
     paper: 0.0
+    budget: *tradeoff
   ball_p02_v08_r14:
     what: Catch the Ball p = 0.2, V = 0.8, R = 1/4
     train: [+experiment=ball_p02]
     paper: 1.5e-2
+    budget: *tradeoff
   ball_p02_v08_r15:
     what: Catch the Ball p = 0.2, V = 0.8, R = 1/5
     train: [+experiment=ball_p02, code.rate=1/5]
     paper: null
+    budget: *tradeoff
   robot_v045_r15:
     what: Erratic Robot p = 0.2, V = 0.45, R = 1/5
     train: [+experiment=robot_p02]
     paper: 0.0
+    budget: *tradeoff
   robot_v023_r13:
     what: Erratic Robot p = 0.2, V = 0.23, R = 1/3
     train: [+experiment=robot_p02, code.rate=1/3, code.min_reward=0.23]
     paper: 0.0
+    budget: *tradeoff

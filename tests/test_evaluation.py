@@ -251,14 +251,14 @@ def test_map_decoding_of_a_feedback_code_beats_its_neural_decoder(checkpoint):
 
 
 def test_map_refuses_long_messages():
-    from act2comm.evaluation.evaluate import run_random_code
+    from act2comm.evaluation.evaluate import run_baseline
 
     config = {
         "env": {"name": "lucky_wheel", "p": 0.2},
         "code": {"k": 18, "mu": 3, "rate": "1/3", "target": "optimal", "min_reward": None},
     }
     with pytest.raises(Act2CommError, match="k = 18 > 16"):
-        run_random_code(config, 100, 100, seed=0, mode="continuous")
+        run_baseline("random_code", config, 100, 100, seed=0, mode="continuous")
 
 
 def test_plugin_step_by_step_agrees_with_the_batched_coder(checkpoint):
@@ -326,7 +326,7 @@ def test_plugin_runs_the_random_code_like_the_evaluator():
 
 
 def test_plots_from_a_folder_of_evaluations(tmp_path, capsys):
-    from act2comm.evaluation.evaluate import run_random_code
+    from act2comm.evaluation.evaluate import run_baseline
     from act2comm.plots import main
 
     config = {
@@ -334,7 +334,7 @@ def test_plots_from_a_folder_of_evaluations(tmp_path, capsys):
         "code": {"k": 6, "mu": 3, "rate": "1/5", "target": "capacity", "min_reward": 1.5},
     }
     for seed in (0, 1):
-        report = run_random_code(config, 500, 500, seed=seed, mode="continuous")
+        report = run_baseline("random_code", config, 500, 500, seed=seed, mode="continuous")
         (tmp_path / f"e{seed}.json").write_text(json.dumps(report))
     (tmp_path / "other.json").write_text('{"not": "a report"}')
     assert main([str(tmp_path)]) == 0

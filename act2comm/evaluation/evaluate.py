@@ -235,13 +235,12 @@ def evaluate(
     }
 
 
-def decoders_for(decoder: str, offered, spec_k: int) -> tuple[str, ...]:
+def decoders_for(decoder: str, offered) -> tuple[str, ...]:
     """The rules run on the same messages: the requested one first; asking for an exact MAP
     rule also runs every other rule the scheme offers (the MAP posterior is shared, the
     neural decoder is cheap), so the report compares them."""
     if decoder not in MAP_DECODERS:
         return (decoder,)
-    check_enumerable(spec_k)  # before any message is sent
     return (decoder, *[d for d in offered if d != decoder])
 
 
@@ -321,7 +320,9 @@ def run_checkpoint(
     module, _ = load_checkpoint(ckpt_path)
     check_requested(module.hparams.config, requested or {})
     scheme = NeuralScheme(module, seed)
-    rules = decoders_for(decoder, scheme.decoders, scheme.spec.k)
+    rules = decoders_for(decoder, scheme.decoders)
+    if decoder in MAP_DECODERS:
+        check_enumerable(scheme.spec.k)  # before any message is sent
     report = evaluate(scheme, n_messages, batch_size, seed, mode, rules)
     digest = hashlib.sha256(Path(ckpt_path).read_bytes()).hexdigest()
     return {
@@ -333,24 +334,41 @@ def run_checkpoint(
     }
 
 
-def run_random_code(
-    config: dict, n_messages: int, batch_size: int, seed: int, mode: str, decoder: str = "ml"
+def run_baseline(
+    scheme_name: str,
+    config: dict,
+    n_messages: int,
+    batch_size: int,
+    seed: int,
+    mode: str,
+    decoder: str = "ml",
+    order: str = "posterior",
 ) -> dict:
-    """Evaluate the random-coding baseline on the ``env`` and ``code`` of a config, decoded by
+    """Evaluate a scheme that needs no training -- ``random_code`` or ``posterior_matching``
+    (messages laid out in ``order``) -- on the ``env`` and ``code`` of a config, decoded by
     block (``ml``) or bitwise (``ml_bitwise``) MAP."""
+    from act2comm.baselines.posterior_matching import PosteriorMatching
+
     mdp = env_from_config(config["env"])
     code = config["code"]
     spec = CodeSpec.create(code["k"], code["mu"], code["rate"])
     policy = target_policy(mdp, code["target"], code.get("min_reward"))
-    scheme = RandomCode(mdp, spec, policy, seed)
-    rules = decoders_for(decoder, scheme.decoders, scheme.spec.k)
+    if scheme_name == "random_code":
+        scheme = RandomCode(mdp, spec, policy, seed)
+    elif scheme_name == "posterior_matching":
+        scheme = PosteriorMatching(mdp, spec, policy, seed, order)
+    else:
+        raise ConfigError(f"no baseline scheme {scheme_name!r}")
+    rules = decoders_for(decoder, scheme.decoders)
     report = evaluate(scheme, n_messages, batch_size, seed, mode, rules)
+    extra = {"order": order} if scheme_name == "posterior_matching" else {}
     return {
         **report,
         "seed": seed,
         "env": mdp.name,
         "checkpoint_sha256": None,
-        **_point(config, "random_code"),
+        **_point(config, scheme_name),
+        **extra,
     }
 
 

@@ -26,15 +26,15 @@ MAX_K = 16
 MAP_DECODERS = ("ml", "ml_bitwise")  # block MAP, bitwise MAP
 
 
-def check_enumerable(k: int) -> None:
-    """Exact MAP enumerates all 2^k messages: refuse k > MAX_K before any work."""
-    if k > MAX_K:
-        raise ConfigError(f"exact MAP decoding enumerates 2^k codewords: k = {k} > {MAX_K}")
+def check_enumerable(k: int, limit: int = MAX_K) -> None:
+    """Exact MAP enumerates all 2^k messages: refuse k > limit before any work."""
+    if k > limit:
+        raise ConfigError(f"exact MAP decoding enumerates 2^k codewords: k = {k} > {limit}")
 
 
-def all_messages(k: int) -> torch.Tensor:
+def all_messages(k: int, limit: int = MAX_K) -> torch.Tensor:
     """The bits of every message m = 0 .. 2^k - 1 (most significant bit first): (2^k, k)."""
-    check_enumerable(k)
+    check_enumerable(k, limit)
     return (torch.arange(2**k)[:, None] // bit_weights(k)) % 2
 
 
@@ -50,8 +50,8 @@ class MapDecoder:
     rule), so neural and MAP decoding of the same seed see the same messages and noise, and
     each rule's result does not depend on which other rules run."""
 
-    def __init__(self, k: int, seed: int = 0):
-        self.message_bits, self.k = all_messages(k), k  # (M, k)
+    def __init__(self, k: int, seed: int = 0, limit: int = MAX_K):
+        self.message_bits, self.k = all_messages(k, limit), k  # (M, k)
         self.block_gen = torch.Generator().manual_seed(seed)
         self.bitwise_gen = torch.Generator().manual_seed(seed + 1)
 
@@ -66,13 +66,18 @@ class MapDecoder:
         return self.message_bits[best]
 
     def bitwise_map(self, ll: torch.Tensor) -> torch.Tensor:
-        """Each bit's most likely value under the message posterior: bits (B, k)."""
-        one, zero = (
-            torch.stack(
-                [ll[:, self.message_bits[:, j] == v].logsumexp(1) for j in range(self.k)], 1
-            )
-            for v in (1, 0)
-        )
+        """Each bit's most likely value under the message posterior: bits (B, k). Message m's
+        bits are its binary digits, so bit j's two marginals are log-sums over the other
+        axes of ll viewed as (B, 2^j, 2, 2^(k-j-1))."""
+        B = ll.shape[0]
+        marginals = torch.stack(
+            [
+                ll.reshape(B, 2**j, 2, 2 ** (self.k - j - 1)).logsumexp(3).logsumexp(1)
+                for j in range(self.k)
+            ],
+            1,
+        )  # (B, k, 2): log P(bit j = 0), log P(bit j = 1), up to a constant
+        zero, one = marginals[..., 0], marginals[..., 1]
         tie = torch.rand(one.shape, generator=self.bitwise_gen) < 0.5
         return torch.where(one == zero, tie, one > zero).long()
 
