@@ -67,6 +67,8 @@ MARKERS = {
     "act2comm-ml_bitwise": "D",
     "random_code-ml": "^",
     "random_code-ml_bitwise": "P",
+    "posterior_matching-ml": "*",
+    "posterior_matching-ml_bitwise": "X",
 }
 BER_FLOOR = 1e-6
 TARGET_BERS = (1e-2, 1e-3, 1e-4)

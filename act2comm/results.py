@@ -31,7 +31,21 @@ def _ber(report: dict | None, rule: str | None = None) -> str:
     return f"{r['ber']:.3g} [{lo:.2g}, {hi:.2g}] ({report['n_messages']})"
 
 
-def entries(zoo: Path, rows: dict[str, dict]) -> list[dict]:
+def _key(report: dict) -> tuple:
+    """What makes two evaluations the same point: env, k, rate, reward level."""
+    level = report.get("min_reward") if report.get("target") == "capacity" else None
+    if report.get("scheme") == "act2comm" and not report.get("lam"):
+        level = None  # lambda = 0: pure communication, whatever the target
+    return report["env"], report["k"], round(report["rate"], 6), level
+
+
+def posterior_matching(folder: Path) -> dict[tuple, dict]:
+    """Posterior-matching evaluations (``results/posterior_matching/*.json``) by point."""
+    reports = [json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))]
+    return {_key(r): r for r in reports if r.get("scheme") == "posterior_matching"}
+
+
+def entries(zoo: Path, rows: dict[str, dict], pm: dict[tuple, dict] | None = None) -> list[dict]:
     """One entry per zoo folder that holds a row's evaluation."""
     out = []
     for name, row in rows.items():
@@ -50,6 +64,7 @@ def entries(zoo: Path, rows: dict[str, dict]) -> list[dict]:
                     "neural": neural,
                     "map": _read(folder / "evaluation_ml.json"),
                     "random": _read(folder / "random_code.json"),
+                    "pm": (pm or {}).get(_key(neural)),
                 }
             )
     return out
@@ -58,8 +73,9 @@ def entries(zoo: Path, rows: dict[str, dict]) -> list[dict]:
 def table(items: list[dict]) -> str:
     head = (
         "| row | seed | paper BER | ours, neural BER [95%] (messages) | ours, MAP BER | "
-        "random code BER | reward [95%] (target) | C(V) | R / C(V) | iterations | wall |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "random code BER | posterior matching BER | reward [95%] (target) | C(V) | R / C(V) | "
+        "iterations | wall |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = []
     for e in items:
@@ -72,6 +88,7 @@ def table(items: list[dict]) -> str:
             f"| {e['row']} | {e['seed']} | {'—' if paper is None else f'{paper:g}'} | "
             f"{_ber(n)} | {_ber(e['map'], 'ml_bitwise') if e['map'] else '—'} | "
             f"{_ber(e['random'], 'ml_bitwise') if e['random'] else '—'} | "
+            f"{_ber(e['pm'], 'ml_bitwise') if e['pm'] else '—'} | "
             f"{n['reward']:.3f} [{lo:.3f}, {hi:.3f}] ({target}) | "
             f"{n['capacity_bits_at_reward']:.4f} | {n['rate_over_capacity'] or float('inf'):.3f} | "
             f"{t.get('iterations', '—')} | {'—' if wall is None else f'{wall / 60:.0f} min'} |"
@@ -93,6 +110,51 @@ def spread(items: list[dict]) -> str:
         return ""
     head = "| row | seeds | min BER | mean BER | max BER |\n|---|---|---|---|---|\n"
     return head + "\n".join(lines) + "\n"
+
+
+def _paper_ber(report: dict) -> str:
+    """The paper's BER at this env, reward level and rate (SPEC 3), if it has one."""
+    from act2comm.plots import PAPER_POINTS
+
+    level = report.get("min_reward")
+    for env, v, rate, ber in PAPER_POINTS:
+        if report["env"].startswith(env) and level == v and abs(report["rate"] - rate) < 1e-9:
+            return f"{ber:g}"
+    return "—"
+
+
+def pm_table(pm: dict[tuple, dict]) -> str:
+    """Posterior matching at every point evaluated, and per environment and reward level the
+    highest rate whose BER's 95% upper end is at most 1e-4."""
+    if not pm:
+        return ""
+    lines = [
+        "| env | V | R | messages | BER [95%] | BLER [95%] | reward [95%] | C(V) | R / C(V) "
+        "| paper BER |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    best: dict[tuple, tuple[float, float]] = {}
+    for key in sorted(pm, key=lambda k: (k[0], k[3] or 0, k[2])):
+        r = pm[key]
+        b = r["decoders"]["ml_bitwise"] if "ml_bitwise" in r["decoders"] else r
+        lo, hi = r["reward_ci95"]
+        blo, bhi = r["bler_ci95"]
+        level = "—" if key[3] is None else f"{key[3]:g}"
+        ber = _ber(r, "ml_bitwise").rsplit(" (", 1)[0]
+        lines.append(
+            f"| {r['env']} | {level} | {r['rate']:.3g} | {r['n_messages']} | {ber} "
+            f"| {r['bler']:.2g} [{blo:.2g}, {bhi:.2g}] | {r['reward']:.3f} [{lo:.3f}, {hi:.3f}] "
+            f"| {r['capacity_bits_at_reward']:.3f} | {r['rate_over_capacity'] or float('inf'):.3f} "
+            f"| {_paper_ber(r)} |"
+        )
+        if b["ber_ci95"][1] <= 1e-4:
+            point = (r["rate"], r["capacity_bits_at_reward"])
+            best[(r["env"], level)] = max(best.get((r["env"], level), point), point)
+    lines += ["", "Highest rate evaluated with BER's 95% upper end <= 1e-4:", ""]
+    lines += ["| env | V | rate | C(V) at the reward reached |", "|---|---|---|---|"]
+    for (env, level), (rate, cap) in sorted(best.items()):
+        lines.append(f"| {env} | {level} | {rate:.3g} | {cap:.3f} |")
+    return "\n".join(lines) + "\n"
 
 
 def plot_learning_curves(items: list[dict], path: Path) -> Path | None:
@@ -121,12 +183,14 @@ def plot_learning_curves(items: list[dict], path: Path) -> Path | None:
 
 
 def write(zoo: Path, out: Path, rows: dict[str, dict]) -> Path:
+    pm = posterior_matching(out / "posterior_matching")
     from act2comm.plots import plot_by_env
 
-    items = entries(zoo, rows)
+    items = entries(zoo, rows, pm)
     figures = out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     reports = [r for e in items for r in (e["neural"], e["map"], e["random"]) if r]
+    reports += list(pm.values())
     pictures = plot_by_env(reports, figures)
     curves = plot_learning_curves(items, figures / "learning_curves.png")
     pictures += [curves] if curves else []
@@ -136,10 +200,13 @@ def write(zoo: Path, out: Path, rows: dict[str, dict]) -> Path:
         "Each row: `make reproduce ROW=name` re-trains and re-evaluates it "
         "(`conf/rows.yaml`); `python evaluate.py ckpt_path=checkpoints/ROW/last.ckpt` "
         "re-checks a checkpoint. BER intervals are 95% over messages (the count in "
-        "brackets); a zero-error BER is given with its upper end. MAP and random code: "
-        "bitwise MAP (minimum BER). Wall times are on 2 CPU cores.\n",
+        "brackets); a zero-error BER is given with its upper end. MAP, random code and "
+        "posterior matching (`results/posterior_matching/`, same env, k, R and reward "
+        "level): bitwise MAP (minimum BER). Wall times are on 2 CPU cores.\n",
         table(items),
         spread(items),
+        "\n## Posterior matching (no training)\n",
+        pm_table(pm),
         "\n## Figures\n",
         *[f"![{p.stem}](figures/{p.name})\n" for p in pictures],
     ]
