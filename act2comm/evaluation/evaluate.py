@@ -24,6 +24,7 @@ import numpy as np
 import torch
 
 import act2comm
+from act2comm.baselines.posterior_matching import PosteriorMatching
 from act2comm.baselines.random_code import RandomCode
 from act2comm.coder.encoder import belief_map
 from act2comm.coder.quantizer import hard_frequencies, quantize
@@ -347,8 +348,6 @@ def run_baseline(
     """Evaluate a scheme that needs no training -- ``random_code`` or ``posterior_matching``
     (messages laid out in ``order``) -- on the ``env`` and ``code`` of a config, decoded by
     block (``ml``) or bitwise (``ml_bitwise``) MAP."""
-    from act2comm.baselines.posterior_matching import PosteriorMatching
-
     mdp = env_from_config(config["env"])
     code = config["code"]
     spec = CodeSpec.create(code["k"], code["mu"], code["rate"])
