@@ -58,7 +58,7 @@ class PosteriorMatching:
         self.T = torch.tensor(mdp.T, dtype=torch.float64)
         self.shared = torch.Generator().manual_seed(seed + 7919)  # the common randomness
         self.receiver = _Receiver(self, seed)
-        self._last = None  # (states, posterior) of the last transmission
+        self._last = None  # (states, shared uniforms, posterior) of the last transmission
 
     def _points(self, post: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """theta_m = F_m + u p_m for every message, F_m the mass of the messages ordered
@@ -69,10 +69,15 @@ class PosteriorMatching:
         theta_sorted = p_sorted.cumsum(1) - p_sorted + u[:, None] * p_sorted
         return torch.empty_like(post).scatter_(1, order, theta_sorted)
 
+    @staticmethod
+    def _group(cuts: torch.Tensor, theta: torch.Tensor) -> torch.Tensor:
+        """The group (action) of each point: the number of cuts at or below it. ``cuts``
+        (R, X - 1) row by row against ``theta`` (R, N)."""
+        return torch.searchsorted(cuts, theta.contiguous(), right=True)
+
     def _groups(self, theta: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
         """The group of each point under pi(.|s) for its slot's state s: (B, M) actions."""
-        cuts = self.inner_cuts[s]  # (B, X - 1)
-        return torch.searchsorted(cuts, theta.contiguous(), right=True)
+        return self._group(self.inner_cuts[s], theta)
 
     def _update(self, cand, post, x, s, s_next):
         """Bayes, p_m <- p_m T(s_{t+1} | s_t, x_m) / Z, then drop the messages of posterior 0
@@ -120,7 +125,7 @@ class PosteriorMatching:
             x_all = self._groups(theta, s)
             at = (cand == true[:, None]).int().argmax(1)  # the true message's column
             # the true message's decision rule u_t(s) for every state s: its group under pi(.|s)
-            U[:, :, t] = (theta[rows, at][:, None, None] >= self.inner_cuts[None]).sum(-1)
+            U[:, :, t] = self._group(self.inner_cuts, theta[rows, at].expand(S, B)).T
             actions[:, t] = x_all[rows, at]
             states[:, t + 1] = self.channel.step(s, actions[:, t], noise[:, t])
             cand, post = self._update(cand, post, x_all, s, states[:, t + 1])

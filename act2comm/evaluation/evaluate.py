@@ -254,10 +254,13 @@ def _versions() -> dict:
     }
 
 
-def _point(config: dict, scheme: str) -> dict:
+def _point(config: dict, scheme: str, env: str, seed: int, checkpoint_sha256=None) -> dict:
     """What defines the evaluated point, and where the numbers come from."""
     code, model = config["code"], config.get("model", {})
     return {
+        "seed": seed,
+        "env": env,
+        "checkpoint_sha256": checkpoint_sha256,
         "scheme": scheme,
         "lam": model.get("lam"),
         "mu": code["mu"],
@@ -328,10 +331,7 @@ def run_checkpoint(
     digest = hashlib.sha256(Path(ckpt_path).read_bytes()).hexdigest()
     return {
         **report,
-        "seed": seed,
-        "env": module.mdp.name,
-        "checkpoint_sha256": digest,
-        **_point(module.hparams.config, "act2comm"),
+        **_point(module.hparams.config, "act2comm", module.mdp.name, seed, digest),
     }
 
 
@@ -363,10 +363,7 @@ def run_baseline(
     extra = {"order": order} if scheme_name == "posterior_matching" else {}
     return {
         **report,
-        "seed": seed,
-        "env": mdp.name,
-        "checkpoint_sha256": None,
-        **_point(config, scheme_name),
+        **_point(config, scheme_name, mdp.name, seed),
         **extra,
     }
 
