@@ -108,3 +108,4 @@ def log_hparams(logger, config: dict, metrics: dict, rate: float) -> None:
     compares at a glance."""
     final = {f"hp/{k[4:]}": v for k, v in metrics.items() if k.startswith("val/")}
     logger.log_hyperparams(hparams(config), {**final, "hp/rate": rate})
+    logger.finalize("success")  # written after fit and validate: flush and close the events
