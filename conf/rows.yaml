@@ -15,9 +15,13 @@ defaults:               # every row's unless it says otherwise
   map_messages: 10000   # exact MAP (the prefix tree of a feedback code is the slow one)
   random_code_messages: 20000
 
-# the trade-off rows: lambda = 20 ramped up over 200 iterations (lambda = 20 from the start
-# collapsed the code on Catch the Ball: README, "Training"), and a longer budget
-tradeoff_budget: &tradeoff [iterations=800, data.batch_size=256, model.lam_warmup=200,
+# the trade-off rows: the control loss on the actions actually played (model.control_on=
+# played: with the paper's codeword frequencies the zoo's codes matched f_U to pi and still
+# missed the reward by 0.2-0.5) at lambda = 200, ramped up over 100 iterations (lambda = 20
+# from the start collapsed the code on Catch the Ball; at lambda = 20 the played loss still
+# left the ball at 1.34 of 1.5 after 300 iterations: README, "Reproducing the paper")
+tradeoff_budget: &tradeoff [iterations=600, data.batch_size=256, model.lam=200,
+                            model.lam_warmup=100, model.control_on=played,
                             model.lr_encoder=3e-3, model.lr_decoder=3e-3, model.lr_critic=3e-3]
 
 rows:

@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+import torch
 from conftest import run_python
 
 from act2comm.errors import ConfigError
@@ -33,6 +34,7 @@ def test_study_writes_every_environment(tmp_path):
         (["model.lam=-1"], "model.lam"),
         (["model.gamma=0"], "model.gamma"),
         (["model.sigma_w2=-0.1"], "model.sigma_w2"),
+        (["model.control_on=path"], "model.control_on"),
         (["iterations=0"], "iterations"),
         (["code.target=[[0.5,0.5]]"], "shape"),
         (["code.target=[[0.5,0.6],[0.5,0.5],[1,0]]"], "sums to"),
@@ -45,6 +47,22 @@ def test_study_writes_every_environment(tmp_path):
 def test_config_errors_fail_before_training(overrides, match):
     with pytest.raises((ConfigError, MDPError), match=match):
         build(config(*overrides))
+
+
+def test_the_played_control_loss_sees_what_the_codeword_frequencies_miss():
+    """Rows that play each action half the time (f_U = pi) on a path that meets only their
+    1-entries: the paper's L_cont is ~0, the played one is (1 - 1/2)^2 = 0.25."""
+    half = "[[0.5,0.5],[0.5,0.5],[0.5,0.5]]"
+    n = 36
+    sign = torch.tensor([1.0, -1.0]).repeat(n // 2)  # +, -, +, - ...
+    Z = 10 * torch.stack([sign, -sign, -sign])[None]  # (1, S = 3, n): row 1 is 1 at odd t
+    states = torch.tensor([0, 1] * (n // 2) + [0])[None]  # s_t = 0 at even t, 1 at odd t
+    losses = {}
+    for on in ("codeword", "played"):
+        module, _ = build(config(f"code.target={half}", f"model.control_on={on}"))
+        losses[on] = module._control_loss(Z, states).item()
+    assert losses["codeword"] < 1e-6
+    assert abs(losses["played"] - 0.25) < 1e-6
 
 
 def test_target_policy_file(tmp_path):

@@ -16,17 +16,41 @@ def hard_frequencies(U: torch.Tensor, n_actions: int) -> torch.Tensor:
     return torch.nn.functional.one_hot(U, n_actions).float().mean(dim=2)
 
 
-def soft_frequencies(Z: torch.Tensor, n_actions: int, gamma: float) -> torch.Tensor:
-    """The differentiable estimate f_hat(x|s) of f_U(x|s), (B, S, n) -> (B, S, X).
+def soft_actions(Z: torch.Tensor, n_actions: int, gamma: float) -> torch.Tensor:
+    """Each entry's differentiable stand-in for the one-hot of U = quantize(Z): (...) -> (..., X).
 
-    Gamma(x) = sigmoid(gamma (|X| sigmoid(Z[s,:]) - x)) marks the entries with U >= x, so
-    f_hat(x|s) = (Gamma(x) - Gamma(x+1)) e^T / n with Gamma(0) = 1, Gamma(|X|) = 0.
-    Corrected form (SPEC 2b): the paper prints Gamma(x-1) - Gamma(x) over kR, off by one in x
-    and with kR for the row length n = k/R.
+    Gamma(x) = sigmoid(gamma (|X| sigmoid(Z) - x)) marks the entries with U >= x, so an
+    entry's weight on action x is Gamma(x) - Gamma(x+1), with Gamma(0) = 1, Gamma(|X|) = 0.
     """
     a = n_actions * torch.sigmoid(Z)
     x = torch.arange(1, n_actions, dtype=Z.dtype, device=Z.device)
     above = torch.sigmoid(gamma * (a[..., None] - x))  # Gamma(1) ... Gamma(|X|-1)
     ones = torch.ones_like(a)[..., None]
     G = torch.cat([ones, above, torch.zeros_like(ones)], dim=-1)  # Gamma(0) ... Gamma(|X|)
-    return (G[..., :-1] - G[..., 1:]).mean(dim=2)  # eq. for f_hat, Sec. 5 (4), corrected
+    return G[..., :-1] - G[..., 1:]
+
+
+def soft_frequencies(Z: torch.Tensor, n_actions: int, gamma: float) -> torch.Tensor:
+    """The differentiable estimate f_hat(x|s) of f_U(x|s), (B, S, n) -> (B, S, X):
+    f_hat(x|s) = (Gamma(x) - Gamma(x+1)) e^T / n (Gamma as in :func:`soft_actions`).
+
+    Corrected form (SPEC 2b): the paper prints Gamma(x-1) - Gamma(x) over kR, off by one in x
+    and with kR for the row length n = k/R.
+    """
+    return soft_actions(Z, n_actions, gamma).mean(dim=2)  # eq. for f_hat, Sec. 5 (4), corrected
+
+
+def played_frequencies(
+    A: torch.Tensor, states: torch.Tensor, n_states: int
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The frequencies of the actions actually played, pooled over a batch (our addition).
+
+    ``A`` (B, n, X) holds the one-hot (or soft) action played at each step and ``states``
+    (B, n) the state s_t it was played in. Returns f(x|s) = sum over the steps in s of A /
+    their number (S, X), zero rows for unvisited states, and each state's share of the
+    steps w(s) (S,).
+    """
+    visits = torch.nn.functional.one_hot(states, n_states).to(A.dtype)  # (B, n, S)
+    count = visits.sum(dim=(0, 1))
+    f = torch.einsum("bns,bnx->sx", visits, A) / count.clamp_min(1)[:, None]
+    return f, count / count.sum()

@@ -29,7 +29,13 @@ from act2comm.coder.critic import Critic
 from act2comm.coder.decoder import Decoder
 from act2comm.coder.encoder import Encoder, belief_map
 from act2comm.coder.layers import StateFeatures
-from act2comm.coder.quantizer import hard_frequencies, quantize, soft_frequencies
+from act2comm.coder.quantizer import (
+    hard_frequencies,
+    played_frequencies,
+    quantize,
+    soft_actions,
+    soft_frequencies,
+)
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import block_labels, labels_to_bits, message_blocks, transmit
 from act2comm.coder.target import target_policy
@@ -38,7 +44,13 @@ from act2comm.errors import Act2CommError, ConfigError
 from act2comm.training.lookahead import Lookahead
 from act2comm.training.metrics import BitErrorRate, BlockErrorRate
 
-LATER_KEYS = {"lr_schedule": "constant", "lr_min_ratio": 0.05, "lam_warmup": 0}  # added later
+LATER_KEYS = {  # added later: what the checkpoints from before them ran
+    "lr_schedule": "constant",
+    "lr_min_ratio": 0.05,
+    "lam_warmup": 0,
+    "control_on": "codeword",
+}
+CONTROL_ON = ("codeword", "played")
 
 
 def check_model_config(model: dict) -> None:
@@ -47,6 +59,10 @@ def check_model_config(model: dict) -> None:
         raise ConfigError(f"model.lam must be >= 0, got {model['lam']}")
     if int(model["lam_warmup"]) < 0:
         raise ConfigError(f"model.lam_warmup must be >= 0, got {model['lam_warmup']}")
+    if model["control_on"] not in CONTROL_ON:
+        raise ConfigError(
+            f"model.control_on must be one of {CONTROL_ON}, got {model['control_on']!r}"
+        )
     if model["gamma"] <= 0:
         raise ConfigError(f"model.gamma must be > 0, got {model['gamma']}")
     if model["sigma_w2"] < 0:
@@ -131,8 +147,7 @@ class Act2CommModule(L.LightningModule):
         self.toggle_optimizer(opt_encoder)  # the critic is frozen: no gradients for it
         Z = belief_map(self.encoder.beliefs(message, main.feedback, list(range(self.spec.rounds))))
         L_com = F.cross_entropy(self.critic(Z).flatten(0, 1), labels.flatten())
-        f_hat = soft_frequencies(Z, self.mdp.n_actions, self.cfg["gamma"])  # Sec. 5 (4)
-        L_cont = F.mse_loss(f_hat, self.target.expand_as(f_hat))  # L_cont = MSE(pi, f_hat)
+        L_cont = self._control_loss(Z, main.states)
         self._step(opt_encoder, L_com + self._lam() * L_cont, "encoder")  # L_all
         self.untoggle_optimizer(opt_encoder)
 
@@ -154,7 +169,7 @@ class Act2CommModule(L.LightningModule):
                 "train/ber": self.train_ber,
                 "train/bler": self.train_bler,
                 "train/reward": self.channel.rewards(sent.states, sent.actions).mean(),
-                "train/control_mse": self._control_mse(sent.U),
+                "train/control_mse": self._control_mse(sent),
                 "train/critic_loss": critic_loss,
                 "train/L_com": L_com.detach(),
                 "train/L_cont": L_cont.detach(),
@@ -204,9 +219,33 @@ class Act2CommModule(L.LightningModule):
             f"checkpoint saved to {path}"
         )
 
-    def _control_mse(self, U: torch.Tensor) -> torch.Tensor:
-        """MSE between the hard frequencies f_U of the played codewords and pi."""
-        f = hard_frequencies(U, self.mdp.n_actions)
+    def _control_loss(self, Z: torch.Tensor, states: torch.Tensor) -> torch.Tensor:
+        """L_cont = MSE(pi, f_hat) (Sec. 5 (4)) on the codeword's frequencies (the paper), or
+        with ``control_on=played`` (our addition) on the frequencies of the soft actions at
+        the entries the rollout played: a code can match f_U to pi in every row and still
+        play other actions on the path (on Catch the Ball p = 0 at V = 1.5 a zoo code had
+        MSE(f_U, pi) = 6e-4 but 2.7e-2 on the played actions, and reward 1.0)."""
+        X, gamma = self.mdp.n_actions, self.cfg["gamma"]
+        if self.cfg["control_on"] == "codeword":
+            f_hat = soft_frequencies(Z, X, gamma)  # eq. for f_hat, Sec. 5 (4)
+            return F.mse_loss(f_hat, self.target.expand_as(f_hat))  # L_cont = MSE(pi, f_hat)
+        soft = soft_actions(Z, X, gamma)  # (B, S, n, X)
+        B, n = states.shape[0], states.shape[1] - 1
+        played = soft[torch.arange(B)[:, None], states[:, :-1], torch.arange(n)]  # (B, n, X)
+        return self._played_mse(played, states)
+
+    def _played_mse(self, A: torch.Tensor, states: torch.Tensor) -> torch.Tensor:
+        """sum_s w(s) mean_x (f(x|s) - pi(x|s))^2 over the played frequencies f."""
+        f, w = played_frequencies(A, states[:, :-1], self.mdp.n_states)
+        return (w[:, None] * (f - self.target) ** 2).mean(dim=1).sum()
+
+    def _control_mse(self, sent) -> torch.Tensor:
+        """The hard counterpart of L_cont: f_U (or the played actions' frequencies) against pi."""
+        if self.cfg["control_on"] == "played":
+            return self._played_mse(
+                F.one_hot(sent.actions, self.mdp.n_actions).float(), sent.states
+            )
+        f = hard_frequencies(sent.U, self.mdp.n_actions)
         return F.mse_loss(f, self.target.expand_as(f))
 
     # --- validation: a fixed message set, hard rollouts -----------------------------------
@@ -229,7 +268,7 @@ class Act2CommModule(L.LightningModule):
         self.val_ber(decoded, bits)
         self.val_bler(decoded, bits)
         self._val_reward.append(self.channel.rewards(sent.states, sent.actions).mean())
-        self._val_mse.append(self._control_mse(sent.U))
+        self._val_mse.append(self._control_mse(sent))
         self._val_freq.append(hard_frequencies(sent.U, self.mdp.n_actions).mean(0))
         self.val_frequencies = torch.stack(self._val_freq).mean(0)  # f_U, for PolicyFigure
         self.log_dict({"val/ber": self.val_ber, "val/bler": self.val_bler}, on_epoch=True)

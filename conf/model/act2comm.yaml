@@ -11,6 +11,7 @@ decoder_input: transitions  # transitions (s_t, s_{t+1}) | states (the paper's l
 # gave validation BER 0.30 with index, 0.05 with onehot) or vector ([board, ball]).
 state_repr: onehot
 lam: 0.0              # lambda, weight of the control loss
+control_on: codeword  # L_cont on the codeword rows f_U (the paper) | played: the actions played
 lam_warmup: 0         # iterations over which lambda ramps up from 0 (0: none, the paper)
 gamma: 50.0           # temperature of f_hat
 s_in: 20              # critic inner steps per iteration
