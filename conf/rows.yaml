@@ -19,7 +19,9 @@ defaults:               # every row's unless it says otherwise
 # played: with the paper's codeword frequencies the zoo's codes matched f_U to pi and still
 # missed the reward by 0.2-0.5) at lambda = 200, ramped up over 100 iterations (lambda = 20
 # from the start collapsed the code on Catch the Ball; at lambda = 20 the played loss still
-# left the ball at 1.34 of 1.5 after 300 iterations: README, "Reproducing the paper")
+# left the ball at 1.34 of 1.5 after 300 iterations: README, "Reproducing the paper"). The
+# robot rows take gamma = 10: at gamma = 50 its 5-action f_hat moved too little (played MSE
+# 2.7e-3, reward 0.37 of 0.45 after 600 iterations)
 tradeoff_budget: &tradeoff [iterations=600, data.batch_size=256, model.lam=200,
                             model.lam_warmup=100, model.control_on=played,
                             model.lr_encoder=3e-3, model.lr_decoder=3e-3, model.lr_critic=3e-3]
@@ -72,11 +74,11 @@ rows:
     budget: *tradeoff
   robot_v045_r15:
     what: Erratic Robot p = 0.2, V = 0.45, R = 1/5
-    train: [+experiment=robot_p02]
+    train: [+experiment=robot_p02, model.gamma=10]
     paper: 0.0
     budget: *tradeoff
   robot_v023_r13:
     what: Erratic Robot p = 0.2, V = 0.23, R = 1/3
-    train: [+experiment=robot_p02, code.rate=1/3, code.min_reward=0.23]
+    train: [+experiment=robot_p02, code.rate=1/3, code.min_reward=0.23, model.gamma=10]
     paper: 0.0
     budget: *tradeoff

@@ -112,3 +112,16 @@ def test_curve_is_non_increasing_and_concave(solver):
     assert np.all(np.diff(c) <= 1e-6)  # non-increasing
     assert np.all(np.diff(c, 2) <= 1e-5)  # concave (Lemma 1); the grid is uniform
     assert c[0] == pytest.approx(capacity(mdp).capacity_bits, abs=1e-5)
+
+
+def test_erasure_code_ber_by_hand():
+    from act2comm.theory.erasure_codes import best_linear_code, bitwise_map_ber, message_bits
+
+    e = 0.2
+    uncoded = message_bits(3)  # each bit sent once: lost (then guessed) with probability e
+    assert abs(bitwise_map_ber(uncoded, e) - 0.5 * e) < 1e-12
+    repeated = np.repeat(uncoded, 3, axis=1)  # each bit three times: lost if all three are
+    assert abs(bitwise_map_ber(repeated, e) - 0.5 * e**3) < 1e-12
+    codebook, ber = best_linear_code(3, 1, e)  # the only (3, 1) code that uses every position
+    np.testing.assert_array_equal(codebook, [[0, 0, 0], [1, 1, 1]])
+    assert abs(ber - 0.5 * e**3) < 1e-12

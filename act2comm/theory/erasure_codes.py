@@ -1,0 +1,74 @@
+"""Block codes on the binary erasure channel: what one coding round can reach on the wheel.
+
+Not in the paper. On the Lucky Wheel every state's channel is a BEC(0.2) for the binary
+action (the pointer moves the chosen way or stays), so one round of a Markov code is a
+binary (mu / R, mu) block code, and the best such code bounds a round's BER without
+feedback. ``python -m act2comm.theory.erasure_codes`` prints that floor next to the paper's
+numbers.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+
+def message_bits(k: int) -> np.ndarray:
+    """Row m: the k bits of message m, most significant first: (2^k, k)."""
+    return (np.arange(2**k)[:, None] >> np.arange(k - 1, -1, -1)) & 1
+
+
+def bitwise_map_ber(codebook: np.ndarray, erasure: float) -> float:
+    """Exact BER of bitwise-MAP decoding of a binary block code on a BEC, every erasure
+    pattern enumerated; a bit the unerased positions leave at even odds counts 1/2.
+
+    ``codebook`` (2^k, n): row m is message m's codeword (messages uniform)."""
+    M, n = codebook.shape
+    bits = message_bits(int(np.log2(M)))
+    total = 0.0
+    for kept in itertools.product((False, True), repeat=n):
+        kept = np.array(kept)
+        p = (1 - erasure) ** kept.sum() * erasure ** (n - kept.sum())
+        seen = codebook[:, kept]
+        alike = (seen[:, None] == seen[None]).all(-1)  # messages the receiver cannot tell apart
+        ones = alike @ bits / alike.sum(1, keepdims=True)  # posterior of each bit being 1
+        wrong = np.where(bits == 1, 1 - ones, ones)
+        total += p * np.where(wrong == 0.5, 0.5, wrong > 0.5).mean()
+    return float(total)
+
+
+def best_linear_code(n: int, k: int, erasure: float) -> tuple[np.ndarray, float]:
+    """The binary linear (n, k) code of least bitwise-MAP BER on BEC(erasure), by exhaustive
+    search over its generator's columns (a multiset of the nonzero k-bit columns)."""
+    columns = message_bits(k)[1:]  # the 2^k - 1 nonzero columns
+    best = (None, np.inf)
+    for chosen in itertools.combinations_with_replacement(range(len(columns)), n):
+        G = columns[list(chosen)].T  # (k, n)
+        if np.linalg.matrix_rank(G) < k:
+            continue
+        codebook = message_bits(k) @ G % 2
+        ber = bitwise_map_ber(codebook, erasure)
+        if ber < best[1]:
+            best = (codebook, ber)
+    return best
+
+
+def main() -> None:
+    paper = {"1/2": 1.16e-2, "1/3": 1.06e-3, "1/5": 2.84e-5}  # SPEC 3, k = 12, mu = 3
+    rows = [
+        (r, f"best linear ({n}, 3)", best_linear_code(n, 3, 0.2)[1])
+        for r, n in (("1/2", 6), ("1/3", 9))
+    ]
+    # (15, 3): the [7, 3] simplex code twice and one more column (not searched: C(21, 15) codes)
+    G = np.concatenate([message_bits(3)[1:].T] * 2 + [message_bits(3)[1:2].T], axis=1)
+    rows.append(
+        ("1/5", "simplex x 2 + 1 column (15, 3)", bitwise_map_ber(message_bits(3) @ G % 2, 0.2))
+    )
+    print(f"{'rate':5} {'code':31} {'BER, one round on BEC(0.2)':>27} {'paper, k = 12':>14}")
+    for rate, name, ber in rows:
+        print(f"{rate:5} {name:31} {ber:27.3g} {paper[rate]:14.3g}")
+
+
+if __name__ == "__main__":
+    main()
