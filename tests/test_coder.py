@@ -13,7 +13,8 @@ from act2comm.coder.encoder import Encoder, belief_map
 from act2comm.coder.layers import StateFeatures
 from act2comm.coder.quantizer import (
     hard_frequencies,
-    played_frequencies,
+    played_counts,
+    played_mse,
     quantize,
     soft_frequencies,
 )
@@ -76,21 +77,24 @@ def test_soft_frequencies_converge_to_hard_ones_as_gamma_grows():
     np.testing.assert_allclose(soft_frequencies(Z, X, 10).sum(-1), 1.0, atol=1e-6)
 
 
-def test_played_frequencies_count_the_actions_on_the_path():
+def test_played_counts_and_mse_count_the_actions_on_the_path():
     # two messages, three steps; states visited 0,0,2 and 2,2,2; actions 1,0,1 and 0,0,1
     states = torch.tensor([[0, 0, 2], [2, 2, 2]])
     A = torch.nn.functional.one_hot(torch.tensor([[1, 0, 1], [0, 0, 1]]), 2).float()
-    f, w = played_frequencies(A, states, n_states=3)
-    np.testing.assert_allclose(f, [[0.5, 0.5], [0.0, 0.0], [0.5, 0.5]])  # state 1 unvisited
-    np.testing.assert_allclose(w, [2 / 6, 0.0, 4 / 6])
+    sums, visits = played_counts(A, states, n_states=3)
+    np.testing.assert_allclose(sums, [[1, 1], [0, 0], [2, 2]])
+    np.testing.assert_allclose(visits, [2, 0, 4])  # state 1 unvisited
+    pi = torch.tensor([[1.0, 0.0], [0.3, 0.7], [0.5, 0.5]])
+    # state 0 plays (1/2, 1/2) against (1, 0): 0.25 per action, weight 2/6; state 2 matches
+    np.testing.assert_allclose(played_mse(sums, visits, pi), 0.25 * 2 / 6, rtol=1e-6)
     # a codeword whose rows match pi = (1/2, 1/2) but whose path plays action 1 only: f_U
     # says nothing is wrong, the played frequencies see it
     U = torch.tensor([[[1, 0, 1, 0], [0, 1, 0, 1]]])  # (1, S=2, n=4), rows half 0, half 1
     path = torch.tensor([[0, 1, 0, 1]])  # s_t chosen so that U[s_t, t] = 1 every step
     played = U[0, path[0], torch.arange(4)][None]
     np.testing.assert_allclose(hard_frequencies(U, 2)[0], [[0.5, 0.5], [0.5, 0.5]])
-    f, _ = played_frequencies(torch.nn.functional.one_hot(played, 2).float(), path, 2)
-    np.testing.assert_allclose(f, [[0.0, 1.0], [0.0, 1.0]])
+    sums, visits = played_counts(torch.nn.functional.one_hot(played, 2).float(), path, 2)
+    np.testing.assert_allclose(sums / visits[:, None], [[0.0, 1.0], [0.0, 1.0]])
 
 
 def test_channel_statistics_match_T():

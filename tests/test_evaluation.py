@@ -61,6 +61,7 @@ def test_report_fields_and_reproducibility(checkpoint):
         "capacity_bits_at_reward",
         "rate_over_capacity",
         "policy_mse",
+        "played_mse",
         "n_messages",
         "n_bits",
         "decoder",
@@ -83,7 +84,7 @@ def test_report_fields_and_reproducibility(checkpoint):
     assert a["ber_ci95"][0] <= a["ber"] <= a["ber_ci95"][1]
     assert a["bler_ci95"][0] <= a["bler"] <= a["bler_ci95"][1]
     b = run(str(checkpoint), 3000, 1000, seed=1, mode="continuous", decoder="neural")
-    same = ("ber", "bler", "reward", "ber_ci95", "policy_mse")
+    same = ("ber", "bler", "reward", "ber_ci95", "policy_mse", "played_mse")
     assert all(a[k] == b[k] for k in same)
     json.dumps(a)  # JSON-ready
 

@@ -40,17 +40,19 @@ def soft_frequencies(Z: torch.Tensor, n_actions: int, gamma: float) -> torch.Ten
     return soft_actions(Z, n_actions, gamma).mean(dim=2)  # eq. for f_hat, Sec. 5 (4), corrected
 
 
-def played_frequencies(
+def played_counts(
     A: torch.Tensor, states: torch.Tensor, n_states: int
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """The frequencies of the actions actually played, pooled over a batch (our addition).
-
-    ``A`` (B, n, X) holds the one-hot (or soft) action played at each step and ``states``
-    (B, n) the state s_t it was played in. Returns f(x|s) = sum over the steps in s of A /
-    their number (S, X), zero rows for unvisited states, and each state's share of the
-    steps w(s) (S,).
-    """
+    """What was actually played, pooled over a batch (our addition): ``A`` (B, n, X) holds
+    the one-hot (or soft) action of each step and ``states`` (B, n) the state s_t it was
+    played in. Returns the summed actions per state (S, X) and the visits per state (S,)."""
     visits = torch.nn.functional.one_hot(states, n_states).to(A.dtype)  # (B, n, S)
-    count = visits.sum(dim=(0, 1))
-    f = torch.einsum("bns,bnx->sx", visits, A) / count.clamp_min(1)[:, None]
-    return f, count / count.sum()
+    return torch.einsum("bns,bnx->sx", visits, A), visits.sum(dim=(0, 1))
+
+
+def played_mse(sums: torch.Tensor, visits: torch.Tensor, pi: torch.Tensor) -> torch.Tensor:
+    """sum_s w(s) mean_x (f(x|s) - pi(x|s))^2: f(x|s) = sums / visits, the frequencies of
+    the played actions, w(s) each state's share of the steps (unvisited states weigh 0)."""
+    f = sums / visits.clamp_min(1)[:, None]
+    w = visits / visits.sum()
+    return (w[:, None] * (f - pi) ** 2).mean(dim=1).sum()

@@ -27,7 +27,7 @@ import act2comm
 from act2comm.baselines.posterior_matching import PosteriorMatching
 from act2comm.baselines.random_code import RandomCode
 from act2comm.coder.encoder import belief_map
-from act2comm.coder.quantizer import hard_frequencies, quantize
+from act2comm.coder.quantizer import hard_frequencies, played_counts, played_mse, quantize
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import labels_to_bits, message_blocks, transmit
 from act2comm.coder.target import target_policy
@@ -195,6 +195,7 @@ def evaluate(
     slots = torch.full((batch,), mdp.initial_state, dtype=torch.long)
     errors = {d: [] for d in decoders}
     slot_reward, freq = torch.zeros(batch), torch.zeros(mdp.n_states, mdp.n_actions)
+    played, visits = torch.zeros(mdp.n_states, mdp.n_actions), torch.zeros(mdp.n_states)
     t0 = time.perf_counter()
     for _ in range(rounds):
         bits = torch.randint(0, 2, (batch, spec.k), generator=gen)
@@ -203,6 +204,9 @@ def evaluate(
             errors[rule].append((decoded != bits).sum(1))
         slot_reward += scheme.channel.rewards(sent.states, sent.actions).mean(1)
         freq += hard_frequencies(sent.U, mdp.n_actions).sum(0)
+        step_actions = torch.nn.functional.one_hot(sent.actions, mdp.n_actions).float()
+        sums, count = played_counts(step_actions, sent.states[:, :-1], mdp.n_states)
+        played, visits = played + sums, visits + count
         if mode == "continuous":
             slots = sent.states[:, -1]
     seconds = time.perf_counter() - t0
@@ -229,6 +233,7 @@ def evaluate(
         "capacity_bits_at_reward": cap,
         "rate_over_capacity": rate / cap if cap > 0 else None,  # None: C(V) = 0
         "policy_mse": float(((f_U - scheme.target) ** 2).mean()),
+        "played_mse": float(played_mse(played, visits, torch.as_tensor(scheme.target).float())),
         "n_messages": N,
         "n_bits": N * spec.k,
         "messages_per_second": N / seconds,  # encode + every decoder in ``decoders``
@@ -417,6 +422,7 @@ def format_table(report: dict) -> str:
         ("C(V) at that reward", f"{report['capacity_bits_at_reward']:.4f} bits/step"),
         ("R / C(V)", f"{report['rate_over_capacity'] or float('inf'):.3f}"),
         ("policy MSE (f_U vs pi)", f"{report['policy_mse']:.4g}"),
+        ("played MSE (visit-weighted)", f"{report['played_mse']:.4g}"),
         ("messages / s", f"{report['messages_per_second']:.0f}"),
     ]
     width = max(len(name) for name, _ in rows)

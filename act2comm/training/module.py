@@ -31,7 +31,8 @@ from act2comm.coder.encoder import Encoder, belief_map
 from act2comm.coder.layers import StateFeatures
 from act2comm.coder.quantizer import (
     hard_frequencies,
-    played_frequencies,
+    played_counts,
+    played_mse,
     quantize,
     soft_actions,
     soft_frequencies,
@@ -236,8 +237,7 @@ class Act2CommModule(L.LightningModule):
 
     def _played_mse(self, A: torch.Tensor, states: torch.Tensor) -> torch.Tensor:
         """sum_s w(s) mean_x (f(x|s) - pi(x|s))^2 over the played frequencies f."""
-        f, w = played_frequencies(A, states[:, :-1], self.mdp.n_states)
-        return (w[:, None] * (f - self.target) ** 2).mean(dim=1).sum()
+        return played_mse(*played_counts(A, states[:, :-1], self.mdp.n_states), self.target)
 
     def _control_mse(self, sent) -> torch.Tensor:
         """The hard counterpart of L_cont: f_U (or the played actions' frequencies) against pi."""
