@@ -70,6 +70,9 @@ def entries(zoo: Path, rows: dict[str, dict], pm: dict[tuple, dict] | None = Non
     return out
 
 
+REWARD_TOL = 0.02  # a trade-off point counts as reached within this much of its level
+
+
 def table(items: list[dict]) -> str:
     head = (
         "| row | seed | paper BER | ours, neural BER [95%] (messages) | ours, MAP BER | "
@@ -81,7 +84,6 @@ def table(items: list[dict]) -> str:
     for e in items:
         n, t = e["neural"], e["train"]
         lo, hi = n["reward_ci95"]
-        target = "—" if n.get("min_reward") is None else f"{n['min_reward']:g}"
         paper = e["spec"]["paper"]
         wall = t.get("wall_seconds_last_session")
         lines.append(
@@ -89,11 +91,20 @@ def table(items: list[dict]) -> str:
             f"{_ber(n)} | {_ber(e['map'], 'ml_bitwise') if e['map'] else '—'} | "
             f"{_ber(e['random'], 'ml_bitwise') if e['random'] else '—'} | "
             f"{_ber(e['pm'], 'ml_bitwise') if e['pm'] else '—'} | "
-            f"{n['reward']:.3f} [{lo:.3f}, {hi:.3f}] ({target}) | "
+            f"{n['reward']:.3f} [{lo:.3f}, {hi:.3f}] ({_target(n)}) | "
             f"{n['capacity_bits_at_reward']:.4f} | {n['rate_over_capacity'] or float('inf'):.3f} | "
             f"{t.get('iterations', '—')} | {'—' if wall is None else f'{wall / 60:.0f} min'} |"
         )
     return head + "\n".join(lines) + "\n"
+
+
+def _target(report: dict) -> str:
+    """The reward level asked for, and whether the evaluation reached it within REWARD_TOL."""
+    level = report.get("min_reward")
+    if level is None:
+        return "—"
+    short = level - report["reward"]
+    return f"{level:g}, met" if short <= REWARD_TOL else f"{level:g}, short by {short:.2f}"
 
 
 def spread(items: list[dict]) -> str:

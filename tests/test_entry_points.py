@@ -35,6 +35,8 @@ def test_study_writes_every_environment(tmp_path):
         (["model.gamma=0"], "model.gamma"),
         (["model.sigma_w2=-0.1"], "model.sigma_w2"),
         (["model.control_on=path"], "model.control_on"),
+        (["model.lam_update=sometimes"], "model.lam_update"),
+        (["model.lam_update=dual", "model.lam=0"], "needs model.lam > 0"),
         (["iterations=0"], "iterations"),
         (["code.target=[[0.5,0.5]]"], "shape"),
         (["code.target=[[0.5,0.6],[0.5,0.5],[1,0]]"], "sums to"),
@@ -63,6 +65,31 @@ def test_the_played_control_loss_sees_what_the_codeword_frequencies_miss():
         losses[on] = module._control_loss(Z, states).item()
     assert losses["codeword"] < 1e-6
     assert abs(losses["played"] - 0.25) < 1e-6
+
+
+def test_dual_lambda_follows_the_reward_and_survives_a_checkpoint():
+    target = "code.target=capacity code.min_reward=1.5".split()
+    module, _ = build(
+        config(*target, "model.lam=10", "model.lam_update=dual", "model.lam_warmup=5")
+    )
+    assert abs(module.reward_goal - 1.5) < 1e-3  # V(pi*_V) = V on the binding constraint
+    module.iteration.fill_(3)  # in the warm-up: lambda stays
+    module._update_lam(0.5)
+    assert module.lam_now == 10
+    module.iteration.fill_(6)
+    module._update_lam(module.reward_goal - 1.0)  # one unit short: lambda * e^(dual_lr)
+    assert abs(module.lam_now - 10 * np.exp(0.5)) < 1e-9
+    module._update_lam(module.reward_goal + 2.0)  # two units above: lambda * e^(-1)
+    assert abs(module.lam_now - 10 * np.exp(-0.5)) < 1e-9
+    saved = {}
+    module.on_save_checkpoint(saved)
+    fresh, _ = build(config(*target, "model.lam=10", "model.lam_update=dual"))
+    fresh.on_load_checkpoint(saved)
+    assert fresh.lam_now == module.lam_now
+    fixed, _ = build(config(*target, "model.lam=10"))  # the paper's fixed lambda
+    fixed.iteration.fill_(6)
+    fixed._update_lam(0.0)
+    assert fixed.lam_now == 10
 
 
 def test_target_policy_file(tmp_path):

@@ -55,3 +55,12 @@ def test_an_unknown_row_is_refused(capsys):
     with pytest.raises(SystemExit) as exit_:
         reproduce(["nope"])
     assert exit_.value.code == 2 and "no row 'nope'" in capsys.readouterr().err
+
+
+def test_the_table_says_whether_a_reward_level_was_met():
+    from act2comm.results import _target
+
+    assert _target({"min_reward": None, "reward": 0.1}) == "—"
+    assert _target({"min_reward": 1.5, "reward": 1.485}) == "1.5, met"  # within 0.02
+    assert _target({"min_reward": 1.5, "reward": 1.6}) == "1.5, met"  # above is fine
+    assert _target({"min_reward": 0.45, "reward": 0.369}) == "0.45, short by 0.08"

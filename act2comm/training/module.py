@@ -50,8 +50,11 @@ LATER_KEYS = {  # added later: what the checkpoints from before them ran
     "lr_min_ratio": 0.05,
     "lam_warmup": 0,
     "control_on": "codeword",
+    "lam_update": "none",
+    "dual_lr": 0.5,
 }
 CONTROL_ON = ("codeword", "played")
+LAM_UPDATES = ("none", "dual")
 
 
 def check_model_config(model: dict) -> None:
@@ -64,6 +67,12 @@ def check_model_config(model: dict) -> None:
         raise ConfigError(
             f"model.control_on must be one of {CONTROL_ON}, got {model['control_on']!r}"
         )
+    if model["lam_update"] not in LAM_UPDATES:
+        raise ConfigError(
+            f"model.lam_update must be one of {LAM_UPDATES}, got {model['lam_update']!r}"
+        )
+    if model["lam_update"] == "dual" and not (model["lam"] > 0 and model["dual_lr"] > 0):
+        raise ConfigError("model.lam_update=dual needs model.lam > 0 and model.dual_lr > 0")
     if model["gamma"] <= 0:
         raise ConfigError(f"model.gamma must be > 0, got {model['gamma']}")
     if model["sigma_w2"] < 0:
@@ -99,6 +108,8 @@ class Act2CommModule(L.LightningModule):
         pi = target_policy(self.mdp, code["target"], code.get("min_reward"))
         self.register_buffer("target", torch.tensor(pi, dtype=torch.float32))
         self.register_buffer("iteration", torch.tensor(0, dtype=torch.long))
+        self.lam_now = float(model["lam"])  # lambda before the warm-up ramp; moves if dual
+        self.reward_goal = self.mdp.average_reward(pi)  # V(pi): what lam_update=dual aims at
         S, X = self.mdp.n_states, self.mdp.n_actions
         features = StateFeatures(model["state_repr"], S, X, self.mdp.state_vectors)
         d, heads = model["d"], model["heads"]
@@ -162,6 +173,10 @@ class Act2CommModule(L.LightningModule):
         for scheduler in self.lr_schedulers() or []:  # once per iteration
             scheduler.step()
 
+        reward = self.trainer.strategy.reduce(  # the mean over DDP's ranks (as one if not)
+            self.channel.rewards(sent.states, sent.actions).mean(), reduce_op="mean"
+        )
+        self._update_lam(float(reward))
         decoded = labels_to_bits(logits.argmax(-1), self.spec)
         self.train_ber(decoded, bits)
         self.train_bler(decoded, bits)
@@ -169,7 +184,8 @@ class Act2CommModule(L.LightningModule):
             {
                 "train/ber": self.train_ber,
                 "train/bler": self.train_bler,
-                "train/reward": self.channel.rewards(sent.states, sent.actions).mean(),
+                "train/reward": reward,
+                "train/lam": self._lam(),
                 "train/control_mse": self._control_mse(sent),
                 "train/critic_loss": critic_loss,
                 "train/L_com": L_com.detach(),
@@ -187,7 +203,22 @@ class Act2CommModule(L.LightningModule):
         the code learns to communicate before the control loss pulls its rows to pi)."""
         warmup = int(self.cfg["lam_warmup"])
         ramp = 1.0 if warmup <= 0 else min(1.0, float(self.iteration) / warmup)
-        return self.cfg["lam"] * ramp
+        return self.lam_now * ramp
+
+    def _update_lam(self, reward: float) -> None:
+        """``lam_update=dual`` (our addition, in place of a lambda search): after every
+        iteration log(lambda) += dual_lr (V(pi) - reward of the iteration's rollout), clipped
+        to [1e-3, 1e4], a multiplicative dual-ascent step on the constraint reward >= V(pi);
+        lambda grows while the code earns too little and shrinks while it earns more."""
+        if self.cfg["lam_update"] == "dual" and int(self.iteration) > int(self.cfg["lam_warmup"]):
+            step = self.cfg["dual_lr"] * (self.reward_goal - reward)
+            self.lam_now = float(np.clip(self.lam_now * np.exp(step), 1e-3, 1e4))
+
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        checkpoint["lam_now"] = self.lam_now  # a resumed dual run goes on from its lambda
+
+    def on_load_checkpoint(self, checkpoint: dict) -> None:
+        self.lam_now = float(checkpoint.get("lam_now", self.cfg["lam"]))
 
     def _critic_steps(self, opt, Z: torch.Tensor, s0: torch.Tensor, gen: torch.Generator):
         """s_in inner steps on neighbours of Z; their targets come from one batched rollout

@@ -12,6 +12,9 @@ decoder_input: transitions  # transitions (s_t, s_{t+1}) | states (the paper's l
 state_repr: onehot
 lam: 0.0              # lambda, weight of the control loss
 control_on: codeword  # L_cont on the codeword rows f_U (the paper) | played: the actions played
+lam_update: none      # none (the paper) | dual: lambda follows the reward (log-lambda += dual_lr
+                      # (V(pi) - reward) per iteration, after the warm-up)
+dual_lr: 0.5
 lam_warmup: 0         # iterations over which lambda ramps up from 0 (0: none, the paper)
 gamma: 50.0           # temperature of f_hat
 s_in: 20              # critic inner steps per iteration
