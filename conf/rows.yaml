@@ -17,14 +17,15 @@ defaults:               # every row's unless it says otherwise
 
 # the trade-off rows: the control loss on the actions actually played (model.control_on=
 # played: with the paper's codeword frequencies the zoo's codes matched f_U to pi and still
-# missed the reward by 0.2-0.5) at lambda = 200, ramped up over 100 iterations (lambda = 20
-# from the start collapsed the code on Catch the Ball; at lambda = 20 the played loss still
-# left the ball at 1.34 of 1.5 after 300 iterations: README, "Reproducing the paper"). The
-# robot rows take gamma = 10: at gamma = 50 its 5-action f_hat moved too little (played MSE
-# 2.7e-3, reward 0.37 of 0.45 after 600 iterations)
-tradeoff_budget: &tradeoff [iterations=600, data.batch_size=256, model.lam=200,
-                            model.lam_warmup=100, model.control_on=played,
-                            model.lr_encoder=3e-3, model.lr_decoder=3e-3, model.lr_critic=3e-3]
+# missed the reward by 0.2-0.5), lambda by dual ascent on the reward (model.lam_update=dual,
+# from 20, after a 100-iteration warm-up; lambda = 20 from the start collapsed the code on
+# Catch the Ball, a fixed lambda = 200 met the reward but left BER 0.15-0.30: README,
+# "Reproducing the paper"). The robot rows take gamma = 10: at gamma = 50 and a fixed
+# lambda = 200 its 5-action f_hat moved too little (reward 0.37 of 0.45 after 600 iterations)
+tradeoff_budget: &tradeoff [iterations=600, data.batch_size=256, model.lam=20,
+                            model.lam_update=dual, model.lam_warmup=100,
+                            model.control_on=played, model.lr_encoder=3e-3,
+                            model.lr_decoder=3e-3, model.lr_critic=3e-3]
 
 rows:
   # --- pure communication, Lucky Wheel, k = 12, mu = 3 (the paper's message-length table)
