@@ -261,10 +261,9 @@ class Act2CommModule(L.LightningModule):
         if self.cfg["control_on"] == "codeword":
             f_hat = soft_frequencies(Z, X, gamma)  # eq. for f_hat, Sec. 5 (4)
             return F.mse_loss(f_hat, self.target.expand_as(f_hat))  # L_cont = MSE(pi, f_hat)
-        soft = soft_actions(Z, X, gamma)  # (B, S, n, X)
         B, n = states.shape[0], states.shape[1] - 1
-        played = soft[torch.arange(B)[:, None], states[:, :-1], torch.arange(n)]  # (B, n, X)
-        return self._played_mse(played, states)
+        z = Z[torch.arange(B)[:, None], states[:, :-1], torch.arange(n)]  # Z[s_t, t]: (B, n)
+        return self._played_mse(soft_actions(z, X, gamma), states)
 
     def _played_mse(self, A: torch.Tensor, states: torch.Tensor) -> torch.Tensor:
         """sum_s w(s) mean_x (f(x|s) - pi(x|s))^2 over the played frequencies f."""
