@@ -88,9 +88,9 @@ def table(items: list[dict]) -> str:
         wall = t.get("wall_seconds_last_session")
         lines.append(
             f"| {e['row']} | {e['seed']} | {'—' if paper is None else f'{paper:g}'} | "
-            f"{_ber(n)} | {_ber(e['map'], 'ml_bitwise') if e['map'] else '—'} | "
-            f"{_ber(e['random'], 'ml_bitwise') if e['random'] else '—'} | "
-            f"{_ber(e['pm'], 'ml_bitwise') if e['pm'] else '—'} | "
+            f"{_ber(n)} | {_ber(e['map'], 'ml_bitwise')} | "
+            f"{_ber(e['random'], 'ml_bitwise')} | "
+            f"{_ber(e['pm'], 'ml_bitwise')} | "
             f"{n['reward']:.3f} [{lo:.3f}, {hi:.3f}] ({_target(n)}) | "
             f"{n['capacity_bits_at_reward']:.4f} | {n['rate_over_capacity'] or float('inf'):.3f} | "
             f"{t.get('iterations', '—')} | {'—' if wall is None else f'{wall / 60:.0f} min'} |"
@@ -147,7 +147,7 @@ def pm_table(pm: dict[tuple, dict]) -> str:
     best: dict[tuple, tuple[float, float]] = {}
     for key in sorted(pm, key=lambda k: (k[0], k[3] or 0, k[2])):
         r = pm[key]
-        b = r["decoders"]["ml_bitwise"] if "ml_bitwise" in r["decoders"] else r
+        b = r["decoders"]["ml_bitwise"]
         lo, hi = r["reward_ci95"]
         blo, bhi = r["bler_ci95"]
         level = "—" if key[3] is None else f"{key[3]:g}"

@@ -13,10 +13,12 @@ import itertools
 
 import numpy as np
 
+from act2comm.evaluation.map_decoder import all_messages
+
 
 def message_bits(k: int) -> np.ndarray:
     """Row m: the k bits of message m, most significant first: (2^k, k)."""
-    return (np.arange(2**k)[:, None] >> np.arange(k - 1, -1, -1)) & 1
+    return all_messages(k).numpy()
 
 
 def bitwise_map_ber(codebook: np.ndarray, erasure: float) -> float:
