@@ -108,18 +108,27 @@ def _target(report: dict) -> str:
 
 
 def spread(items: list[dict]) -> str:
-    """Rows with several seeds: the spread of the neural BER."""
+    """Rows with several seeds: the spread of the neural BER, against the paper's."""
     lines = []
     for name in dict.fromkeys(e["row"] for e in items):
-        bers = [e["neural"]["ber"] for e in items if e["row"] == name]
-        if len(bers) > 1:
-            lines.append(
-                f"| {name} | {len(bers)} | {min(bers):.3g} | {sum(bers) / len(bers):.3g} | "
-                f"{max(bers):.3g} |"
-            )
+        runs = [e for e in items if e["row"] == name]
+        if len(runs) < 2:
+            continue
+        bers = [e["neural"]["ber"] for e in runs]
+        paper = runs[0]["spec"]["paper"]
+        below = "—"
+        if paper is not None:  # seeds whose 95% upper end is at or below the paper's BER
+            below = f"{sum(e['neural']['ber_ci95'][1] <= paper for e in runs)} of {len(runs)}"
+        lines.append(
+            f"| {name} | {len(bers)} | {'—' if paper is None else f'{paper:g}'} | "
+            f"{min(bers):.3g} | {sum(bers) / len(bers):.3g} | {max(bers):.3g} | {below} |"
+        )
     if not lines:
         return ""
-    head = "| row | seeds | min BER | mean BER | max BER |\n|---|---|---|---|---|\n"
+    head = (
+        "| row | seeds | paper BER | min BER | mean BER | max BER | upper 95% end <= paper |\n"
+        "|---|---|---|---|---|---|---|\n"
+    )
     return head + "\n".join(lines) + "\n"
 
 

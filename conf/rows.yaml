@@ -41,6 +41,31 @@ rows:
     what: Lucky Wheel, lambda = 0, R = 1/5
     train: [+experiment=wheel, code.rate=1/5]
     paper: 2.84e-5
+  # --- the same three points with our model-based encoder objective (no critic): greedy
+  # flips on the rounds' union-Bhattacharyya bound (model.encoder_loss=search,
+  # act2comm/coder/bound.py), four decoder steps per iteration; README, "Training"
+  wheel_r12_search:
+    what: Lucky Wheel, lambda = 0, R = 1/2, union-bound search encoder
+    train: [+experiment=wheel, code.rate=1/2, model.encoder_loss=search, model.bound_gamma=20,
+            model.decoder_steps=4]
+    paper: 1.16e-2
+    budget: &search [iterations=600, data.batch_size=256, model.lr_encoder=3e-3,
+                     model.lr_decoder=3e-3]
+    messages: 200000
+  wheel_r13_search:
+    what: Lucky Wheel, lambda = 0, R = 1/3, union-bound search encoder
+    train: [+experiment=wheel, model.encoder_loss=search, model.bound_gamma=20,
+            model.decoder_steps=4]
+    paper: 1.06e-3
+    budget: [iterations=1000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
+    messages: 200000
+  wheel_r15_search:
+    what: Lucky Wheel, lambda = 0, R = 1/5, union-bound search encoder
+    train: [+experiment=wheel, code.rate=1/5, model.encoder_loss=search, model.bound_gamma=20,
+            model.decoder_steps=4]
+    paper: 2.84e-5
+    budget: *search
+    messages: 200000
   # --- trade-off points (SPEC 3, second table): target pi*_V, lambda = 20
   wheel_v15_r13:
     what: Lucky Wheel, V = 1.5, R = 1/3

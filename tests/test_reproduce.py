@@ -64,3 +64,14 @@ def test_the_table_says_whether_a_reward_level_was_met():
     assert _target({"min_reward": 1.5, "reward": 1.485}) == "1.5, met"  # within 0.02
     assert _target({"min_reward": 1.5, "reward": 1.6}) == "1.5, met"  # above is fine
     assert _target({"min_reward": 0.45, "reward": 0.369}) == "0.45, short by 0.08"
+
+
+def test_the_seed_spread_counts_the_seeds_at_or_below_the_paper():
+    from act2comm.results import spread
+
+    def seed(ber, hi):
+        return {"row": "r", "spec": {"paper": 1e-3}, "neural": {"ber": ber, "ber_ci95": [0, hi]}}
+
+    text = spread([seed(8e-4, 9e-4), seed(1.5e-3, 2e-3), seed(9e-4, 1e-3)])
+    assert "| r | 3 | 0.001 | 0.0008 | 0.00107 | 0.0015 | 2 of 3 |" in text
+    assert spread([seed(8e-4, 9e-4)]) == ""  # one seed: no spread

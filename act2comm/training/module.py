@@ -7,11 +7,14 @@ Each iteration, all rollouts start from the same slot states (continuous operati
    each labelled with the frozen decoder's logits of its own rollout (one batched decoder
    call for all s_in targets);
 3. one encoder step on L_com + lambda L_cont through the frozen critic, the feedback taken
-   from the main rollout;
-4. two decoder steps, each on a fresh rollout of the updated encoder;
+   from the main rollout (with ``encoder_loss=bound|search``, our addition, L_com is the
+   rounds' union-Bhattacharyya bound of coder/bound.py instead, and step 2 is skipped);
+4. ``decoder_steps`` decoder steps (two in the paper), each on a fresh rollout of the updated
+   encoder;
 
 then the slots advance to the end states of the last decoder rollout. Lightning's
-``global_step`` counts optimizer steps, s_in + 3 per iteration (SPEC 2b); budgets and
+``global_step`` counts optimizer steps, s_in + 3 per iteration in the paper's setting (SPEC 2b,
+:func:`optimizer_steps_per_iteration`); budgets and
 TensorBoard's x-axis are iterations.
 """
 
@@ -25,6 +28,7 @@ import torch
 import torch.nn.functional as F
 
 from act2comm.channel import EASChannel
+from act2comm.coder.bound import encoder_objective
 from act2comm.coder.critic import Critic
 from act2comm.coder.decoder import Decoder
 from act2comm.coder.encoder import Encoder, belief_map
@@ -52,9 +56,23 @@ LATER_KEYS = {  # added later: what the checkpoints from before them ran
     "control_on": "codeword",
     "lam_update": "none",
     "dual_lr": 0.5,
+    "encoder_loss": "critic",
+    "bound_gamma": 5.0,
+    "search_flips": 1,
+    "decoder_steps": 2,
+    "search_weight": 1.0,
 }
 CONTROL_ON = ("codeword", "played")
 LAM_UPDATES = ("none", "dual")
+ENCODER_LOSSES = ("critic", "bound", "search")
+
+
+def optimizer_steps_per_iteration(model: dict) -> int:
+    """Lightning steps per Act2Comm iteration (SPEC 2b): s_in critic steps (none without the
+    critic), one encoder step and the decoder steps (two in the paper)."""
+    model = {**LATER_KEYS, **model}
+    critic = int(model["s_in"]) if model["encoder_loss"] == "critic" else 0
+    return critic + 1 + int(model["decoder_steps"])
 
 
 def check_model_config(model: dict) -> None:
@@ -73,6 +91,18 @@ def check_model_config(model: dict) -> None:
         )
     if model["lam_update"] == "dual" and not (model["lam"] > 0 and model["dual_lr"] > 0):
         raise ConfigError("model.lam_update=dual needs model.lam > 0 and model.dual_lr > 0")
+    if model["encoder_loss"] not in ENCODER_LOSSES:
+        raise ConfigError(
+            f"model.encoder_loss must be one of {ENCODER_LOSSES}, got {model['encoder_loss']!r}"
+        )
+    if model["bound_gamma"] <= 0:
+        raise ConfigError(f"model.bound_gamma must be > 0, got {model['bound_gamma']}")
+    if int(model["decoder_steps"]) < 1:
+        raise ConfigError(f"model.decoder_steps must be >= 1, got {model['decoder_steps']}")
+    if model["search_weight"] < 0:
+        raise ConfigError(f"model.search_weight must be >= 0, got {model['search_weight']}")
+    if int(model["search_flips"]) < 1:
+        raise ConfigError(f"model.search_flips must be >= 1, got {model['search_flips']}")
     if model["gamma"] <= 0:
         raise ConfigError(f"model.gamma must be > 0, got {model['gamma']}")
     if model["sigma_w2"] < 0:
@@ -107,6 +137,7 @@ class Act2CommModule(L.LightningModule):
         self.channel = EASChannel(self.mdp)
         pi = target_policy(self.mdp, code["target"], code.get("min_reward"))
         self.register_buffer("target", torch.tensor(pi, dtype=torch.float32))
+        self.register_buffer("T", torch.tensor(self.mdp.T, dtype=torch.float32), persistent=False)
         self.register_buffer("iteration", torch.tensor(0, dtype=torch.long))
         self.lam_now = float(model["lam"])  # lambda before the warm-up ramp; moves if dual
         self.reward_goal = self.mdp.average_reward(pi)  # V(pi): what lam_update=dual aims at
@@ -154,16 +185,26 @@ class Act2CommModule(L.LightningModule):
         message, labels = message_blocks(bits, self.spec), block_labels(bits, self.spec)
         main = transmit(self.encoder, self.channel, message, s0, gen)
 
-        critic_loss = self._critic_steps(opt_critic, main.Z, s0, gen)
+        mode = self.cfg["encoder_loss"]
+        critic_loss = self._critic_steps(opt_critic, main.Z, s0, gen) if mode == "critic" else None
 
         self.toggle_optimizer(opt_encoder)  # the critic is frozen: no gradients for it
         Z = belief_map(self.encoder.beliefs(message, main.feedback, list(range(self.spec.rounds))))
-        L_com = F.cross_entropy(self.critic(Z).flatten(0, 1), labels.flatten())
+        if mode == "critic":
+            L_com = F.cross_entropy(self.critic(Z).flatten(0, 1), labels.flatten())
+            logged = {"train/critic_loss": critic_loss}
+        else:  # our addition: the rounds' union-Bhattacharyya bound J (coder/bound.py)
+            L_com, J = encoder_objective(
+                self.encoder, self.T, message, main.feedback, main.states, mode,
+                self.cfg["bound_gamma"], int(self.cfg["search_flips"]),
+                float(self.cfg["search_weight"]),
+            )  # fmt: skip
+            logged = {"train/J": J}
         L_cont = self._control_loss(Z, main.states)
         self._step(opt_encoder, L_com + self._lam() * L_cont, "encoder")  # L_all
         self.untoggle_optimizer(opt_encoder)
 
-        for _ in range(2):  # two decoder steps per encoder step (App. D)
+        for _ in range(int(self.cfg["decoder_steps"])):  # App. D: two per encoder step
             sent = transmit(self.encoder, self.channel, message, s0, gen)
             logits = self.decoder(sent.states)
             decoder_loss = F.cross_entropy(logits.flatten(0, 1), labels.flatten())
@@ -182,12 +223,12 @@ class Act2CommModule(L.LightningModule):
         self.train_bler(decoded, bits)
         self.log_dict(
             {
+                **logged,
                 "train/ber": self.train_ber,
                 "train/bler": self.train_bler,
                 "train/reward": reward,
                 "train/lam": self._lam(),
                 "train/control_mse": self._control_mse(sent),
-                "train/critic_loss": critic_loss,
                 "train/L_com": L_com.detach(),
                 "train/L_cont": L_cont.detach(),
                 "train/decoder_loss": decoder_loss.detach(),

@@ -13,7 +13,7 @@ from omegaconf import DictConfig, OmegaConf
 from act2comm.errors import ConfigError
 from act2comm.training.callbacks import IterationProgressBar, MessageFigure, PolicyFigure
 from act2comm.training.data import MessageDataModule
-from act2comm.training.module import Act2CommModule
+from act2comm.training.module import Act2CommModule, optimizer_steps_per_iteration
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 
@@ -61,7 +61,7 @@ def train(cfg: DictConfig, out_dir: str | Path) -> dict:
         raise ConfigError(f"ckpt_path: no such checkpoint {config['ckpt_path']}")
     out = Path(out_dir)
     progress_bar = config["trainer"].get("enable_progress_bar", True)
-    steps_per_iteration = int(config["model"]["s_in"]) + 3  # SPEC 2b
+    steps_per_iteration = optimizer_steps_per_iteration(config["model"])  # SPEC 2b
     trainer = L.Trainer(
         **config["trainer"],
         default_root_dir=out,

@@ -17,6 +17,13 @@ lam_update: none      # none (the paper) | dual: lambda follows the reward (log-
 dual_lr: 0.5
 lam_warmup: 0         # iterations over which lambda ramps up from 0 (0: none, the paper)
 gamma: 50.0           # temperature of f_hat
+encoder_loss: critic  # critic (the paper) | bound: the gradient of the rounds' union-Bhattacharyya
+                      # bound on BER from the known T | search: greedy flips on that bound, fitted
+                      # by the encoder (both our additions, no critic: act2comm/coder/bound.py)
+bound_gamma: 5.0      # bound: temperature of the soft actions
+search_flips: 1       # search: greedy flips per codebook and iteration
+search_weight: 1.0    # search: weight of the flip term (times the drop of the bound it promises)
+decoder_steps: 2      # decoder steps per iteration (the paper: 2)
 s_in: 20              # critic inner steps per iteration
 sigma_w2: 0.1         # variance of the critic's neighbour noise
 lr_encoder: 1.0e-3

@@ -1,0 +1,154 @@
+"""The model-based encoder objectives: the union-Bhattacharyya bound and its greedy search
+(act2comm/coder/bound.py)."""
+
+import itertools
+
+import pytest
+import torch
+
+from act2comm.channel import EASChannel
+from act2comm.coder.bound import (
+    bit_fractions,
+    encoder_objective,
+    flip_gains,
+    greedy_flips,
+    hard_bound,
+    round_codebooks,
+)
+from act2comm.coder.encoder import Encoder
+from act2comm.coder.layers import StateFeatures
+from act2comm.coder.quantizer import quantize
+from act2comm.coder.spec import CodeSpec
+from act2comm.coder.system import message_blocks, transmit
+from act2comm.envs import make_env
+from act2comm.errors import ConfigError
+from act2comm.training.module import check_model_config, optimizer_steps_per_iteration
+
+
+def _T(mdp) -> torch.Tensor:
+    return torch.tensor(mdp.T, dtype=torch.float64)
+
+
+def test_on_the_wheel_the_bound_weighs_erasure_to_the_distance_by_the_bits():
+    """Every wheel state is a BEC(0.2): B(v, w) = 0.2^d for rules that ignore the state."""
+    torch.manual_seed(0)
+    codewords = torch.randint(0, 2, (4, 5))
+    U = codewords[None, :, None, :].expand(1, 4, 3, 5)  # the same bit in every state
+    h = bit_fractions(2).double()
+    d = (codewords[:, None] != codewords[None]).sum(-1)
+    expected = float((h * 0.2 ** d.double()).sum() / 4)
+    assert float(
+        hard_bound(U, _T(make_env("lucky_wheel")), torch.zeros(1, dtype=torch.long), h)
+    ) == pytest.approx(expected)
+
+
+def test_the_bound_sums_over_every_path():
+    torch.manual_seed(1)
+    mdp = make_env("lucky_wheel")
+    T = _T(mdp)
+    U = torch.randint(0, 2, (1, 2, 3, 4))  # two values (mu = 1), state-dependent rules
+    brute = 0.0
+    for path in itertools.product(range(3), repeat=4):
+        s, term = 2, 1.0
+        for t, s_next in enumerate(path):
+            p_v = T[s, U[0, 0, s, t], s_next]
+            p_w = T[s, U[0, 1, s, t], s_next]
+            term *= float((p_v * p_w).sqrt())
+            s = s_next
+        brute += term
+    h = bit_fractions(1).double()  # h(0, 1) = 1: J = (B(0,1) + B(1,0)) / 2
+    assert float(hard_bound(U, T, torch.tensor([2]), h)) == pytest.approx(brute)
+
+
+@pytest.mark.parametrize("env", ["lucky_wheel", "erratic_robot"])
+def test_flip_gains_are_the_exact_changes_of_the_bound(env):
+    torch.manual_seed(2)
+    mdp = make_env(env)
+    T, S, X = _T(mdp), mdp.n_states, mdp.n_actions
+    U = torch.randint(0, X, (2, 4, S, 3))
+    s0, h = torch.randint(0, S, (2,)), bit_fractions(2).double()
+    gains, J = flip_gains(U, T, s0, h), hard_bound(U, T, s0, h)
+    for n, v, s, t, x in itertools.product(range(2), range(4), range(S), range(3), range(X)):
+        changed = U.clone()
+        changed[n, v, s, t] = x
+        assert float(hard_bound(changed, T, s0, h)[n] - J[n]) == pytest.approx(
+            float(gains[n, v, s, t, x]), abs=1e-12
+        )
+
+
+def test_greedy_flips_lower_the_bound_by_the_drop_they_report():
+    torch.manual_seed(3)
+    T, h = _T(make_env("lucky_wheel")), bit_fractions(3).double()
+    U, s0 = torch.randint(0, 2, (5, 8, 3, 6)), torch.randint(0, 3, (5,))
+    better, drop = greedy_flips(U, T, s0, h, flips=4)
+    J0, J1 = hard_bound(U, T, s0, h), hard_bound(better, T, s0, h)
+    torch.testing.assert_close(J0 - J1, drop)
+    assert (drop > 0).all()
+    assert ((better != U).flatten(1).sum(1) <= 4).all()
+
+
+def _wheel_round(feedback: bool):
+    torch.manual_seed(4)
+    spec = CodeSpec.create(6, 3, "1/3")
+    mdp = make_env("lucky_wheel")
+    encoder = Encoder(spec, 3, StateFeatures("onehot", 3, 2, None), feedback=feedback)
+    bits = torch.randint(0, 2, (16, 6))
+    message = message_blocks(bits, spec)
+    sent = transmit(
+        encoder, EASChannel(mdp), message, torch.zeros(16, dtype=torch.long),
+        torch.Generator().manual_seed(5),
+    )  # fmt: skip
+    return spec, mdp, encoder, bits, message, sent
+
+
+def test_round_codebooks_hold_the_sent_code_at_the_true_value():
+    spec, _, encoder, bits, message, sent = _wheel_round(feedback=True)
+    steps, rows = spec.steps_per_round, torch.arange(16)
+    values = (bits.reshape(16, 2, 3) * torch.tensor([4, 2, 1])).sum(-1)
+    for tau in range(spec.rounds):
+        z = round_codebooks(encoder, message, sent.feedback, tau)
+        assert z.shape == (16, 8, 3, steps)
+        torch.testing.assert_close(
+            z[rows, values[:, tau]], sent.Z[:, :, tau * steps : (tau + 1) * steps],
+            atol=1e-5, rtol=0,
+        )  # fmt: skip
+
+
+@pytest.mark.parametrize("mode", ["bound", "search"])
+def test_the_objective_is_the_hard_bound_and_reaches_the_encoder(mode):
+    spec, mdp, encoder, _, message, sent = _wheel_round(feedback=False)
+    T = torch.tensor(mdp.T, dtype=torch.float32)
+    loss, J = encoder_objective(encoder, T, message, None, sent.states, mode, 5.0, 2)
+    h, steps = bit_fractions(3), spec.steps_per_round
+    hard = [
+        hard_bound(quantize(round_codebooks(encoder, message, None, tau), 2), T,
+                   sent.states[:, tau * steps], h).mean()
+        for tau in range(spec.rounds)
+    ]  # fmt: skip
+    assert float(J) == pytest.approx(float(sum(hard) / len(hard)), rel=1e-5)
+    if mode == "bound":
+        assert loss.item() == pytest.approx(float(J), rel=1e-5)
+    else:  # the flip term is a cross-entropy weighted by positive drops
+        assert loss.item() > float(J)
+    loss.backward()
+    grads = [p.grad for p in encoder.parameters() if p.grad is not None]
+    assert grads and all(torch.isfinite(g).all() for g in grads)
+    assert sum(float(g.abs().sum()) for g in grads) > 0
+
+
+def test_encoder_loss_config():
+    base = {"lam": 0.0, "lam_warmup": 0, "control_on": "codeword", "lam_update": "none",
+            "dual_lr": 0.5, "gamma": 50.0, "sigma_w2": 0.1, "s_in": 20,
+            "lr_schedule": "constant", "lr_min_ratio": 0.05, "lr_encoder": 1e-3,
+            "lr_decoder": 1e-3, "lr_critic": 1e-3, "encoder_loss": "critic",
+            "bound_gamma": 5.0, "search_flips": 1, "search_weight": 1.0,
+            "decoder_steps": 2}  # fmt: skip
+    check_model_config(base)
+    assert optimizer_steps_per_iteration(base) == 23
+    assert optimizer_steps_per_iteration({**base, "encoder_loss": "search"}) == 3
+    assert optimizer_steps_per_iteration({**base, "decoder_steps": 5}) == 26
+    bad_values = (("encoder_loss", "exact"), ("bound_gamma", 0.0), ("search_flips", 0),
+                  ("search_weight", -1.0), ("decoder_steps", 0))  # fmt: skip
+    for key, bad in bad_values:
+        with pytest.raises(ConfigError, match=key):
+            check_model_config({**base, key: bad})
