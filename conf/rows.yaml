@@ -59,12 +59,26 @@ rows:
     paper: 1.06e-3
     budget: [iterations=1000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
     messages: 200000
+  wheel_r13_search_long:
+    what: Lucky Wheel, lambda = 0, R = 1/3, union-bound search encoder, 2000 iterations
+    train: [+experiment=wheel, model.encoder_loss=search, model.bound_gamma=20,
+            model.decoder_steps=4]
+    paper: 1.06e-3
+    budget: [iterations=2000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
+    messages: 200000
   wheel_r15_search:
     what: Lucky Wheel, lambda = 0, R = 1/5, union-bound search encoder
     train: [+experiment=wheel, code.rate=1/5, model.encoder_loss=search, model.bound_gamma=20,
             model.decoder_steps=4]
     paper: 2.84e-5
     budget: *search
+    messages: 200000
+  wheel_r15_search_ft:
+    what: wheel_r15_search, then 1000 iterations of its decoder alone (rate decayed by cosine)
+    train: [+experiment=wheel, code.rate=1/5, model.encoder_loss=search, model.bound_gamma=20,
+            model.decoder_steps=4, model.encoder_iterations=600]
+    paper: 2.84e-5
+    budget: [iterations=1600, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
     messages: 200000
   # --- trade-off points (SPEC 3, second table): target pi*_V, lambda = 20
   wheel_v15_r13:

@@ -22,7 +22,7 @@ from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import message_blocks, transmit
 from act2comm.envs import make_env
 from act2comm.errors import ConfigError
-from act2comm.training.module import check_model_config, optimizer_steps_per_iteration
+from act2comm.training.module import check_model_config, optimizer_steps
 
 
 def _T(mdp) -> torch.Tensor:
@@ -142,13 +142,16 @@ def test_encoder_loss_config():
             "lr_schedule": "constant", "lr_min_ratio": 0.05, "lr_encoder": 1e-3,
             "lr_decoder": 1e-3, "lr_critic": 1e-3, "encoder_loss": "critic",
             "bound_gamma": 5.0, "search_flips": 1, "search_weight": 1.0,
-            "decoder_steps": 2}  # fmt: skip
+            "decoder_steps": 2, "encoder_iterations": None}  # fmt: skip
     check_model_config(base)
-    assert optimizer_steps_per_iteration(base) == 23
-    assert optimizer_steps_per_iteration({**base, "encoder_loss": "search"}) == 3
-    assert optimizer_steps_per_iteration({**base, "decoder_steps": 5}) == 26
+    assert optimizer_steps(base, 10) == 10 * 23  # s_in + 1 + 2
+    assert optimizer_steps({**base, "encoder_loss": "search"}, 10) == 10 * 3
+    assert optimizer_steps({**base, "decoder_steps": 5}, 10) == 10 * 26
+    search_then_decoder = {**base, "encoder_loss": "search", "encoder_iterations": 6}
+    assert optimizer_steps(search_then_decoder, 10) == 6 * 3 + 4 * 2
     bad_values = (("encoder_loss", "exact"), ("bound_gamma", 0.0), ("search_flips", 0),
-                  ("search_weight", -1.0), ("decoder_steps", 0))  # fmt: skip
+                  ("search_weight", -1.0), ("decoder_steps", 0),
+                  ("encoder_iterations", -1))  # fmt: skip
     for key, bad in bad_values:
         with pytest.raises(ConfigError, match=key):
             check_model_config({**base, key: bad})

@@ -210,3 +210,26 @@ def test_the_union_bound_search_trains_without_a_critic(tmp_path):
     assert "train/critic_loss" not in scalars
     J = scalars["train/J"]
     assert sum(J[-5:]) < 0.2 * sum(J[:5])
+
+
+def test_after_encoder_iterations_only_the_decoder_trains(tmp_path):
+    def run(name, *extra):
+        proc = train(*SMALL, "val_every=3", f"hydra.run.dir={tmp_path / name}", *extra)
+        out, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err
+        return torch.load(tmp_path / name / "checkpoints" / "last.ckpt", weights_only=True)
+
+    first = run("a", "iterations=3")
+    later = run("b", "iterations=6", "model.encoder_iterations=3")
+    assert later["global_step"] == 3 * (2 + 1 + 2) + 3 * 2  # s_in = 2 critic steps, then none
+    lrs = [o["inner"]["param_groups"][0]["lr"] for o in later["optimizer_states"]]
+    assert lrs == [1e-3, 1e-3, pytest.approx(5e-5)]  # the decoder's decays to lr_min_ratio
+    weights = first["state_dict"]
+    for key, value in later["state_dict"].items():
+        if key.startswith(("encoder.", "critic.")):  # frozen after iteration 3
+            assert torch.equal(value, weights[key]), key
+    assert any(
+        not torch.equal(v, weights[k])
+        for k, v in later["state_dict"].items()
+        if k.startswith("decoder.")
+    )

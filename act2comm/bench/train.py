@@ -18,7 +18,7 @@ import lightning as L
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
-from act2comm.training.module import optimizer_steps_per_iteration
+from act2comm.training.module import optimizer_steps
 from act2comm.training.run import build, compose_config
 
 EXPERIMENTS = ("wheel", "robot_p02")
@@ -33,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _fit(module, data, iterations: int) -> float:
-    steps = iterations * optimizer_steps_per_iteration(module.cfg)
+    steps = optimizer_steps(module.cfg, iterations)
     trainer = L.Trainer(
         accelerator="cpu",
         devices=1,

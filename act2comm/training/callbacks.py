@@ -8,16 +8,13 @@ from lightning.pytorch.callbacks import TQDMProgressBar
 
 
 class IterationProgressBar(TQDMProgressBar):
-    """The progress bar counts Act2Comm iterations: Lightning's steps are optimizer steps,
-    s_in + 3 of them per iteration (SPEC 2b)."""
-
-    def __init__(self, steps_per_iteration: int):
-        super().__init__()
-        self.steps_per_iteration = steps_per_iteration
+    """The progress bar counts Act2Comm iterations (one training batch each): Lightning's
+    steps are optimizer steps, s_in + 3 of them per iteration in the paper's setting (SPEC 2b)."""
 
     @property
     def total_train_batches(self) -> int:
-        return (self.trainer.max_steps - self.trainer.global_step) // self.steps_per_iteration
+        module = self.trainer.lightning_module
+        return int(module.hparams.config["iterations"]) - int(module.iteration)
 
 
 def _tensorboard(trainer: L.Trainer):

@@ -14,7 +14,7 @@ Each iteration, all rollouts start from the same slot states (continuous operati
 
 then the slots advance to the end states of the last decoder rollout. Lightning's
 ``global_step`` counts optimizer steps, s_in + 3 per iteration in the paper's setting (SPEC 2b,
-:func:`optimizer_steps_per_iteration`); budgets and
+:func:`optimizer_steps`); budgets and
 TensorBoard's x-axis are iterations.
 """
 
@@ -61,18 +61,23 @@ LATER_KEYS = {  # added later: what the checkpoints from before them ran
     "search_flips": 1,
     "decoder_steps": 2,
     "search_weight": 1.0,
+    "encoder_iterations": None,
 }
 CONTROL_ON = ("codeword", "played")
 LAM_UPDATES = ("none", "dual")
 ENCODER_LOSSES = ("critic", "bound", "search")
 
 
-def optimizer_steps_per_iteration(model: dict) -> int:
-    """Lightning steps per Act2Comm iteration (SPEC 2b): s_in critic steps (none without the
-    critic), one encoder step and the decoder steps (two in the paper)."""
+def optimizer_steps(model: dict, iterations: int) -> int:
+    """Lightning steps in ``iterations`` Act2Comm iterations (SPEC 2b): per iteration s_in
+    critic steps (none without the critic), one encoder step and the decoder steps (two in
+    the paper); after ``encoder_iterations`` (ours) the decoder steps alone."""
     model = {**LATER_KEYS, **model}
     critic = int(model["s_in"]) if model["encoder_loss"] == "critic" else 0
-    return critic + 1 + int(model["decoder_steps"])
+    decoder = int(model["decoder_steps"])
+    limit = model["encoder_iterations"]
+    full = iterations if limit is None else min(iterations, int(limit))
+    return full * (critic + 1 + decoder) + (iterations - full) * decoder
 
 
 def check_model_config(model: dict) -> None:
@@ -97,6 +102,10 @@ def check_model_config(model: dict) -> None:
         )
     if model["bound_gamma"] <= 0:
         raise ConfigError(f"model.bound_gamma must be > 0, got {model['bound_gamma']}")
+    if model["encoder_iterations"] is not None and int(model["encoder_iterations"]) < 0:
+        raise ConfigError(
+            f"model.encoder_iterations must be >= 0 or null, got {model['encoder_iterations']}"
+        )
     if int(model["decoder_steps"]) < 1:
         raise ConfigError(f"model.decoder_steps must be >= 1, got {model['decoder_steps']}")
     if model["search_weight"] < 0:
@@ -166,15 +175,31 @@ class Act2CommModule(L.LightningModule):
             make(self.encoder.parameters(), m["lr_encoder"]),
             make(self.decoder.parameters(), m["lr_decoder"]),
         ]
-        if m["lr_schedule"] == "constant":  # the paper's setting
+        total, floor, limit = int(self.hparams.config["iterations"]), m["lr_min_ratio"], None
+        if m["encoder_iterations"] is not None:
+            limit = int(m["encoder_iterations"])
+        if m["lr_schedule"] == "constant" and limit is None:  # the paper's setting
             return optimizers
-        # cosine decay over the run's budget, to lr_min_ratio of each rate (our addition)
-        total, floor = max(1, int(self.hparams.config["iterations"])), m["lr_min_ratio"]
 
-        def factor(i: int) -> float:
-            return floor + (1 - floor) * 0.5 * (1 + math.cos(math.pi * min(i, total) / total))
+        def cosine(start: int):
+            """1 until iteration ``start``, then a cosine decay to lr_min_ratio at the end of
+            the budget (read from the module's iteration, so a resumed run stays on it)."""
+            span = max(1, total - start)
 
-        return optimizers, [torch.optim.lr_scheduler.LambdaLR(o, factor) for o in optimizers]
+            def factor(_) -> float:
+                done = min(max(int(self.iteration) - start, 0), span)
+                return floor + (1 - floor) * 0.5 * (1 + math.cos(math.pi * done / span))
+
+            return factor
+
+        # ours: lr_schedule=cosine decays every rate over the budget; the decoder-only phase
+        # after encoder_iterations decays the decoder's over what is left
+        factors = [cosine(0) if m["lr_schedule"] == "cosine" else (lambda _: 1.0)] * 3
+        if limit is not None:
+            factors[2] = cosine(limit)
+        pairs = zip(optimizers, factors, strict=True)
+        schedulers = [torch.optim.lr_scheduler.LambdaLR(o, f) for o, f in pairs]
+        return optimizers, schedulers
 
     # --- one Act2Comm iteration -----------------------------------------------------------
 
@@ -185,24 +210,7 @@ class Act2CommModule(L.LightningModule):
         message, labels = message_blocks(bits, self.spec), block_labels(bits, self.spec)
         main = transmit(self.encoder, self.channel, message, s0, gen)
 
-        mode = self.cfg["encoder_loss"]
-        critic_loss = self._critic_steps(opt_critic, main.Z, s0, gen) if mode == "critic" else None
-
-        self.toggle_optimizer(opt_encoder)  # the critic is frozen: no gradients for it
-        Z = belief_map(self.encoder.beliefs(message, main.feedback, list(range(self.spec.rounds))))
-        if mode == "critic":
-            L_com = F.cross_entropy(self.critic(Z).flatten(0, 1), labels.flatten())
-            logged = {"train/critic_loss": critic_loss}
-        else:  # our addition: the rounds' union-Bhattacharyya bound J (coder/bound.py)
-            L_com, J = encoder_objective(
-                self.encoder, self.T, message, main.feedback, main.states, mode,
-                self.cfg["bound_gamma"], int(self.cfg["search_flips"]),
-                float(self.cfg["search_weight"]),
-            )  # fmt: skip
-            logged = {"train/J": J}
-        L_cont = self._control_loss(Z, main.states)
-        self._step(opt_encoder, L_com + self._lam() * L_cont, "encoder")  # L_all
-        self.untoggle_optimizer(opt_encoder)
+        logged = self._encoder_phase(opt_critic, opt_encoder, message, labels, main, s0, gen)
 
         for _ in range(int(self.cfg["decoder_steps"])):  # App. D: two per encoder step
             sent = transmit(self.encoder, self.channel, message, s0, gen)
@@ -210,8 +218,10 @@ class Act2CommModule(L.LightningModule):
             decoder_loss = F.cross_entropy(logits.flatten(0, 1), labels.flatten())
             self._step(opt_decoder, decoder_loss, "decoder")
         data.advance(sent.states[:, -1])
+        active = self._decoder_only()  # before the count moves: this iteration's phase
         self.iteration += 1
-        for scheduler in self.lr_schedulers() or []:  # once per iteration
+        schedulers = self.lr_schedulers() or []  # critic, encoder, decoder (or none)
+        for scheduler in schedulers[2:] if active else schedulers:  # once per iteration
             scheduler.step()
 
         reward = self.trainer.strategy.reduce(  # the mean over DDP's ranks (as one if not)
@@ -229,8 +239,6 @@ class Act2CommModule(L.LightningModule):
                 "train/reward": reward,
                 "train/lam": self._lam(),
                 "train/control_mse": self._control_mse(sent),
-                "train/L_com": L_com.detach(),
-                "train/L_cont": L_cont.detach(),
                 "train/decoder_loss": decoder_loss.detach(),
                 "step": self.iteration.float(),  # TensorBoard's x-axis: iterations
             },
@@ -238,6 +246,35 @@ class Act2CommModule(L.LightningModule):
             prog_bar=False,
         )
         self.log("ber", self.train_ber, prog_bar=True, on_step=True, logger=False)
+
+    def _encoder_phase(self, opt_critic, opt_encoder, message, labels, main, s0, gen) -> dict:
+        """Steps 2-3: the critic's inner steps and one encoder step (none after
+        ``encoder_iterations``, ours: the decoder then trains alone on a fixed code).
+        Returns what they log."""
+        if self._decoder_only():
+            return {}
+        mode, logged = self.cfg["encoder_loss"], {}
+        if mode == "critic":
+            logged["train/critic_loss"] = self._critic_steps(opt_critic, main.Z, s0, gen)
+        self.toggle_optimizer(opt_encoder)  # the critic is frozen: no gradients for it
+        Z = belief_map(self.encoder.beliefs(message, main.feedback, list(range(self.spec.rounds))))
+        if mode == "critic":
+            L_com = F.cross_entropy(self.critic(Z).flatten(0, 1), labels.flatten())
+        else:  # our addition: the rounds' union-Bhattacharyya bound J (coder/bound.py)
+            L_com, logged["train/J"] = encoder_objective(
+                self.encoder, self.T, message, main.feedback, main.states, mode,
+                self.cfg["bound_gamma"], int(self.cfg["search_flips"]),
+                float(self.cfg["search_weight"]),
+            )  # fmt: skip
+        L_cont = self._control_loss(Z, main.states)
+        self._step(opt_encoder, L_com + self._lam() * L_cont, "encoder")  # L_all
+        self.untoggle_optimizer(opt_encoder)
+        return {**logged, "train/L_com": L_com.detach(), "train/L_cont": L_cont.detach()}
+
+    def _decoder_only(self) -> bool:
+        """Past ``encoder_iterations``: the decoder trains alone."""
+        limit = self.cfg["encoder_iterations"]
+        return limit is not None and int(self.iteration) >= int(limit)
 
     def _lam(self) -> float:
         """lambda, ramped up linearly over the first ``lam_warmup`` iterations (our addition:

@@ -13,7 +13,7 @@ from omegaconf import DictConfig, OmegaConf
 from act2comm.errors import ConfigError
 from act2comm.training.callbacks import IterationProgressBar, MessageFigure, PolicyFigure
 from act2comm.training.data import MessageDataModule
-from act2comm.training.module import Act2CommModule, optimizer_steps_per_iteration
+from act2comm.training.module import Act2CommModule, optimizer_steps
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 
@@ -61,11 +61,10 @@ def train(cfg: DictConfig, out_dir: str | Path) -> dict:
         raise ConfigError(f"ckpt_path: no such checkpoint {config['ckpt_path']}")
     out = Path(out_dir)
     progress_bar = config["trainer"].get("enable_progress_bar", True)
-    steps_per_iteration = optimizer_steps_per_iteration(config["model"])  # SPEC 2b
     trainer = L.Trainer(
         **config["trainer"],
         default_root_dir=out,
-        max_steps=int(config["iterations"]) * steps_per_iteration,
+        max_steps=optimizer_steps(config["model"], int(config["iterations"])),  # SPEC 2b
         val_check_interval=int(config["val_every"]),
         check_val_every_n_epoch=None,
         num_sanity_val_steps=0,
@@ -77,7 +76,7 @@ def train(cfg: DictConfig, out_dir: str | Path) -> dict:
             PolicyFigure(),
             MessageFigure(),
         ]
-        + ([IterationProgressBar(steps_per_iteration)] if progress_bar else []),
+        + ([IterationProgressBar()] if progress_bar else []),
     )
     trainer.fit(module, datamodule, ckpt_path=config.get("ckpt_path"))
     # the final weights get their own validation and last.ckpt, wherever the budget ended

@@ -24,6 +24,8 @@ bound_gamma: 5.0      # bound: temperature of the soft actions
 search_flips: 1       # search: greedy flips per codebook and iteration
 search_weight: 1.0    # search: weight of the flip term (times the drop of the bound it promises)
 decoder_steps: 2      # decoder steps per iteration (the paper: 2)
+encoder_iterations: null  # set: critic and encoder train only this many iterations, then the
+                      # decoder alone (our addition)
 s_in: 20              # critic inner steps per iteration
 sigma_w2: 0.1         # variance of the critic's neighbour noise
 lr_encoder: 1.0e-3
