@@ -23,9 +23,9 @@ bounds the round's bit error rate under ML decoding (union bound). On a BEC(e) s
 every Lucky Wheel state, B = e^d with d the Hamming distance of the rules played.
 
 ``bound``: J of the hard code, with the gradient of its relaxation (the quantizer's soft
-one-hot, temperature ``gamma``; straight-through). ``search``: greedy flips of the hard code's
-entries, each the one that lowers J most (exact gains by a forward-backward pass), and the
-encoder is fitted to the improved code (cross-entropy to the centres of the quantizer's bins).
+one-hot, temperature ``gamma``; straight-through). ``search`` adds greedy flips of the hard
+code's entries, each the one that lowers J most (exact gains by a forward-backward pass), and
+a cross-entropy that pulls just the flipped entries to the centres of their new quantizer bins.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ import torch.nn.functional as F
 
 from act2comm.coder.encoder import Encoder
 from act2comm.coder.quantizer import quantize, soft_actions
+from act2comm.coder.system import all_values
 
 
 def round_codebooks(
@@ -45,7 +46,7 @@ def round_codebooks(
     spec = encoder.spec
     V = spec.n_symbols
     variants = message[:, None, : tau + 1].repeat(1, V, 1, 1)
-    variants[:, :, tau] = 2.0 * block_bits(spec.mu) - 1.0
+    variants[:, :, tau] = 2.0 * all_values(spec.mu).float() - 1.0
     N = message.shape[0]
     fb = None if feedback is None else feedback[:, None, : tau + 1].expand(-1, V, -1, -1)
     z = encoder.beliefs(
@@ -56,14 +57,9 @@ def round_codebooks(
     return z.reshape(N, V, *z.shape[-2:])
 
 
-def block_bits(mu: int) -> torch.Tensor:
-    """The bits of every block value, most significant first: (2^mu, mu)."""
-    return ((torch.arange(2**mu)[:, None] >> torch.arange(mu - 1, -1, -1)) % 2).float()
-
-
 def bit_fractions(mu: int) -> torch.Tensor:
     """h(v, w): the fraction of the mu bits in which values v and w differ, (2^mu, 2^mu)."""
-    bits = block_bits(mu)
+    bits = all_values(mu)
     return (bits[:, None] != bits[None]).float().mean(-1)
 
 

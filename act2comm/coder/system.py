@@ -24,6 +24,11 @@ def bit_weights(n_bits: int) -> torch.Tensor:
     return 2 ** torch.arange(n_bits - 1, -1, -1)
 
 
+def all_values(n_bits: int) -> torch.Tensor:
+    """The bits of every value 0 .. 2^n - 1, most significant first: (2^n, n)."""
+    return (torch.arange(2**n_bits)[:, None] // bit_weights(n_bits)) % 2
+
+
 def block_labels(bits: torch.Tensor, spec: CodeSpec) -> torch.Tensor:
     """Each block's value in 0 .. 2^mu - 1 (most significant bit first): (N, l)."""
     return (bits.reshape(-1, spec.rounds, spec.mu) * bit_weights(spec.mu)).sum(-1)

@@ -18,7 +18,7 @@ import torch
 
 from act2comm.coder.encoder import Encoder
 from act2comm.coder.quantizer import quantize
-from act2comm.coder.system import bit_weights
+from act2comm.coder.system import all_values
 from act2comm.errors import ConfigError
 from act2comm.mdp import TabularMDP
 
@@ -35,7 +35,7 @@ def check_enumerable(k: int, limit: int = MAX_K) -> None:
 def all_messages(k: int, limit: int = MAX_K) -> torch.Tensor:
     """The bits of every message m = 0 .. 2^k - 1 (most significant bit first): (2^k, k)."""
     check_enumerable(k, limit)
-    return (torch.arange(2**k)[:, None] // bit_weights(k)) % 2
+    return all_values(k)
 
 
 def log_transitions(mdp: TabularMDP) -> torch.Tensor:
