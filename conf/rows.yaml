@@ -80,6 +80,20 @@ rows:
     paper: 2.84e-5
     budget: [iterations=1600, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
     messages: 200000
+  wheel_r13_search_xl:
+    what: wheel_r13_search_long resumed to 3500 encoder iterations, then 1500 of its decoder alone
+    train: [+experiment=wheel, model.encoder_loss=search, model.bound_gamma=20,
+            model.decoder_steps=4, model.encoder_iterations=3500]
+    paper: 1.06e-3
+    budget: [iterations=5000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
+    messages: 500000
+  wheel_r15_search_xl:
+    what: wheel_r15_search resumed to 1600 encoder iterations, then 2400 of its decoder alone
+    train: [+experiment=wheel, code.rate=1/5, model.encoder_loss=search, model.bound_gamma=20,
+            model.decoder_steps=4, model.encoder_iterations=1600]
+    paper: 2.84e-5
+    budget: [iterations=4000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
+    messages: 500000
   # --- trade-off points (SPEC 3, second table): target pi*_V, lambda = 20
   wheel_v15_r13:
     what: Lucky Wheel, V = 1.5, R = 1/3

@@ -189,19 +189,22 @@ def test_a_gymnasium_frozen_lake_trains_and_evaluates(tmp_path):
 
 def test_the_union_bound_search_trains_without_a_critic(tmp_path):
     """encoder_loss=search: no critic steps (1 + decoder_steps optimizer steps per
-    iteration), the bound J falls, and the code learns."""
+    iteration, decoder_steps alone after encoder_iterations), the bound J falls, the code
+    learns, and no scheduler steps without its optimizer (PyTorch warns if one does)."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     proc = train(
         *SMALL, "code.k=6", "model.encoder_loss=search", "model.decoder_steps=3",
         "model.lr_encoder=3e-3", "model.lr_decoder=3e-3", "data.batch_size=128",
-        "iterations=40", "val_every=40", f"hydra.run.dir={tmp_path}",
+        "iterations=40", "model.encoder_iterations=32", "val_every=40",
+        f"hydra.run.dir={tmp_path}",
     )  # fmt: skip
     out, err = proc.communicate(timeout=600)
     assert proc.returncode == 0, err
+    assert "lr_scheduler.step()" not in err, err
     assert float(out.split("val/ber = ")[1].split(",")[0]) < 0.2, out
     ckpt = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=True)
-    assert ckpt["global_step"] == 40 * 4 and int(ckpt["state_dict"]["iteration"]) == 40
+    assert ckpt["global_step"] == 32 * 4 + 8 * 3 and int(ckpt["state_dict"]["iteration"]) == 40
     scalars = {}
     for events in (tmp_path / "tb").rglob("events.out.tfevents.*"):
         acc = EventAccumulator(str(events), size_guidance={"scalars": 0})

@@ -218,11 +218,12 @@ class Act2CommModule(L.LightningModule):
             decoder_loss = F.cross_entropy(logits.flatten(0, 1), labels.flatten())
             self._step(opt_decoder, decoder_loss, "decoder")
         data.advance(sent.states[:, -1])
-        active = self._decoder_only()  # before the count moves: this iteration's phase
+        stepped = self._stepped()  # before the count moves: this iteration's optimizers
         self.iteration += 1
         schedulers = self.lr_schedulers() or []  # critic, encoder, decoder (or none)
-        for scheduler in schedulers[2:] if active else schedulers:  # once per iteration
-            scheduler.step()
+        for scheduler, used in zip(schedulers, stepped, strict=False):  # none: the paper's
+            if used:  # once per iteration, if its optimizer stepped
+                scheduler.step()
 
         reward = self.trainer.strategy.reduce(  # the mean over DDP's ranks (as one if not)
             self.channel.rewards(sent.states, sent.actions).mean(), reduce_op="mean"
@@ -270,6 +271,11 @@ class Act2CommModule(L.LightningModule):
         self._step(opt_encoder, L_com + self._lam() * L_cont, "encoder")  # L_all
         self.untoggle_optimizer(opt_encoder)
         return {**logged, "train/L_com": L_com.detach(), "train/L_cont": L_cont.detach()}
+
+    def _stepped(self) -> tuple[bool, bool, bool]:
+        """Which of the critic, encoder and decoder optimizers step this iteration."""
+        encoder = not self._decoder_only()
+        return encoder and self.cfg["encoder_loss"] == "critic", encoder, True
 
     def _decoder_only(self) -> bool:
         """Past ``encoder_iterations``: the decoder trains alone."""
