@@ -94,6 +94,30 @@ rows:
     paper: 2.84e-5
     budget: [iterations=4000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
     messages: 500000
+  # --- the encoder started at the simplex code (model.encoder_init=simplex, ours; README,
+  # "Training"), kept fixed (encoder_iterations=0): only the decoder trains
+  wheel_r12_simplex:
+    what: Lucky Wheel, lambda = 0, R = 1/2, encoder fitted to the simplex (6, 3) code, decoder trained
+    train: [+experiment=wheel, code.rate=1/2, model.encoder_init=simplex,
+            model.encoder_iterations=0, model.decoder_steps=4]
+    paper: 1.16e-2
+    budget: &simplex [iterations=1000, data.batch_size=256, model.lr_encoder=3e-3,
+                      model.lr_decoder=3e-3]
+    messages: 200000
+  wheel_r13_simplex:
+    what: Lucky Wheel, lambda = 0, R = 1/3, encoder fitted to the simplex (9, 3) code, decoder trained
+    train: [+experiment=wheel, model.encoder_init=simplex, model.encoder_iterations=0,
+            model.decoder_steps=4]
+    paper: 1.06e-3
+    budget: *simplex
+    messages: 200000
+  wheel_r15_simplex:
+    what: Lucky Wheel, lambda = 0, R = 1/5, encoder fitted to the simplex (15, 3) code, decoder trained
+    train: [+experiment=wheel, code.rate=1/5, model.encoder_init=simplex,
+            model.encoder_iterations=0, model.decoder_steps=4]
+    paper: 2.84e-5
+    budget: [iterations=2000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
+    messages: 400000
   # --- trade-off points (SPEC 3, second table): target pi*_V, lambda = 20
   wheel_v15_r13:
     what: Lucky Wheel, V = 1.5, R = 1/3

@@ -125,3 +125,22 @@ def test_erasure_code_ber_by_hand():
     codebook, ber = best_linear_code(3, 1, e)  # the only (3, 1) code that uses every position
     np.testing.assert_array_equal(codebook, [[0, 0, 0], [1, 1, 1]])
     assert abs(ber - 0.5 * e**3) < 1e-12
+
+
+def test_the_simplex_generator_is_the_best_linear_code_at_mu_3():
+    from act2comm.theory.erasure_codes import (
+        best_linear_code,
+        bitwise_map_ber,
+        message_bits,
+        simplex_generator,
+    )
+
+    for k, n in ((3, 3), (3, 6), (3, 10), (4, 5), (2, 7)):
+        G = simplex_generator(k, n)
+        assert G.shape == (k, n) and np.linalg.matrix_rank(G) == k
+        assert {tuple(c) for c in G.T} <= {tuple(c) for c in message_bits(k)[1:]}
+    np.testing.assert_array_equal(simplex_generator(3, 3), np.eye(3))  # systematic first
+    ber = bitwise_map_ber(message_bits(3) @ simplex_generator(3, 6) % 2, 0.2)
+    assert ber == pytest.approx(best_linear_code(6, 3, 0.2)[1], abs=1e-12)  # exhaustive
+    with pytest.raises(ValueError):
+        simplex_generator(3, 2)

@@ -236,3 +236,46 @@ def test_after_encoder_iterations_only_the_decoder_trains(tmp_path):
         for k, v in later["state_dict"].items()
         if k.startswith("decoder.")
     )
+
+
+def test_encoder_init_simplex_plays_the_code_and_the_decoder_learns_it(tmp_path):
+    """encoder_init=simplex with encoder_iterations=0: every played action is the simplex
+    code's, and the decoder alone learns to decode it."""
+    from act2comm.coder.system import message_blocks, transmit
+    from act2comm.coder.warm_start import simplex_codewords
+    from act2comm.training.module import Act2CommModule
+
+    proc = train(
+        *SMALL, "code.k=6", "model.encoder_init=simplex", "model.encoder_iterations=0",
+        "model.init_steps=100", "model.lr_encoder=3e-3", "model.lr_decoder=3e-3",
+        "model.decoder_steps=4", "data.batch_size=128", "iterations=60", "val_every=60",
+        f"hydra.run.dir={tmp_path}",
+    )  # fmt: skip
+    out, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, err
+    assert "encoder_init=simplex: 100.0000% of the codeword entries agree" in out + err
+    assert float(out.split("val/ber = ")[1].split(",")[0]) < 0.1, out
+    ckpt = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=True)
+    module = Act2CommModule(ckpt["hyper_parameters"]["config"])
+    module.load_state_dict(ckpt["state_dict"])
+    gen = torch.Generator().manual_seed(3)
+    bits = torch.randint(0, 2, (512, 6), generator=gen)
+    s0 = torch.randint(0, module.mdp.n_states, (512,), generator=gen)
+    sent = transmit(module.encoder, module.channel, message_blocks(bits, module.spec), s0, gen)
+    assert torch.equal(sent.actions, simplex_codewords(bits, module.encoder))
+
+
+@pytest.mark.parametrize(
+    "override", ["model.encoder_init=hamming", "model.init_steps=0", "env=catch_ball"]
+)
+def test_encoder_init_bad_config_is_one_error_line(tmp_path, override):
+    small = [o for o in SMALL if not o.startswith("env=")] + ["env=lucky_wheel"] * (
+        not override.startswith("env=")
+    )
+    proc = train(
+        *small, "model.encoder_init=simplex", override, "iterations=1",
+        f"hydra.run.dir={tmp_path}",
+    )  # fmt: skip
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 2, err
+    assert err.strip().splitlines()[-1].startswith("error: model.")

@@ -40,6 +40,18 @@ def bitwise_map_ber(codebook: np.ndarray, erasure: float) -> float:
     return float(total)
 
 
+def simplex_generator(k: int, n: int) -> np.ndarray:
+    """The generator (k, n) whose columns cycle through the 2^k - 1 nonzero k-bit columns,
+    the unit columns first (so rank k for n >= k): the simplex code, repeated and cut to n.
+    For k = 3 it matches the exhaustive optimum on BEC(0.2) at n = 6 and 9 (tests)."""
+    if n < k:
+        raise ValueError(f"a rank-{k} code needs n >= {k}, got n = {n}")
+    columns = message_bits(k)[1:]  # nonzero columns, in numeric order
+    units = [int(2**i) - 1 for i in range(k - 1, -1, -1)]  # rows of 100.., 010.., ..001
+    order = units + [c for c in range(len(columns)) if c not in units]
+    return columns[[order[j % len(order)] for j in range(n)]].T
+
+
 def best_linear_code(n: int, k: int, erasure: float) -> tuple[np.ndarray, float]:
     """The binary linear (n, k) code of least bitwise-MAP BER on BEC(erasure), by exhaustive
     search over its generator's columns (a multiset of the nonzero k-bit columns)."""
@@ -63,7 +75,7 @@ def main() -> None:
         for r, n in (("1/2", 6), ("1/3", 9))
     ]
     # (15, 3): the [7, 3] simplex code twice and one more column (not searched: C(21, 15) codes)
-    G = np.concatenate([message_bits(3)[1:].T] * 2 + [message_bits(3)[1:2].T], axis=1)
+    G = simplex_generator(3, 15)
     rows.append(
         ("1/5", "simplex x 2 + 1 column (15, 3)", bitwise_map_ber(message_bits(3) @ G % 2, 0.2))
     )

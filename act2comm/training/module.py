@@ -26,6 +26,7 @@ import lightning as L
 import numpy as np
 import torch
 import torch.nn.functional as F
+from lightning.pytorch.utilities import rank_zero_info
 
 from act2comm.channel import EASChannel
 from act2comm.coder.bound import encoder_objective
@@ -44,6 +45,7 @@ from act2comm.coder.quantizer import (
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import block_labels, labels_to_bits, message_blocks, transmit
 from act2comm.coder.target import target_policy
+from act2comm.coder.warm_start import fit_to_simplex_code
 from act2comm.envs import env_from_config
 from act2comm.errors import Act2CommError, ConfigError
 from act2comm.training.lookahead import Lookahead
@@ -62,10 +64,13 @@ LATER_KEYS = {  # added later: what the checkpoints from before them ran
     "decoder_steps": 2,
     "search_weight": 1.0,
     "encoder_iterations": None,
+    "encoder_init": None,
+    "init_steps": 300,
 }
 CONTROL_ON = ("codeword", "played")
 LAM_UPDATES = ("none", "dual")
 ENCODER_LOSSES = ("critic", "bound", "search")
+ENCODER_INITS = (None, "simplex")
 
 
 def optimizer_steps(model: dict, iterations: int) -> int:
@@ -100,6 +105,12 @@ def check_model_config(model: dict) -> None:
         raise ConfigError(
             f"model.encoder_loss must be one of {ENCODER_LOSSES}, got {model['encoder_loss']!r}"
         )
+    if model["encoder_init"] not in ENCODER_INITS:
+        raise ConfigError(
+            f"model.encoder_init must be null or simplex, got {model['encoder_init']!r}"
+        )
+    if int(model["init_steps"]) < 1:
+        raise ConfigError(f"model.init_steps must be >= 1, got {model['init_steps']}")
     if model["bound_gamma"] <= 0:
         raise ConfigError(f"model.bound_gamma must be > 0, got {model['bound_gamma']}")
     if model["encoder_iterations"] is not None and int(model["encoder_iterations"]) < 0:
@@ -141,6 +152,11 @@ class Act2CommModule(L.LightningModule):
         model = {**LATER_KEYS, **model}  # checkpoints from before these keys existed
         check_model_config(model)
         self.mdp = env_from_config(env)
+        if model["encoder_init"] == "simplex" and self.mdp.n_actions != 2:
+            raise ConfigError(
+                f"model.encoder_init=simplex needs binary actions, {env['name']} has "
+                f"{self.mdp.n_actions}"
+            )
         self.spec = CodeSpec.create(code["k"], code["mu"], code["rate"])
         self.cfg = model
         self.channel = EASChannel(self.mdp)
@@ -297,6 +313,19 @@ class Act2CommModule(L.LightningModule):
         if self.cfg["lam_update"] == "dual" and int(self.iteration) > int(self.cfg["lam_warmup"]):
             step = self.cfg["dual_lr"] * (self.reward_goal - reward)
             self.lam_now = float(np.clip(self.lam_now * np.exp(step), 1e-3, 1e4))
+
+    def on_fit_start(self) -> None:
+        """``encoder_init=simplex`` (ours): a fresh run's encoder first fits the simplex code
+        (coder/warm_start.py); a resumed run (iteration > 0) keeps its restored weights."""
+        if self.cfg["encoder_init"] != "simplex" or int(self.iteration) > 0:
+            return
+        config = self.hparams.config
+        agreement = fit_to_simplex_code(
+            self.encoder, self.channel, int(self.cfg["init_steps"]),
+            int(config["data"]["batch_size"]), float(self.cfg["lr_encoder"]),
+            int(config["seed"]) + 20_000,
+        )  # fmt: skip
+        rank_zero_info(f"encoder_init=simplex: {agreement:.4%} of the codeword entries agree")
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         checkpoint["lam_now"] = self.lam_now  # a resumed dual run goes on from its lambda

@@ -26,6 +26,10 @@ search_weight: 1.0    # search: weight of the flip term (times the drop of the b
 decoder_steps: 2      # decoder steps per iteration (the paper: 2)
 encoder_iterations: null  # set: critic and encoder train only this many iterations, then the
                       # decoder alone (our addition)
+encoder_init: null    # null (the paper: random) | simplex: first fit the encoder to the linear
+                      # code of the cycled nonzero mu-bit columns in every state (ours,
+                      # act2comm/coder/warm_start.py; binary actions only)
+init_steps: 300       # simplex: the fit's Adam steps (batch data.batch_size, rate lr_encoder)
 s_in: 20              # critic inner steps per iteration
 sigma_w2: 0.1         # variance of the critic's neighbour noise
 lr_encoder: 1.0e-3
