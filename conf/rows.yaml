@@ -118,6 +118,22 @@ rows:
     paper: 2.84e-5
     budget: [iterations=2000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
     messages: 400000
+  # --- stretch: Markov (model.feedback=false) against feedback codes, the search encoder at
+  # the budgets of wheel_r13_search and wheel_r15_search
+  wheel_r13_search_markov:
+    what: wheel_r13_search with a Markov encoder (no feedback)
+    train: [+experiment=wheel, model.encoder_loss=search, model.bound_gamma=20,
+            model.decoder_steps=4, model.feedback=false]
+    paper: 1.06e-3
+    budget: [iterations=1000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
+    messages: 200000
+  wheel_r15_search_markov:
+    what: wheel_r15_search with a Markov encoder (no feedback)
+    train: [+experiment=wheel, code.rate=1/5, model.encoder_loss=search, model.bound_gamma=20,
+            model.decoder_steps=4, model.feedback=false]
+    paper: 2.84e-5
+    budget: *search
+    messages: 200000
   # --- trade-off points (SPEC 3, second table): target pi*_V, lambda = 20
   wheel_v15_r13:
     what: Lucky Wheel, V = 1.5, R = 1/3
