@@ -125,6 +125,13 @@ rows:
     paper: 2.84e-5
     budget: [iterations=5000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
     messages: 400000
+  wheel_r15_simplex_8000:
+    what: wheel_r15_simplex_long seed 0 resumed to 8000 iterations (its cosine goes on from 5000 of 8000)
+    train: [+experiment=wheel, code.rate=1/5, model.encoder_init=simplex,
+            model.encoder_iterations=0, model.decoder_steps=4]
+    paper: 2.84e-5
+    budget: [iterations=8000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
+    messages: 400000
   # --- stretch: Markov (model.feedback=false) against feedback codes, the search encoder at
   # the budgets of wheel_r13_search and wheel_r15_search
   wheel_r13_search_markov:
