@@ -40,24 +40,27 @@ def row_dir_name(name: str, seed: int) -> str:
 
 
 def learning_curve(tb_dir: Path) -> list[dict]:
-    """Validation BER per iteration and wall seconds since the first validation."""
+    """Validation BER per iteration and wall seconds of training since the first validation.
+
+    A resumed run writes a new event file; the time between its predecessor's last point and
+    its own first (the pause, often a whole session) is not counted: it is replaced by the
+    new segment's own first spacing."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    curve = []
+    curve, wall = {}, 0.0
     for events in sorted(tb_dir.rglob("events.out.tfevents.*")):
         acc = EventAccumulator(str(events))
         acc.Reload()
-        if "val/ber" in acc.Tags()["scalars"]:
-            curve += [
-                {"iteration": e.step, "ber": e.value, "time": e.wall_time}
-                for e in acc.Scalars("val/ber")
-            ]
-    curve = list({p["iteration"]: p for p in curve}.values())  # a final validation repeats
-    if curve:
-        t0 = curve[0]["time"]
-        for point in curve:
-            point["wall_s"] = round(point.pop("time") - t0, 1)
-    return curve
+        if "val/ber" not in acc.Tags()["scalars"]:
+            continue
+        points = acc.Scalars("val/ber")
+        times = [e.wall_time for e in points]
+        first_gap = times[1] - times[0] if len(times) > 1 and curve else 0.0
+        for e, t in zip(points, times, strict=True):
+            at = wall + first_gap + t - times[0]
+            curve[e.step] = {"iteration": e.step, "ber": e.value, "wall_s": round(at, 1)}
+        wall = curve[points[-1].step]["wall_s"]
+    return list(curve.values())
 
 
 def _python(*args: str) -> float:

@@ -35,7 +35,9 @@ def test_a_row_is_trained_evaluated_and_tabulated(tmp_path):
     text = (out / "README.md").read_text()
     assert "| tiny | 0 | 0.00106 |" in text
     assert (out / "figures" / "lucky_wheel_p0.2_tradeoff.png").exists()
-    assert (out / "figures" / "learning_curves.png").exists()
+    assert [p.name for p in (out / "figures").glob("learning_curves*.png")] == [
+        "learning_curves_lucky_wheel_p0.2_k6_r0.333.png"
+    ]
 
 
 def test_random_code_runs_at_the_rows_reward_level():
@@ -75,3 +77,18 @@ def test_the_seed_spread_counts_the_seeds_at_or_below_the_paper():
     text = spread([seed(8e-4, 9e-4), seed(1.5e-3, 2e-3), seed(9e-4, 1e-3)])
     assert "| r | 3 | 0.001 | 0.0008 | 0.00107 | 0.0015 | 2 of 3 |" in text
     assert spread([seed(8e-4, 9e-4)]) == ""  # one seed: no spread
+
+
+def test_a_resumed_run_s_learning_curve_does_not_count_the_pause(tmp_path):
+    from torch.utils.tensorboard import SummaryWriter
+
+    from act2comm.reproduce import learning_curve
+
+    for version, (steps, t0) in enumerate((([50, 100, 150], 0.0), ([150, 200, 250], 5000.0))):
+        writer = SummaryWriter(str(tmp_path / f"version_{version}"))
+        for j, step in enumerate(steps):
+            writer.add_scalar("val/ber", 1.0 / step, step, walltime=t0 + 10.0 * j)
+        writer.close()
+    curve = learning_curve(tmp_path)
+    assert [p["iteration"] for p in curve] == [50, 100, 150, 200, 250]
+    assert [p["wall_s"] for p in curve] == [0.0, 10.0, 30.0, 40.0, 50.0]
