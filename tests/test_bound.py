@@ -151,7 +151,8 @@ def test_encoder_loss_config():
     assert optimizer_steps(search_then_decoder, 10) == 6 * 3 + 4 * 2
     bad_values = (("encoder_loss", "exact"), ("bound_gamma", 0.0), ("search_flips", 0),
                   ("search_weight", -1.0), ("decoder_steps", 0),
-                  ("encoder_iterations", -1))  # fmt: skip
+                  ("encoder_iterations", -1), ("encoder_init", "hamming"),
+                  ("init_steps", 0))  # fmt: skip
     for key, bad in bad_values:
         with pytest.raises(ConfigError, match=key):
             check_model_config({**base, key: bad})

@@ -86,7 +86,9 @@ def optimizer_steps(model: dict, iterations: int) -> int:
 
 
 def check_model_config(model: dict) -> None:
-    """The project's own checks on ``model.*`` (before any training)."""
+    """The project's own checks on ``model.*`` (before any training); keys it lacks take
+    their ``LATER_KEYS`` defaults."""
+    model = {**LATER_KEYS, **model}
     if model["lam"] < 0:
         raise ConfigError(f"model.lam must be >= 0, got {model['lam']}")
     if int(model["lam_warmup"]) < 0:
