@@ -132,6 +132,13 @@ rows:
     paper: 2.84e-5
     budget: [iterations=8000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
     messages: 400000
+  wheel_r15_simplex_12000:
+    what: wheel_r15_simplex_8000 resumed to 12000 iterations (its cosine goes on from 8000 of 12000)
+    train: [+experiment=wheel, code.rate=1/5, model.encoder_init=simplex,
+            model.encoder_iterations=0, model.decoder_steps=4]
+    paper: 2.84e-5
+    budget: [iterations=12000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
+    messages: 1600000
   # --- stretch: Markov (model.feedback=false) against feedback codes, the search encoder at
   # the budgets of wheel_r13_search and wheel_r15_search
   wheel_r13_search_markov:
