@@ -262,7 +262,7 @@ def test_encoder_init_simplex_plays_the_code_and_the_decoder_learns_it(tmp_path)
     bits = torch.randint(0, 2, (512, 6), generator=gen)
     s0 = torch.randint(0, module.mdp.n_states, (512,), generator=gen)
     sent = transmit(module.encoder, module.channel, message_blocks(bits, module.spec), s0, gen)
-    assert torch.equal(sent.actions, simplex_codewords(bits, module.encoder))
+    assert torch.equal(sent.actions, simplex_codewords(bits, module.spec))
 
 
 @pytest.mark.parametrize(

@@ -19,14 +19,14 @@ import torch.nn.functional as F
 from act2comm.channel import EASChannel
 from act2comm.coder.encoder import Encoder, belief_map
 from act2comm.coder.quantizer import quantize
+from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import message_blocks, transmit
 from act2comm.theory.erasure_codes import simplex_generator
 
 
-def simplex_codewords(bits: torch.Tensor, encoder: Encoder) -> torch.Tensor:
+def simplex_codewords(bits: torch.Tensor, spec: CodeSpec) -> torch.Tensor:
     """The code's binary actions for messages (N, k): block tau's codeword in round tau's
     steps, (N, n)."""
-    spec = encoder.spec
     G = torch.as_tensor(simplex_generator(spec.mu, spec.steps_per_round), dtype=torch.long)
     return (bits.reshape(-1, spec.rounds, spec.mu).long() @ G % 2).reshape(bits.shape[0], -1)
 
@@ -45,7 +45,7 @@ def fit_to_simplex_code(
         s0 = torch.randint(0, channel.n_states, (batch,), generator=gen)
         message = message_blocks(bits, spec)
         feedback = transmit(encoder, channel, message, s0, gen).feedback  # its own rollouts
-        target = simplex_codewords(bits, encoder)[:, None].expand(-1, channel.n_states, -1)
+        target = simplex_codewords(bits, spec)[:, None].expand(-1, channel.n_states, -1)
         return message, feedback, target.float()
 
     for _ in range(steps):
