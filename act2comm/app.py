@@ -1,12 +1,24 @@
-"""Glue for the thin entry points: one-line errors and exit code 2 instead of tracebacks."""
+"""Glue for the thin entry points: one-line errors and exit code 2 instead of tracebacks,
+unique run folders, and a resumed run's own folder."""
 
 from __future__ import annotations
 
 import functools
+import os
 import sys
+import time
 import warnings
+from contextlib import contextmanager
+from pathlib import Path
+
+from omegaconf import OmegaConf
 
 from act2comm.errors import Act2CommError
+
+# ${pid:} in the run folders' names (conf/train.yaml): two runs started in the same second
+# get folders of their own; cached, so every job of a sweep resolves the parent's value
+OmegaConf.register_new_resolver("pid", os.getpid, replace=True, use_cache=True)
+_task_started = False
 
 
 def _warn_line(message, category, filename, lineno, file=None, line=None):
@@ -18,6 +30,8 @@ def exit_on_error(fn):
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
+        global _task_started
+        _task_started = True
         warnings.showwarning = _warn_line
         # a deprecation inside Lightning's use of torch's pytree, not ours to fix
         warnings.filterwarnings("ignore", message=".*LeafSpec.*")
@@ -28,3 +42,34 @@ def exit_on_error(fn):
             sys.exit(2)
 
     return wrapper
+
+
+@contextmanager
+def hydra_exit_codes():
+    """Hydra reports a bad command line (an unknown key, a malformed override) in its own
+    words with exit code 1; it becomes 2, as for every other bad input. A failure inside the
+    task, once it started, keeps its code."""
+    try:
+        yield
+    except SystemExit as e:
+        if e.code == 1 and not _task_started:
+            sys.exit(2)
+        raise
+
+
+def resume_arguments(argv: list[str]) -> list[str]:
+    """``ckpt_path=RUN/checkpoints/x.ckpt`` without ``hydra.run.dir``: the run folder is RUN,
+    and Hydra's record of this resume goes to ``RUN/.hydra/resumed-TIME`` (the run's own
+    ``.hydra`` stays as it was)."""
+    from act2comm.training.checkpoint import run_folder
+
+    paths = [a.split("=", 1)[1] for a in argv if a.startswith("ckpt_path=")]
+    if not paths or not Path(paths[-1]).is_file():
+        return argv  # nothing to resume (train reports a missing checkpoint)
+    extra = []
+    if not any(a.startswith("hydra.run.dir=") for a in argv):
+        folder = str(run_folder(paths[-1]))
+        extra.append(f"hydra.run.dir='{folder}'" if "'" not in folder else f"hydra.run.dir={folder}")
+    if not any(a.startswith("hydra.output_subdir=") for a in argv):
+        extra.append(f"hydra.output_subdir=.hydra/resumed-{time.strftime('%Y-%m-%d_%H-%M-%S')}")
+    return [*argv, *extra]

@@ -20,6 +20,6 @@ output: ${hydra:runtime.output_dir}/evaluation.json
 
 hydra:
   run:
-    dir: outputs/eval/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: outputs/eval/${now:%Y-%m-%d}/${now:%H-%M-%S}-${pid:}
   job:
     chdir: false

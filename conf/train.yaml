@@ -12,13 +12,14 @@ defaults:
 seed: 0
 iterations: 1000      # training budget in Act2Comm iterations (s_in + 3 optimizer steps each)
 val_every: 100        # iterations between validations (and checkpoints)
-ckpt_path: null       # resume from a checkpoint, e.g. outputs/.../checkpoints/last.ckpt
+ckpt_path: null       # resume: python train.py ckpt_path=RUN/checkpoints/last.ckpt [iterations=N]
+checkpoint_minutes: 10  # also save last.ckpt every this many minutes of wall time (null: never)
 
 hydra:
   run:
-    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}-${pid:}
   sweep:
-    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}-${pid:}
     subdir: ${hydra.job.num}
   job:
     chdir: false

@@ -3,18 +3,70 @@ going through."""
 
 from __future__ import annotations
 
+import signal
+import time
+from pathlib import Path
+
 import lightning as L
 from lightning.pytorch.callbacks import TQDMProgressBar
 
 
 class IterationProgressBar(TQDMProgressBar):
-    """The progress bar counts Act2Comm iterations (one training batch each): Lightning's
-    steps are optimizer steps, s_in + 3 of them per iteration in the paper's setting (SPEC 2b)."""
+    """The progress bar counts Act2Comm iterations (one training batch each) over the whole
+    budget: Lightning's steps are optimizer steps, s_in + 3 of them per iteration in the
+    paper's setting. A resumed run's bar starts at the iteration it resumed from, and its
+    ETA comes from the resumed part's own rate."""
 
     @property
     def total_train_batches(self) -> int:
-        module = self.trainer.lightning_module
-        return int(module.hparams.config["iterations"]) - int(module.iteration)
+        return int(self.trainer.lightning_module.hparams.config["iterations"])
+
+    def on_train_epoch_start(self, trainer: L.Trainer, *args) -> None:
+        super().on_train_epoch_start(trainer, *args)
+        bar, done = self.train_progress_bar, int(trainer.lightning_module.iteration)
+        bar.initial = bar.n = done
+        bar.set_description("iteration")
+
+    def on_train_batch_end(self, trainer: L.Trainer, module, outputs, batch, batch_idx) -> None:
+        super().on_train_batch_end(trainer, module, outputs, batch, int(module.iteration) - 1)
+
+
+class RunCheckpoint(L.Callback):
+    """``last.ckpt`` between validations, every ``minutes`` of wall time; and a graceful
+    stop on Ctrl-C or SIGTERM: the iteration under way finishes, then training stops (and
+    ``train`` validates and saves ``last.ckpt``); a second Ctrl-C interrupts at once.
+
+    Saves are taken at the end of a training batch, which Lightning's loops resume from
+    exactly (it counts that batch done and runs its validation if one was due)."""
+
+    def __init__(self, path: Path, minutes: float | None):
+        self.path, self.seconds = Path(path), None if minutes is None else 60.0 * minutes
+        self.stop_signal: int | None = None
+        self._last = time.monotonic()
+        self._previous: dict = {}
+        self._trainer: L.Trainer | None = None
+
+    def on_train_start(self, trainer: L.Trainer, module) -> None:
+        """Installed after Lightning's own SIGTERM handler, which would raise mid-step."""
+        self._last, self._trainer = time.monotonic(), trainer
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._previous[sig] = signal.signal(sig, self._on_signal)
+
+    def on_train_end(self, trainer: L.Trainer, module) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous = {}
+
+    def _on_signal(self, signum, frame) -> None:
+        if self.stop_signal is not None and signum == signal.SIGINT:
+            raise KeyboardInterrupt  # the second Ctrl-C
+        self.stop_signal = signum
+        self._trainer.should_stop = True  # Lightning stops after the batch under way
+
+    def on_train_batch_end(self, trainer: L.Trainer, module, outputs, batch, batch_idx) -> None:
+        if self.seconds is not None and time.monotonic() - self._last >= self.seconds:
+            trainer.save_checkpoint(self.path, weights_only=False)
+            self._last = time.monotonic()
 
 
 def _tensorboard(trainer: L.Trainer):

@@ -166,6 +166,7 @@ class Act2CommModule(L.LightningModule):
         self.register_buffer("target", torch.tensor(pi, dtype=torch.float32))
         self.register_buffer("T", torch.tensor(self.mdp.T, dtype=torch.float32), persistent=False)
         self.register_buffer("iteration", torch.tensor(0, dtype=torch.long))
+        self.validated_at = -1  # the iteration of the last validation
         self.lam_now = float(model["lam"])  # lambda before the warm-up ramp; moves if dual
         self.reward_goal = self.mdp.average_reward(pi)  # V(pi): what lam_update=dual aims at
         S, X = self.mdp.n_states, self.mdp.n_actions
@@ -360,7 +361,7 @@ class Act2CommModule(L.LightningModule):
 
     def _stop_on_nan(self, name: str, loss: torch.Tensor) -> None:
         path = f"{self.trainer.default_root_dir}/nonfinite.ckpt"
-        self.trainer.save_checkpoint(path)
+        self.trainer.save_checkpoint(path, weights_only=False)
         raise Act2CommError(
             f"the {name} loss is {loss.item()} at iteration {int(self.iteration)}; "
             f"checkpoint saved to {path}"
@@ -419,6 +420,7 @@ class Act2CommModule(L.LightningModule):
         self.log_dict({"val/ber": self.val_ber, "val/bler": self.val_bler}, on_epoch=True)
 
     def on_validation_epoch_end(self) -> None:
+        self.validated_at = int(self.iteration)
         self.log_dict(
             {
                 "val/reward": torch.stack(self._val_reward).mean(),

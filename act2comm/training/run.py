@@ -1,17 +1,33 @@
-"""``python train.py`` composes the config (Hydra) and calls :func:`train`."""
+"""``python train.py`` composes the config (Hydra) and calls :func:`train`.
+
+A run lives in one folder: ``.hydra/`` (Hydra's record), ``checkpoints/`` (``last.ckpt``,
+``best.ckpt``) and ``tb/version_0`` (TensorBoard). ``python train.py ckpt_path=PATH
+[iterations=N]`` resumes it from the checkpoint alone -- its own config, its own folder --
+and ends bit-identical to the same run never stopped.
+"""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import lightning as L
+import torch
 from hydra import compose, initialize_config_dir
+from lightning.fabric.utilities.exceptions import MisconfigurationException
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.loggers import TensorBoardLogger
 from omegaconf import DictConfig, OmegaConf
 
+from act2comm.config import TRAIN_KEYS, check_keys
 from act2comm.errors import ConfigError
-from act2comm.training.callbacks import IterationProgressBar, MessageFigure, PolicyFigure
+from act2comm.training.callbacks import (
+    IterationProgressBar,
+    MessageFigure,
+    PolicyFigure,
+    RunCheckpoint,
+)
+from act2comm.training.checkpoint import read_checkpoint, resumed_config, stored_config
 from act2comm.training.data import MessageDataModule
 from act2comm.training.module import Act2CommModule, optimizer_steps
 
@@ -31,12 +47,9 @@ def plain_config(cfg: DictConfig) -> dict:
     return config
 
 
-def build(config: dict) -> tuple[Act2CommModule, MessageDataModule]:
+def build(config: dict, iterations_done: int = 0) -> tuple[Act2CommModule, MessageDataModule]:
     """Validate the config (ConfigError before any training) and build module and data."""
-    if int(config["iterations"]) <= 0:
-        raise ConfigError(f"iterations must be > 0, got {config['iterations']}")
-    if int(config["val_every"]) <= 0:
-        raise ConfigError(f"val_every must be > 0, got {config['val_every']}")
+    check_keys(config, TRAIN_KEYS)
     L.seed_everything(int(config["seed"]), verbose=False)
     module = Act2CommModule(config)
     data = config["data"]
@@ -48,47 +61,158 @@ def build(config: dict) -> tuple[Act2CommModule, MessageDataModule]:
         mode=data["mode"],
         val_messages=int(data["val_messages"]),
         val_batch_size=int(data["val_batch_size"]),
+        iterations_done=iterations_done,
     )
+    check_memory(module, config)
     return module, datamodule
 
 
-def train(cfg: DictConfig, out_dir: str | Path) -> dict:
-    """Train Act2Comm for ``iterations`` iterations; returns the last validation metrics
-    (on DDP's rank 0; other ranks get an empty dict)."""
-    config = plain_config(cfg)
-    module, datamodule = build(config)
-    if config.get("ckpt_path") and not Path(config["ckpt_path"]).is_file():
-        raise ConfigError(f"ckpt_path: no such checkpoint {config['ckpt_path']}")
+def check_memory(module: Act2CommModule, config: dict) -> None:
+    """Refuse, before training, a run whose largest tensors would not fit in memory: the
+    critic's s_in neighbour maps and their rollouts, (s_in + 2) B |S| n entries of belief
+    map, noise and codeword, and the one-hot decoder inputs B (n + 1) |S|."""
+    S, n = module.mdp.n_states, module.spec.n
+    B = max(int(config["data"]["batch_size"]), int(config["data"]["val_batch_size"]))
+    K = int(module.cfg["s_in"]) if module.cfg["encoder_loss"] == "critic" else 1
+    need = B * S * n * (16 * (K + 2) + 64)  # bytes: float32 Z, W, Z_k; int64 U; one-hots
+    have = available_memory()
+    if have is not None and need > have:
+        raise ConfigError(
+            f"this run needs about {need / 2**30:.1f} GiB for its batch of {B} messages over "
+            f"{S} states and n = {n} steps, more than the {have / 2**30:.1f} GiB available: "
+            "lower data.batch_size (or model.s_in)"
+        )
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to new allocations (Linux), or None where unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None
+
+
+def threads_for(requested: int | None, jobs: int = 1) -> int:
+    """torch threads for one job: ``requested``, or the cores this process may use divided
+    among ``jobs`` jobs running at once (a joblib sweep), at least one."""
+    if requested is not None:
+        return int(requested)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return max(1, (cores or 1) // max(1, jobs))
+
+
+def train(
+    cfg: DictConfig, out_dir: str | Path, default: DictConfig | None = None, jobs: int = 1
+) -> dict:
+    """Train Act2Comm for ``iterations`` iterations in the run folder ``out_dir``; returns the
+    last validation metrics (on DDP's rank 0; other ranks get an empty dict).
+
+    With ``ckpt_path`` the run resumes from that checkpoint with the config stored in it;
+    ``default`` (the config with no overrides) tells which settings the command line
+    changed, and those must be resumable (:data:`~act2comm.training.checkpoint.RESUMABLE`).
+    ``jobs``: the jobs a sweep runs at once, sharing the cores when ``trainer.threads`` is
+    null."""
+    config, resume = plain_config(cfg), None
+    if config.get("ckpt_path"):
+        resume = read_checkpoint(config["ckpt_path"])
+        defaults = plain_config(default) if default is not None else config
+        config = resumed_config(stored_config(resume), config, defaults)
+    check_keys(config, TRAIN_KEYS)
+    done = int(resume["state_dict"]["iteration"]) if resume else 0
+    if done > int(config["iterations"]):
+        raise ConfigError(
+            f"the checkpoint is at iteration {done}: iterations must be >= {done}, "
+            f"got {config['iterations']}"
+        )
+    devices = config["trainer"].get("devices", 1)
+    if config["trainer"].get("accelerator") == "cpu" and isinstance(devices, int):
+        jobs *= devices  # CPU DDP: the processes share the cores too
+    torch.set_num_threads(threads_for(config["trainer"].get("threads"), jobs))
+    module, datamodule = build(config, done)
     out = Path(out_dir)
-    progress_bar = config["trainer"].get("enable_progress_bar", True)
-    trainer = L.Trainer(
-        **config["trainer"],
-        default_root_dir=out,
-        max_steps=optimizer_steps(config["model"], int(config["iterations"])),  # SPEC 2b
-        val_check_interval=int(config["val_every"]),
-        check_val_every_n_epoch=None,
-        num_sanity_val_steps=0,
-        logger=TensorBoardLogger(out, name=config["logger"]["name"], default_hp_metric=False),
-        callbacks=[
-            ModelCheckpoint(
-                dirpath=out / "checkpoints", filename="best", **config["callbacks"]["checkpoint"]
-            ),
-            PolicyFigure(),
-            MessageFigure(),
-        ]
-        + ([IterationProgressBar()] if progress_bar else []),
-    )
-    trainer.fit(module, datamodule, ckpt_path=config.get("ckpt_path"))
-    # the final weights get their own validation and last.ckpt, wherever the budget ended
-    # relative to val_every (a resumed run's validation schedule is Lightning's, not ours)
-    trainer.validate(module, datamodule, verbose=False)
-    trainer.save_checkpoint(out / "checkpoints" / "last.ckpt")
+    check_run_folder(out, resume is not None)
+    trainer = make_trainer(config, out, done)
+    trainer.fit(
+        module, datamodule, ckpt_path=config.get("ckpt_path"), weights_only=True
+    )  # read safely above already; Lightning reads it again, as safely
+    stopped = trainer.should_stop and int(module.iteration) < int(config["iterations"])
+    if module.validated_at != int(module.iteration):  # the budget ended off val_every
+        validate_unlogged(trainer, module, datamodule)
+    trainer.save_checkpoint(out / "checkpoints" / "last.ckpt", weights_only=False)
     if not trainer.is_global_zero:  # DDP: rank 0 reports
         return {}
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items() if k.startswith("val/")}
     metrics["iterations"] = int(module.iteration)
+    if stopped:
+        metrics["stopped"] = 1.0  # asked to stop (Ctrl-C, SIGTERM) before the budget
     log_hparams(trainer.logger, config, metrics, float(module.spec.rate))
     return metrics
+
+
+def validate_unlogged(trainer: L.Trainer, module, datamodule) -> None:
+    """Validate the final weights for the report and ``hp/*``, leaving the curves alone: a
+    run extended later (``ckpt_path=... iterations=N``) then logs exactly the curves of the
+    run that had N from the start."""
+    loggers, trainer.loggers = trainer.loggers, []
+    try:
+        trainer.validate(module, datamodule, verbose=False)
+    finally:
+        trainer.loggers = loggers
+
+
+def check_run_folder(out: Path, resuming: bool) -> None:
+    """A fresh run starts only in a folder that holds no run (Hydra's own ``.hydra`` and log
+    aside): it would overwrite that run's ``last.ckpt`` and keep its ``best.ckpt``."""
+    if resuming or not out.is_dir():
+        return
+    held = [p.name for p in out.iterdir() if p.name not in (".hydra", "train.log")]
+    if held:
+        raise ConfigError(
+            f"the run folder {out} already holds a run ({', '.join(sorted(held))}): resume it "
+            f"with ckpt_path={out / 'checkpoints' / 'last.ckpt'} or choose another "
+            "hydra.run.dir"
+        )
+
+
+def make_trainer(config: dict, out: Path, done: int) -> L.Trainer:
+    """Lightning's Trainer for a run folder; ``done``: the iterations a resumed run has
+    (its TensorBoard events from there on, left by a killed run, are purged)."""
+    trainer_args = {k: v for k, v in config["trainer"].items() if k != "threads"}
+    progress_bar = trainer_args.get("enable_progress_bar", True)
+    logger = TensorBoardLogger(
+        out,
+        name=config["logger"]["name"],
+        version=0,
+        default_hp_metric=False,
+        purge_step=done + 1 if done else None,  # events are logged at the iteration done
+    )
+    checkpoints = out / "checkpoints"
+    try:
+        return L.Trainer(
+            **trainer_args,
+            default_root_dir=out,
+            max_steps=optimizer_steps(config["model"], int(config["iterations"])),
+            val_check_interval=int(config["val_every"]),
+            check_val_every_n_epoch=None,
+            num_sanity_val_steps=0,
+            logger=logger,
+            callbacks=[
+                ModelCheckpoint(
+                    dirpath=checkpoints, filename="best", **config["callbacks"]["checkpoint"]
+                ),
+                RunCheckpoint(checkpoints / "last.ckpt", config.get("checkpoint_minutes")),
+                PolicyFigure(),
+                MessageFigure(),
+            ]
+            + ([IterationProgressBar()] if progress_bar else []),
+        )
+    except (MisconfigurationException, ValueError, TypeError) as e:
+        first = str(e).strip().splitlines()[0]
+        raise ConfigError(f"trainer: {first}") from None
 
 
 def hparams(config: dict) -> dict:

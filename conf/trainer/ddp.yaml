@@ -7,3 +7,4 @@ num_nodes: 1
 strategy: ddp_find_unused_parameters_true  # each optimizer step trains one network
 enable_progress_bar: true
 log_every_n_steps: 1
+threads: null          # torch threads per process (null: the usable cores / the jobs of a sweep)

@@ -1,0 +1,95 @@
+"""A checkpoint is the run: read safely, checked, and resumed with its own config.
+
+Every checkpoint a user names is read with ``torch.load(weights_only=True)`` passed
+explicitly, so ``TORCH_FORCE_NO_WEIGHTS_ONLY_LOAD=1`` cannot make it run a pickle's code;
+a checkpoint with non-finite weights or a stored config that does not define a valid run is
+refused before anything is built from it.
+"""
+
+from __future__ import annotations
+
+import copy
+import pickle
+import warnings
+import zipfile
+from pathlib import Path
+
+import torch
+
+from act2comm.config import flatten, same, set_key
+from act2comm.errors import Act2CommError, ConfigError
+
+# the settings a resumed run may change; everything else is the checkpoint's own
+RESUMABLE = (
+    "iterations",
+    "ckpt_path",
+    "checkpoint_minutes",
+    "trainer.threads",
+    "trainer.enable_progress_bar",
+)
+
+
+def read_checkpoint(path: str | Path) -> dict:
+    """The checkpoint's contents (plain tensors and containers), or an ``Act2CommError``
+    naming what is wrong with it."""
+    path = Path(path)
+    if not path.is_file():
+        raise Act2CommError(f"ckpt_path: no such checkpoint {path}")
+    try:
+        with warnings.catch_warnings():  # torch warns about foreign pickles; we refuse them
+            warnings.simplefilter("ignore")
+            ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise Act2CommError(f"ckpt_path: {path} refused by the safe loader ({first})") from None
+    except (RuntimeError, EOFError, OSError, zipfile.BadZipFile, ValueError, KeyError) as e:
+        raise Act2CommError(f"ckpt_path: cannot read {path} ({type(e).__name__})") from None
+    config = ckpt.get("hyper_parameters", {}).get("config") if isinstance(ckpt, dict) else None
+    weights = ckpt.get("state_dict") if isinstance(ckpt, dict) else None
+    if not isinstance(config, dict) or not isinstance(weights, dict) or "iteration" not in weights:
+        raise Act2CommError(f"ckpt_path: {path} is not an act2comm checkpoint")
+    bad = [k for k, v in weights.items() if torch.is_tensor(v) and not _finite(v)]
+    if bad:
+        raise Act2CommError(f"ckpt_path: {path} holds non-finite weights ({bad[0]})")
+    return ckpt
+
+
+def _finite(t: torch.Tensor) -> bool:
+    return not t.is_floating_point() or bool(torch.isfinite(t).all())
+
+
+def stored_config(ckpt: dict) -> dict:
+    """The run's config as the checkpoint stored it (a copy)."""
+    return copy.deepcopy(ckpt["hyper_parameters"]["config"])
+
+
+def run_folder(ckpt_path: str | Path) -> Path:
+    """The folder of the run a checkpoint belongs to: RUN for RUN/checkpoints/x.ckpt, else
+    the checkpoint's own folder."""
+    path = Path(ckpt_path).resolve()
+    return path.parent.parent if path.parent.name == "checkpoints" else path.parent
+
+
+def resumed_config(stored: dict, composed: dict, default: dict) -> dict:
+    """The stored config with the resumable settings of the command line.
+
+    ``composed`` is the command line's config and ``default`` the config with no overrides:
+    a setting the command line changed (they differ there) must either be resumable or agree
+    with the stored value, else the resume is refused rather than silently training another
+    run."""
+    have, asked, base = flatten(stored), flatten(composed), flatten(default)
+    changed = sorted(k for k in asked.keys() | base.keys() if not same(asked.get(k), base.get(k)))
+    config = copy.deepcopy(stored)
+    for key in changed:
+        if key in RESUMABLE:
+            set_key(config, key, asked.get(key))
+        elif not same(asked.get(key), have.get(key)):
+            raise ConfigError(
+                f"{key}={asked.get(key)} contradicts the checkpoint's {key}={have.get(key)}; "
+                f"a resumed run keeps its own config, only {', '.join(RESUMABLE)} may change"
+            )
+    for key in RESUMABLE:  # settings older checkpoints lack take today's defaults
+        if key not in have and key not in changed:
+            set_key(config, key, asked.get(key))
+    config["ckpt_path"] = composed["ckpt_path"]
+    return config
