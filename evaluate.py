@@ -2,13 +2,14 @@
 ``python evaluate.py scheme=random_code env=... code.k=...`` (Hydra, conf/evaluate.yaml)."""
 
 import json
-from pathlib import Path
 
 import hydra
+import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from act2comm.app import exit_on_error
+from act2comm.app import exit_on_error, hydra_exit_codes, prepare_output, write_atomic
+from act2comm.config import EVALUATE_KEYS, check_keys
 from act2comm.errors import ConfigError
 from act2comm.evaluation.evaluate import (
     format_table,
@@ -16,31 +17,41 @@ from act2comm.evaluation.evaluate import (
     run_baseline,
     run_checkpoint,
 )
+from act2comm.training.run import threads_for
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="evaluate")
 @exit_on_error
 def main(cfg: DictConfig) -> None:
-    common = (int(cfg.n_messages), int(cfg.batch_size), int(cfg.seed), cfg.mode)
     config = OmegaConf.to_container(cfg, resolve=True)
+    config.pop("hydra", None)
+    check_keys(config, EVALUATE_KEYS)
+    out = prepare_output(cfg.output)  # before any work: an unwritable output is found now
+    torch.set_num_threads(threads_for(cfg.threads))
+    common = (cfg.n_messages, cfg.batch_size, cfg.seed, cfg.mode)
+    sampling = {
+        k: config[k] for k in ("burn_in", "target_errors", "max_messages", "target_unit")
+    }
+    sampling["progress"] = cfg.progress
     if cfg.scheme in ("random_code", "posterior_matching"):
         code = {"env": config["env"], "code": config["code"]}
-        report = run_baseline(cfg.scheme, code, *common, cfg.decoder or "ml", cfg.order)
+        decoder = cfg.decoder or "ml"
+        report = run_baseline(cfg.scheme, code, *common, decoder, cfg.order, **sampling)
     elif cfg.scheme == "act2comm":
         if cfg.ckpt_path is None:
             raise ConfigError("scheme=act2comm needs ckpt_path=PATH")
         requested = requested_settings(config, HydraConfig.get().overrides.task)
-        report = run_checkpoint(cfg.ckpt_path, *common, cfg.decoder or "neural", requested)
+        decoder = cfg.decoder or "neural"
+        report = run_checkpoint(cfg.ckpt_path, *common, decoder, requested, **sampling)
     else:
         raise ConfigError(
             f"scheme must be act2comm, random_code or posterior_matching, got {cfg.scheme!r}"
         )
     print(format_table(report))
-    out = Path(cfg.output)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(report, indent=1) + "\n")
+    write_atomic(out, json.dumps(report, indent=1) + "\n")
     print(f"wrote {out}")
 
 
 if __name__ == "__main__":
-    main()
+    with hydra_exit_codes():
+        main()

@@ -1,9 +1,10 @@
 """Evaluate a trained Act2Comm checkpoint: ``python evaluate.py ckpt_path=PATH``.
 
-Messages are sent back to back (continuous operation, SPEC 2) from ``batch_size`` independent
-slots, each starting in the MDP's initial state, or each from the initial state
-(``mode=reset``). The report carries BER and BLER with 95% intervals (messages as the
-units), the reward with its interval, C(V) at the reward reached, the message count and the
+Messages are sent back to back (continuous operation) from up to ``batch_size`` independent
+slots, each starting in the MDP's initial state and counted only after a burn-in, or each
+message from the initial state (``mode=reset``). The report carries BER and BLER with 95%
+intervals (messages as the units), the reward with its interval, C(V) at the reward reached,
+the message count, how they were sampled (slots, messages per slot, burn-in) and the
 provenance of the numbers.
 """
 
@@ -11,17 +12,15 @@ from __future__ import annotations
 
 import hashlib
 import math
-import pickle
 import platform
 import subprocess
+import sys
 import time
-import warnings
-import zipfile
-from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
 import act2comm
 from act2comm.baselines.posterior_matching import PosteriorMatching
@@ -31,6 +30,7 @@ from act2comm.coder.quantizer import hard_frequencies, played_counts, played_mse
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import labels_to_bits, message_blocks, transmit
 from act2comm.coder.target import target_policy
+from act2comm.config import TRAIN_KEYS, check_keys, same
 from act2comm.envs import env_from_config
 from act2comm.errors import Act2CommError, ConfigError
 from act2comm.evaluation.map_decoder import (
@@ -43,6 +43,7 @@ from act2comm.evaluation.map_decoder import (
 )
 from act2comm.evaluation.stats import ber_interval, clopper_pearson, mean_interval
 from act2comm.theory import capacity, solve_optimum
+from act2comm.training.checkpoint import read_checkpoint
 from act2comm.training.module import Act2CommModule
 
 DECODERS = ("neural", "ml", "ml_bitwise")
@@ -51,24 +52,18 @@ CAPACITY_TOL = 1e-6  # bits: the C(V) solvers' accuracy; a smaller C(V) is repor
 
 
 def load_checkpoint(path: str | Path) -> tuple[Act2CommModule, dict]:
-    """Rebuild the module from a checkpoint alone. Loads with ``weights_only=True``, so a
-    file that would run code when unpickled is refused."""
-    path = Path(path)
-    if not path.is_file():
-        raise Act2CommError(f"ckpt_path: no such checkpoint {path}")
+    """Rebuild the module from a checkpoint alone, read safely (``read_checkpoint``: a file
+    that would run code when unpickled, non-finite weights or a foreign file are refused)."""
+    ckpt = read_checkpoint(path)
+    config = ckpt["hyper_parameters"]["config"]
     try:
-        with warnings.catch_warnings():  # torch warns about foreign pickles; we refuse them
-            warnings.simplefilter("ignore")
-            ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except pickle.UnpicklingError as e:
-        first = str(e).strip().splitlines()[0]
-        raise Act2CommError(f"ckpt_path: {path} refused by the safe loader ({first})") from None
-    except (RuntimeError, EOFError, OSError, zipfile.BadZipFile, ValueError) as e:
-        raise Act2CommError(f"ckpt_path: cannot read {path} ({type(e).__name__})") from None
-    config = ckpt.get("hyper_parameters", {}).get("config") if isinstance(ckpt, dict) else None
-    if not isinstance(config, dict) or "state_dict" not in ckpt:
-        raise Act2CommError(f"ckpt_path: {path} is not an act2comm checkpoint")
-    module = Act2CommModule(config)
+        check_keys(config, TRAIN_KEYS)
+        module = Act2CommModule(config)
+    except Act2CommError as e:
+        raise Act2CommError(f"ckpt_path: {path}: its stored config is invalid ({e})") from None
+    except (KeyError, TypeError, AttributeError, ValueError) as e:
+        what = f"{type(e).__name__}: {e}"
+        raise Act2CommError(f"ckpt_path: {path}: its stored config is invalid ({what})") from None
     try:
         module.load_state_dict(ckpt["state_dict"])
     except RuntimeError:
@@ -165,6 +160,41 @@ def _map_gain(errors: dict[str, np.ndarray], k: int) -> dict:
     return gain
 
 
+def burn_in_messages(mdp, policy: np.ndarray, n: int, tol: float = 1e-3) -> int:
+    """Messages a slot sends before it is counted, so that what is counted is the long-run
+    regime: enough steps that the lazy chain (I + P_pi) / 2 of the target policy, started in
+    s_0, is within ``tol`` in total variation of its long-run distribution (the lazy chain
+    mixes for periodic chains too, and no faster than P_pi itself), and at least one message."""
+    P = mdp.chain(policy)
+    lazy, rho = 0.5 * (P + np.eye(len(P))), mdp.state_distribution(policy)
+    x, steps = np.eye(len(P))[mdp.initial_state], 0
+    while 0.5 * np.abs(x - rho).sum() > tol and steps < 100 * len(P) * n:
+        x, steps = x @ lazy, steps + 1
+    return max(1, math.ceil(steps / n))
+
+
+class _Sampler:
+    """How many messages go out: ``n_messages`` (rounded up to whole batches), or with
+    ``target_errors`` until that many bit errors (or message errors, ``unit="block"``) of the
+    first decoder or ``max_messages`` messages (sionna's ``sim_ber`` rule)."""
+
+    def __init__(self, n_messages, batch_size, target_errors, max_messages, unit):
+        if unit not in ("bit", "block"):
+            raise ConfigError(f"target_unit must be bit or block, got {unit!r}")
+        self.target, self.unit = target_errors, unit
+        self.limit = n_messages if target_errors is None else (max_messages or n_messages)
+        self.slots = min(batch_size, self.limit)
+        self.rounds = math.ceil(self.limit / self.slots)  # the most it may take
+        self.errors = 0
+
+    def count(self, errors: torch.Tensor) -> None:
+        self.errors += int(errors.sum() if self.unit == "bit" else (errors > 0).sum())
+
+    def done(self, rounds: int) -> bool:
+        reached = self.target is not None and self.errors >= self.target
+        return rounds >= self.rounds or reached
+
+
 @torch.no_grad()
 def evaluate(
     scheme,
@@ -173,9 +203,21 @@ def evaluate(
     seed: int,
     mode: str = "continuous",
     decoders=("neural",),
+    burn_in: int | None = None,
+    target_errors: int | None = None,
+    max_messages: int | None = None,
+    target_unit: str = "bit",
+    progress: bool | None = None,
 ) -> dict:
-    """Send ``n_messages`` (rounded up to whole batches) with a scheme and decode each batch
-    with every rule in ``decoders`` (the first one heads the report).
+    """Send messages with a scheme and decode each batch with every rule in ``decoders``
+    (the first one heads the report).
+
+    Continuous operation: ``slots`` = min(batch_size, messages) independent slots start in
+    s_0; each first sends ``burn_in`` messages that are not counted (default
+    :func:`burn_in_messages`), then its counted messages back to back, so reward, BER and
+    C(V) are those of the long-run regime whatever the message count. ``mode="reset"``
+    starts every message in s_0 (no burn-in). ``progress``: a bar with messages/s, the BER
+    so far and the ETA (None: when stderr is a terminal).
 
     A scheme has ``spec``, ``mdp``, ``channel``, ``target`` (pi), ``decoders`` (the rules it
     offers), ``transmit(bits, slots, gen) -> Transmission`` and ``decode(states, rules) ->
@@ -189,26 +231,38 @@ def evaluate(
     if unknown:
         raise ConfigError(f"decoder must be one of {scheme.decoders}, got {unknown[0]!r}")
     spec, mdp = scheme.spec, scheme.mdp
-    batch = min(batch_size, n_messages)
-    rounds = math.ceil(n_messages / batch)
+    sampler = _Sampler(n_messages, batch_size, target_errors, max_messages, target_unit)
+    batch = sampler.slots
+    if mode == "reset":
+        burn_in = 0
+    elif burn_in is None:
+        burn_in = burn_in_messages(mdp, scheme.target, spec.n)
     gen = torch.Generator().manual_seed(seed)
-    slots = torch.full((batch,), mdp.initial_state, dtype=torch.long)
+    initial = torch.full((batch,), mdp.initial_state, dtype=torch.long)
+    slots = initial
+    for _ in range(burn_in):  # sent, not counted
+        bits = torch.randint(0, 2, (batch, spec.k), generator=gen)
+        slots = scheme.transmit(bits, slots, gen).states[:, -1]
     errors = {d: [] for d in decoders}
     slot_reward, freq = torch.zeros(batch), torch.zeros(mdp.n_states, mdp.n_actions)
     played, visits = torch.zeros(mdp.n_states, mdp.n_actions), torch.zeros(mdp.n_states)
-    t0 = time.perf_counter()
-    for _ in range(rounds):
+    bar = tqdm(total=sampler.rounds * batch, unit="msg", disable=_quiet(progress))
+    t0, rounds = time.perf_counter(), 0
+    while not sampler.done(rounds):
         bits = torch.randint(0, 2, (batch, spec.k), generator=gen)
-        sent = scheme.transmit(bits, slots, gen)
+        sent = scheme.transmit(bits, slots if mode == "continuous" else initial, gen)
         for rule, decoded in scheme.decode(sent.states, decoders).items():
             errors[rule].append((decoded != bits).sum(1))
+        sampler.count(errors[decoders[0]][-1])
         slot_reward += scheme.channel.rewards(sent.states, sent.actions).mean(1)
         freq += hard_frequencies(sent.U, mdp.n_actions).sum(0)
         step_actions = torch.nn.functional.one_hot(sent.actions, mdp.n_actions).float()
         sums, count = played_counts(step_actions, sent.states[:, :-1], mdp.n_states)
         played, visits = played + sums, visits + count
-        if mode == "continuous":
-            slots = sent.states[:, -1]
+        slots, rounds = sent.states[:, -1], rounds + 1
+        bar.update(batch)
+        bar.set_postfix(ber=f"{sampler.errors / max(1, rounds * batch * spec.k):.3g}")
+    bar.close()
     seconds = time.perf_counter() - t0
     errors = {rule: torch.cat(e).numpy() for rule, e in errors.items()}
     N = len(errors[decoders[0]])
@@ -236,9 +290,19 @@ def evaluate(
         "played_mse": float(played_mse(played, visits, torch.as_tensor(scheme.target).float())),
         "n_messages": N,
         "n_bits": N * spec.k,
+        "slots": batch,
+        "messages_per_slot": rounds,
+        "burn_in_messages": burn_in,  # per slot, sent before counting
+        "target_errors": target_errors,
+        "target_unit": target_unit if target_errors is not None else None,
         "messages_per_second": N / seconds,  # encode + every decoder in ``decoders``
         "mode": mode,
     }
+
+
+def _quiet(progress: bool | None) -> bool:
+    """tqdm's ``disable``: no bar unless asked for or stderr is a terminal."""
+    return not (sys.stderr.isatty() if progress is None else progress)
 
 
 def decoders_for(decoder: str, offered) -> tuple[str, ...]:
@@ -278,16 +342,6 @@ def _point(config: dict, scheme: str, env: str, seed: int, checkpoint_sha256=Non
     }
 
 
-def _same(a, b) -> bool:
-    """Config values equal as written or as numbers (``1/3`` and ``0.3333333333333333``)."""
-    if str(a) == str(b):
-        return True
-    try:
-        return abs(Fraction(str(a)) - Fraction(str(b))) < Fraction(1, 10**9)
-    except (ValueError, ZeroDivisionError):
-        return False
-
-
 def requested_settings(config: dict, overrides) -> dict[str, object]:
     """The env and code settings named on the command line, flattened (``env.p``), with
     their values in the composed ``config``; a whole group (``env=catch_ball``) names every
@@ -309,7 +363,7 @@ def check_requested(config: dict, requested: dict[str, object]) -> None:
     for key, want in requested.items():
         group, name = key.split(".", 1)
         have = config.get(group, {}).get(name)
-        if not _same(have, want):
+        if not same(have, want):
             raise ConfigError(
                 f"the checkpoint was trained with {key}={have}, not the requested {key}={want} "
                 "(a checkpoint carries its own env and code)"
@@ -324,15 +378,17 @@ def run_checkpoint(
     mode: str,
     decoder: str,
     requested: dict[str, object] | None = None,
+    **sampling,
 ) -> dict:
-    """Evaluate a trained Act2Comm checkpoint; ``requested`` env/code settings must match."""
+    """Evaluate a trained Act2Comm checkpoint; ``requested`` env/code settings must match;
+    ``sampling``: burn-in, target errors and progress (:func:`evaluate`)."""
     module, _ = load_checkpoint(ckpt_path)
     check_requested(module.hparams.config, requested or {})
     scheme = NeuralScheme(module, seed)
     rules = decoders_for(decoder, scheme.decoders)
     if decoder in MAP_DECODERS:
         check_enumerable(scheme.spec.k)  # before any message is sent
-    report = evaluate(scheme, n_messages, batch_size, seed, mode, rules)
+    report = evaluate(scheme, n_messages, batch_size, seed, mode, rules, **sampling)
     digest = hashlib.sha256(Path(ckpt_path).read_bytes()).hexdigest()
     return {
         **report,
@@ -349,6 +405,7 @@ def run_baseline(
     mode: str,
     decoder: str = "ml",
     order: str = "posterior",
+    **sampling,
 ) -> dict:
     """Evaluate a scheme that needs no training -- ``random_code`` or ``posterior_matching``
     (messages laid out in ``order``) -- on the ``env`` and ``code`` of a config, decoded by
@@ -364,7 +421,7 @@ def run_baseline(
     else:
         raise ConfigError(f"no baseline scheme {scheme_name!r}")
     rules = decoders_for(decoder, scheme.decoders)
-    report = evaluate(scheme, n_messages, batch_size, seed, mode, rules)
+    report = evaluate(scheme, n_messages, batch_size, seed, mode, rules, **sampling)
     extra = {"order": order} if scheme_name == "posterior_matching" else {}
     return {
         **report,
@@ -401,11 +458,25 @@ def _interval(value: float, ci: list, fmt: str = ".3e") -> str:
     return f"{value:{fmt}}  [{ci[0]:{fmt}}, {ci[1]:{fmt}}]"
 
 
+def _ratio(value: float | None) -> str:
+    return "n/a (C(V) = 0 at this reward)" if value is None else f"{value:.3f}"
+
+
+def _sampling(report: dict) -> str:
+    """How the messages were sent (older reports lack the slot fields)."""
+    if "slots" not in report:
+        return f"{report['n_messages']} ({report['mode']})"
+    return (
+        f"{report['n_messages']} ({report['mode']}: {report['slots']} slots x "
+        f"{report['messages_per_slot']}, after {report['burn_in_messages']} burn-in each)"
+    )
+
+
 def format_table(report: dict) -> str:
     rows = [
         ("env", report["env"]),
         ("rate R = k/n", f"{report['rate']:.4g} ({report['k']}/{report['n']})"),
-        ("messages", f"{report['n_messages']} ({report['mode']})"),
+        ("messages", _sampling(report)),
     ]
     for rule, r in report["decoders"].items():  # the requested decoder first
         rows += [
@@ -420,7 +491,7 @@ def format_table(report: dict) -> str:
     rows += [
         ("reward", _interval(report["reward"], report["reward_ci95"], ".4f")),
         ("C(V) at that reward", f"{report['capacity_bits_at_reward']:.4f} bits/step"),
-        ("R / C(V)", f"{report['rate_over_capacity'] or float('inf'):.3f}"),
+        ("R / C(V)", _ratio(report["rate_over_capacity"])),
         ("policy MSE (f_U vs pi)", f"{report['policy_mse']:.4g}"),
         ("played MSE (visit-weighted)", f"{report['played_mse']:.4g}"),
         ("messages / s", f"{report['messages_per_second']:.0f}"),
