@@ -9,7 +9,7 @@ TORCH ?= torch==2.13.0
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: install train test lint docker-check bench reproduce results clean
+.PHONY: install train test lint docker-check bench reproduce results mutants clean
 
 install: $(STAMP)
 
@@ -54,5 +54,14 @@ reproduce: $(STAMP)
 results: $(STAMP)
 	$(PY) -m act2comm.results
 
+# Mutation testing of the core maths (pyproject's [tool.mutmut]; not in CI): each mutant of
+# the channel, quantizer, statistics, MAP decoders and capacity code must fail a test.
+# Prints the survivors; docs/testing.md has the table.
+mutants: $(STAMP)
+	$(PY) -m pip install -q -e ".[mutants]"
+	rm -rf mutants
+	OMP_NUM_THREADS=1 $(VENV)/bin/mutmut run --max-children 2 || true
+	$(PY) .ci/mutants_table.py
+
 clean:
-	rm -rf $(VENV) outputs multirun .pytest_cache
+	rm -rf $(VENV) outputs multirun mutants .pytest_cache

@@ -29,9 +29,7 @@ def main(cfg: DictConfig) -> None:
     out = prepare_output(cfg.output)  # before any work: an unwritable output is found now
     torch.set_num_threads(threads_for(cfg.threads))
     common = (cfg.n_messages, cfg.batch_size, cfg.seed, cfg.mode)
-    sampling = {
-        k: config[k] for k in ("burn_in", "target_errors", "max_messages", "target_unit")
-    }
+    sampling = {k: config[k] for k in ("burn_in", "target_errors", "max_messages", "target_unit")}
     sampling["progress"] = cfg.progress
     if cfg.scheme in ("random_code", "posterior_matching"):
         code = {"env": config["env"], "code": config["code"]}

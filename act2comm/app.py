@@ -69,7 +69,9 @@ def resume_arguments(argv: list[str]) -> list[str]:
     extra = []
     if not any(a.startswith("hydra.run.dir=") for a in argv):
         folder = str(run_folder(paths[-1]))
-        extra.append(f"hydra.run.dir='{folder}'" if "'" not in folder else f"hydra.run.dir={folder}")
+        extra.append(
+            f"hydra.run.dir='{folder}'" if "'" not in folder else f"hydra.run.dir={folder}"
+        )
     if not any(a.startswith("hydra.output_subdir=") for a in argv):
         extra.append(f"hydra.output_subdir=.hydra/resumed-{time.strftime('%Y-%m-%d_%H-%M-%S')}")
     return [*argv, *extra]

@@ -24,7 +24,11 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="act2comm", description=__doc__.splitlines()[0])
+    parser = _Parser(
+        prog="act2comm",
+        description="act2comm capacity computes V* and C(V); act2comm study writes the C(V) "
+        "curves of the paper's environments.",
+    )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     cap = sub.add_parser("capacity", help="the optimum V* and the capacity-reward curve C(V)")
     src = cap.add_mutually_exclusive_group(required=True)

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 from scipy.sparse.csgraph import connected_components
 
+from act2comm.config import load_yaml
 from act2comm.errors import Act2CommError
 
 ROW_SUM_TOL = 1e-9
@@ -147,6 +148,17 @@ class TabularMDP:
 
     # --- structure ------------------------------------------------------------------------
 
+    def reachable_states(self) -> np.ndarray:
+        """(S,) bool: the states some policy reaches from s_0 with positive probability."""
+        edges = self.T.max(axis=1) > 0
+        reached = np.zeros(self.n_states, dtype=bool)
+        frontier = np.zeros(self.n_states, dtype=bool)
+        frontier[self.initial_state] = True
+        while frontier.any():
+            reached |= frontier
+            frontier = edges[frontier].any(axis=0) & ~reached
+        return reached
+
     def is_communicating(self) -> bool:
         """Every state reachable from every other under some policy (SPEC 2b)."""
         n_scc, _ = connected_components(self.T.max(axis=1) > 0, directed=True, connection="strong")
@@ -158,8 +170,8 @@ class TabularMDP:
         if not ok:
             warnings.warn(
                 f"{self.name}: the MDP is not communicating (some state cannot be reached from "
-                "another under any policy); the optimum and C(V) are computed over all "
-                "occupation measures and may not be attainable from the initial state",
+                "another under any policy); the optimum and C(V) are computed over the "
+                "occupation measures of the states reachable from the initial state",
                 NonCommunicatingWarning,
                 stacklevel=2,
             )
@@ -230,15 +242,13 @@ def load_mdp(path: str | Path) -> TabularMDP:
             if suffix == ".json":
                 data = json.loads(text)
             else:
-                import yaml
-
-                data = yaml.safe_load(text)
+                data = load_yaml(text, str(path))
     except FileNotFoundError:
         raise MDPError(f"{path}: no such file") from None
     except (OSError, ValueError, UnicodeDecodeError) as e:  # includes JSON and zip errors
         raise MDPError(f"{path}: cannot read MDP file ({type(e).__name__}: {e})") from None
-    except Exception as e:  # yaml.YAMLError and friends
-        raise MDPError(f"{path}: cannot parse MDP file ({type(e).__name__})") from None
+    except Act2CommError as e:  # YAML that does not parse, or uses aliases
+        raise MDPError(str(e)) from None
     if not isinstance(data, dict):
         raise MDPError(f"{path}: expected a mapping with keys T and r")
     missing = [k for k in ("T", "r") if k not in data]
@@ -255,7 +265,12 @@ def load_mdp(path: str | Path) -> TabularMDP:
 
     def names(key):
         v = data.get(key)
-        return None if v is None else tuple(np.asarray(v).tolist())
+        if v is None:
+            return None
+        v = v.tolist() if isinstance(v, np.ndarray) else v
+        if not isinstance(v, list | tuple) or not all(isinstance(n, str | int) for n in v):
+            raise MDPError(f"{path}: {key} must be a flat list of names")
+        return tuple(v)
 
     try:
         return TabularMDP(
@@ -281,11 +296,17 @@ def save_mdp(mdp: TabularMDP, path: str | Path) -> None:
 
 
 def _as_float_array(a, what: str) -> np.ndarray:
+    """``a`` as floats if it holds only real numbers: strings, booleans, complex numbers and
+    ragged nesting are refused, not converted."""
     try:
-        arr = np.array(a, dtype=float)
+        raw = np.asarray(a)
     except (TypeError, ValueError):
         raise MDPError(f"{what} is not a numeric array (ragged or non-numeric entries)") from None
-    return arr
+    if raw.dtype.kind not in "iuf":
+        kinds = {"b": "booleans", "c": "complex numbers", "U": "strings", "S": "strings"}
+        found = kinds.get(raw.dtype.kind, "ragged or non-numeric entries")
+        raise MDPError(f"{what} must hold real numbers, got {found}")
+    return raw.astype(float)
 
 
 def _check_finite(a: np.ndarray, what: str) -> None:

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import yaml
 
+from act2comm.app import write_atomic
 from act2comm.errors import Act2CommError, ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -90,11 +91,11 @@ def reproduce(name: str, row: dict, seed: int, zoo: Path, runs: Path) -> Path:
     last = run / "checkpoints" / "last.ckpt"
     train = ["train.py", *row["train"], *row["budget"], f"seed={seed}"]
     train.append("trainer.enable_progress_bar=false")
-    stamp = run / "command.txt"  # a killed run goes on, if it was this very command
+    stamp = runs / f"{out.name}.command.txt"  # a killed run goes on, if it was this command
     if run.exists() and not (stamp.is_file() and stamp.read_text() == shlex.join(train)):
         shutil.rmtree(run)  # another command's run: start afresh
     resume = [f"ckpt_path={last}"] if last.exists() else []
-    run.mkdir(parents=True, exist_ok=True)
+    runs.mkdir(parents=True, exist_ok=True)
     stamp.write_text(shlex.join(train))
     wall = _python(*train, f"hydra.run.dir={run}", *resume)
     out.mkdir(parents=True, exist_ok=True)
@@ -102,7 +103,6 @@ def reproduce(name: str, row: dict, seed: int, zoo: Path, runs: Path) -> Path:
     import torch
 
     ckpt = torch.load(out / "last.ckpt", map_location="cpu", weights_only=True)
-    config = ckpt["hyper_parameters"]["config"]
     record = {
         "row": name,
         "what": row["what"],
@@ -113,18 +113,34 @@ def reproduce(name: str, row: dict, seed: int, zoo: Path, runs: Path) -> Path:
         "threads": int(os.environ.get("OMP_NUM_THREADS", os.cpu_count() or 1)),
         "learning_curve": learning_curve(run / "tb"),
     }
-    (out / "train.json").write_text(json.dumps(record, indent=1) + "\n")
-    ckpt_arg = f"ckpt_path={out / 'last.ckpt'}"
-    evaluations = [
-        ("evaluation.json", [ckpt_arg, f"n_messages={row['messages']}"]),
-        ("random_code.json", random_code_args(config, row["random_code_messages"])),
-    ]
-    if row["map"]:
-        map_args = [ckpt_arg, "decoder=ml", f"n_messages={row['map_messages']}", "batch_size=1024"]
-        evaluations.insert(1, ("evaluation_ml.json", map_args))
-    for filename, args in evaluations:
-        _python("evaluate.py", *args, f"output={out / filename}", f"hydra.run.dir={run}/eval")
+    write_atomic(out / "train.json", json.dumps(record, indent=1) + "\n")
+    evaluate(row, out, run / "eval")
     return out
+
+
+EVALUATIONS = ("evaluation.json", "evaluation_ml.json", "random_code.json")
+
+
+def evaluate(row: dict, out: Path, scratch: Path, only=EVALUATIONS) -> None:
+    """The row's evaluations of ``out/last.ckpt`` (those named in ``only``): the neural
+    decoder, exact MAP and the random-coding baseline at the same point."""
+    import torch
+
+    ckpt = torch.load(out / "last.ckpt", map_location="cpu", weights_only=True)
+    config = ckpt["hyper_parameters"]["config"]
+    ckpt_arg = f"ckpt_path={out / 'last.ckpt'}"
+    evaluations = {
+        "evaluation.json": [ckpt_arg, f"n_messages={row['messages']}"],
+        "random_code.json": random_code_args(config, row["random_code_messages"]),
+    }
+    if row["map"]:
+        evaluations["evaluation_ml.json"] = [
+            ckpt_arg, "decoder=ml", f"n_messages={row['map_messages']}", "batch_size=1024",
+        ]  # fmt: skip
+    for filename in only:
+        if filename in evaluations:
+            args = evaluations[filename]
+            _python("evaluate.py", *args, f"output={out / filename}", f"hydra.run.dir={scratch}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -138,10 +154,24 @@ def main(argv: list[str] | None = None) -> int:
         parser.add_argument("--zoo", default=str(ROOT / "checkpoints"))
         parser.add_argument("--runs", default=str(ROOT / "outputs" / "reproduce"))
         parser.add_argument("--rows", default=str(ROWS), help="the rows file")
+        parser.add_argument(
+            "--evaluate-only",
+            nargs="*",
+            choices=EVALUATIONS,
+            help="re-run these evaluations (all if none named) of the zoo checkpoint, no training",
+        )
         args = parser.parse_args(argv)
         rows = load_rows(Path(args.rows))
         if args.row not in rows:
             raise ConfigError(f"no row {args.row!r}; the rows are: {', '.join(rows)}")
+        if args.evaluate_only is not None:
+            out = Path(args.zoo) / row_dir_name(args.row, args.seed)
+            if not (out / "last.ckpt").is_file():
+                raise ConfigError(f"no checkpoint {out / 'last.ckpt'} to evaluate")
+            scratch = Path(args.runs) / out.name / "eval"
+            evaluate(rows[args.row], out, scratch, args.evaluate_only or EVALUATIONS)
+            print(f"wrote {out}")
+            return 0
         out = reproduce(args.row, rows[args.row], args.seed, Path(args.zoo), Path(args.runs))
         print(f"wrote {out}")
         return 0

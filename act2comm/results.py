@@ -31,6 +31,11 @@ def _ber(report: dict | None, rule: str | None = None) -> str:
     return f"{r['ber']:.3g} [{lo:.2g}, {hi:.2g}] ({report['n_messages']})"
 
 
+def _ratio(value: float | None) -> str:
+    """R / C(V); none where C(V) = 0 at the reward reached."""
+    return "—" if value is None else f"{value:.3f}"
+
+
 def _key(report: dict) -> tuple:
     """What makes two evaluations the same point: env, k, rate, reward level."""
     level = report.get("min_reward") if report.get("target") == "capacity" else None
@@ -92,7 +97,7 @@ def table(items: list[dict]) -> str:
             f"{_ber(e['random'], 'ml_bitwise')} | "
             f"{_ber(e['pm'], 'ml_bitwise')} | "
             f"{n['reward']:.3f} [{lo:.3f}, {hi:.3f}] ({_target(n)}) | "
-            f"{n['capacity_bits_at_reward']:.4f} | {n['rate_over_capacity'] or float('inf'):.3f} | "
+            f"{n['capacity_bits_at_reward']:.4f} | {_ratio(n['rate_over_capacity'])} | "
             f"{t.get('iterations', '—')} | {'—' if wall is None else f'{wall / 60:.0f} min'} |"
         )
     return head + "\n".join(lines) + "\n"
@@ -164,7 +169,7 @@ def pm_table(pm: dict[tuple, dict]) -> str:
         lines.append(
             f"| {r['env']} | {level} | {r['rate']:.3g} | {r['n_messages']} | {ber} "
             f"| {r['bler']:.2g} [{blo:.2g}, {bhi:.2g}] | {r['reward']:.3f} [{lo:.3f}, {hi:.3f}] "
-            f"| {r['capacity_bits_at_reward']:.3f} | {r['rate_over_capacity'] or float('inf'):.3f} "
+            f"| {r['capacity_bits_at_reward']:.3f} | {_ratio(r['rate_over_capacity'])} "
             f"| {_paper_ber(r)} |"
         )
         if b["ber_ci95"][1] <= 1e-4:

@@ -13,9 +13,8 @@ import argparse
 import json
 from pathlib import Path
 
-import yaml
-
-from act2comm.app import exit_on_error
+from act2comm.app import exit_on_error, write_atomic
+from act2comm.config import load_yaml
 from act2comm.errors import Act2CommError
 
 
@@ -29,30 +28,37 @@ def jobs(sweep_dir: Path) -> list[Path]:
 
 def overrides(job: Path) -> list[str]:
     path = job / ".hydra" / "overrides.yaml"
-    return yaml.safe_load(path.read_text()) if path.is_file() else []
+    return load_yaml(path.read_text(), str(path)) if path.is_file() else []
 
 
-def collect(sweep_dir: Path, n_messages: int, batch_size: int, decoder: str, seed: int) -> list:
+def collect(sweep_dir: Path, n_messages: int, batch_size: int, decoder: str, seed: int):
+    """Evaluate every job; a job that cannot be evaluated (a corrupt checkpoint, say) is
+    reported and skipped. Returns the reports and the broken jobs' folders."""
     from act2comm.evaluation.evaluate import run_checkpoint
 
-    reports = []
+    reports, broken = [], []
     for job in jobs(sweep_dir):
-        report = run_checkpoint(
-            str(job / "checkpoints" / "last.ckpt"),
-            n_messages,
-            batch_size,
-            seed,
-            "continuous",
-            decoder,
-        )
+        try:
+            report = run_checkpoint(
+                str(job / "checkpoints" / "last.ckpt"),
+                n_messages,
+                batch_size,
+                seed,
+                "continuous",
+                decoder,
+            )
+        except Act2CommError as e:
+            print(f"{job.name:>4}  error: {e}")
+            broken.append(job)
+            continue
         report["overrides"] = overrides(job)
-        (job / "evaluation.json").write_text(json.dumps(report, indent=1) + "\n")
+        write_atomic(job / "evaluation.json", json.dumps(report, indent=1) + "\n")
         lo, hi = report["ber_ci95"]
         point = f"reward {report['reward']:.4f}  R {report['rate']:.3g}"
         print(f"{job.name:>4}  BER {report['ber']:.3e} [{lo:.2e}, {hi:.2e}]  {point}  ", end="")
         print(" ".join(report["overrides"]))
         reports.append(report)
-    return reports
+    return reports, broken
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -66,11 +72,16 @@ def main(argv: list[str] | None = None) -> int:
         parser.add_argument("--seed", type=int, default=0)
         args = parser.parse_args(argv)
         sweep_dir = Path(args.dir)
-        reports = collect(sweep_dir, args.n_messages, args.batch_size, args.decoder, args.seed)
+        reports, broken = collect(
+            sweep_dir, args.n_messages, args.batch_size, args.decoder, args.seed
+        )
         from act2comm.plots import plot_by_env
 
-        for path in plot_by_env(reports, sweep_dir):
+        for path in plot_by_env(reports, sweep_dir) if reports else ():
             print(f"wrote {path}")
+        if broken:
+            print(f"{len(broken)} of {len(broken) + len(reports)} jobs could not be evaluated")
+            return 1
         return 0
 
     return run()

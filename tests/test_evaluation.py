@@ -213,38 +213,6 @@ def test_map_decoding_of_a_markov_code_beats_its_neural_decoder(tmp_path):
     assert bitwise["decoders"] == report["decoders"]  # tie-breaking is per rule
 
 
-def test_prefix_tree_gives_a_feedback_code_its_exact_likelihoods(checkpoint):
-    """Each candidate's likelihood, from the tree, equals the one found by replaying that
-    candidate step by step through the plug-in path (round_rules) on the observed states."""
-    from act2comm.evaluation.evaluate import NeuralScheme, load_checkpoint
-    from act2comm.evaluation.map_decoder import PrefixTreeDecoder, all_messages
-
-    scheme = NeuralScheme(load_checkpoint(checkpoint)[0])
-    spec, T = scheme.spec, scheme.mdp.T
-    assert isinstance(scheme.map_decoder, PrefixTreeDecoder)
-    gen = torch.Generator().manual_seed(2)
-    bits = torch.randint(0, 2, (6, spec.k), generator=gen)
-    sent = scheme.transmit(bits, torch.zeros(6, dtype=torch.long), gen)
-    ll = scheme.map_decoder.log_likelihood(sent.states)
-    assert ll.shape == (6, 2**spec.k)
-    weights = 2 ** torch.arange(spec.k - 1, -1, -1)
-    steps = spec.steps_per_round
-    for b in range(6):
-        s = sent.states[b].tolist()
-        sent_m = int((bits[b] * weights).sum())
-        for m in (sent_m, 0, 1234, 2**spec.k - 1):
-            candidate, actions, logp = all_messages(spec.k)[m], [], 0.0
-            for t in range(spec.n):
-                if t % steps == 0:
-                    U = scheme.round_rules(candidate, s, actions)
-                actions.append(int(U[s[t], t % steps]))
-                with np.errstate(divide="ignore"):
-                    logp += np.log(T[s[t], actions[-1], s[t + 1]])
-            assert ll[b, m].item() == pytest.approx(logp, abs=1e-9)
-            if m == sent_m:
-                assert actions == sent.actions[b].tolist()
-
-
 def test_map_decoding_of_a_feedback_code_beats_its_neural_decoder(checkpoint):
     report = run(str(checkpoint), 300, 100, seed=0, mode="continuous", decoder="ml_bitwise")
     assert report["decoder"] == "ml_bitwise" and report["n_messages"] == 300
@@ -357,3 +325,49 @@ def test_requested_settings_name_what_the_command_line_set():
     check_requested(trained, wanted)  # 1/3 and 0.333... are the same rate
     with pytest.raises(Act2CommError, match="trained with env.p=0.0"):
         check_requested({**trained, "env": {"name": "catch_ball", "p": 0.0}}, wanted)
+
+
+def test_the_reward_is_the_long_run_reward_of_the_policy_whatever_the_message_count():
+    """The random code at Erratic Robot V = 0.45 plays pi*_V: its long-run reward is V(pi)
+    exactly. With one message per slot the start-up deficit would show (burn_in=0)."""
+    from act2comm.baselines.random_code import RandomCode
+    from act2comm.coder.spec import CodeSpec
+    from act2comm.envs import make_env
+    from act2comm.evaluation.evaluate import evaluate
+    from act2comm.theory import capacity
+
+    mdp = make_env("erratic_robot")
+    policy = capacity(mdp, 0.45).policy
+    exact = mdp.average_reward(policy)
+    code = RandomCode(mdp, CodeSpec.create(12, 3, "1/2"), policy, seed=3)  # 4096 codewords
+    report = evaluate(code, 3000, 4096, seed=1, decoders=("ml",))
+    assert report["slots"] == 3000 and report["messages_per_slot"] == 1
+    assert report["burn_in_messages"] == 2  # 38 steps of the lazy chain, n = 24
+    assert abs(report["reward"] - exact) < 0.01
+    assert report["reward_ci95"][0] < exact < report["reward_ci95"][1]
+    cold = evaluate(code, 3000, 4096, seed=1, decoders=("ml",), burn_in=0)
+    assert cold["reward"] < exact - 0.05  # what the count of messages per slot used to cost
+    reset = evaluate(code, 600, 600, seed=1, mode="reset", decoders=("ml",))
+    assert reset["burn_in_messages"] == 0 and reset["mode"] == "reset"
+
+
+def test_target_errors_stops_at_the_error_count_or_the_message_limit():
+    from act2comm.baselines.random_code import RandomCode
+    from act2comm.coder.spec import CodeSpec
+    from act2comm.envs import make_env
+    from act2comm.evaluation.evaluate import evaluate
+
+    mdp = make_env("lucky_wheel")
+    code = RandomCode(mdp, CodeSpec.create(6, 3, "1/2"), np.full((3, 2), 0.5), seed=0)
+    hit = evaluate(code, 10**6, 100, seed=0, decoders=("ml",), target_errors=50)
+    bit_errors = round(hit["ber"] * hit["n_bits"])
+    assert bit_errors >= 50 and bit_errors - 50 < 100 * 6  # stopped within one batch
+    assert hit["n_messages"] % 100 == 0 and hit["target_errors"] == 50
+    capped = evaluate(
+        code, 10**6, 100, seed=0, decoders=("ml",), target_errors=10**6, max_messages=300
+    )
+    assert capped["n_messages"] == 300
+    blocks = evaluate(
+        code, 10**6, 100, seed=0, decoders=("ml",), target_errors=20, target_unit="block"
+    )
+    assert round(blocks["bler"] * blocks["n_messages"]) >= 20

@@ -31,32 +31,119 @@ def train(*overrides: str, **kw) -> subprocess.Popen:
     )
 
 
-def test_killed_run_resumes_from_last_checkpoint(tmp_path):
-    run_dir = tmp_path / "run"
-    proc = train(*SMALL, "iterations=40", "val_every=2", f"hydra.run.dir={run_dir}")
+def tensorboard_scalars(run_dir: Path) -> dict:
+    """Every scalar curve of a run as TensorBoard shows it (purged events dropped)."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(str(run_dir / "tb" / "version_0"), size_guidance={"scalars": 0})
+    acc.Reload()
+    return {t: [(e.step, e.value) for e in acc.Scalars(t)] for t in acc.Tags()["scalars"]}
+
+
+def assert_same_run(a: Path, b: Path, curves: bool = True) -> None:
+    """Two run folders end in the same state: every tensor of the checkpoint (weights,
+    optimizers with Lookahead's slow weights, slots, generators), the loops' counters, and
+    the logged curves."""
+    x = torch.load(a / "checkpoints" / "last.ckpt", weights_only=True)
+    y = torch.load(b / "checkpoints" / "last.ckpt", weights_only=True)
+
+    def same(u, v, where):
+        if torch.is_tensor(u):
+            assert torch.equal(u, v), where
+        elif isinstance(u, dict):
+            assert u.keys() == v.keys(), where
+            for key in u:
+                same(u[key], v[key], f"{where}.{key}")
+        elif isinstance(u, list | tuple):
+            assert len(u) == len(v), where
+            for i, (p, q) in enumerate(zip(u, v, strict=True)):
+                same(p, q, f"{where}[{i}]")
+        else:
+            assert u == v, where
+
+    for key in ("state_dict", "optimizer_states", "MessageDataModule", "lam_now", "global_step"):
+        same(x[key], y[key], key)
+    same(x["loops"]["fit_loop"]["epoch_loop.batch_progress"],
+         y["loops"]["fit_loop"]["epoch_loop.batch_progress"], "batch_progress")  # fmt: skip
+    if curves:
+        sa, sb = tensorboard_scalars(a), tensorboard_scalars(b)
+        train_and_val = [t for t in sa if not t.startswith("hp/")]
+        assert train_and_val and all(sa[t] == sb[t] for t in train_and_val)
+
+
+def kill_after_checkpoint(run_dir: Path, proc: subprocess.Popen, at_least: int) -> int:
+    """SIGKILL ``proc`` once its last.ckpt holds at least ``at_least`` iterations."""
     last = run_dir / "checkpoints" / "last.ckpt"
-    deadline = time.time() + 240
-    while not last.exists() and proc.poll() is None and time.time() < deadline:
-        time.sleep(0.5)
-    time.sleep(1.0)  # let the checkpoint finish writing
+    deadline, done = time.time() + 300, 0
+    while done < at_least and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.05)
+        if last.exists():
+            done = int(torch.load(last, weights_only=True)["state_dict"]["iteration"])
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    assert last.exists(), proc.stderr.read()
-    state = torch.load(last, weights_only=True)  # plain tensors and containers only
-    done = int(state["state_dict"]["iteration"])
-    assert 2 <= done < 40
-    assert "MessageDataModule" in state  # slots and generators travel with the checkpoint
-    resumed = train(
-        *SMALL,
-        f"iterations={done + 4}",  # the budget counts from iteration 0
-        "val_every=2",
-        f"ckpt_path={last}",
-        f"hydra.run.dir={tmp_path / 'resumed'}",
+    assert done >= at_least, proc.stderr.read()
+    return done
+
+
+@pytest.mark.parametrize(
+    "config",
+    [
+        [*SMALL, "val_every=4", "seed=3"],
+        ["+experiment=ball_p02", "data.batch_size=32", "data.val_messages=64",
+         "data.val_batch_size=64", "model.s_in=2", "val_every=4",
+         "trainer.enable_progress_bar=false"],
+    ],
+    ids=["wheel", "ball_p02"],
+)  # fmt: skip
+def test_a_killed_run_resumed_from_its_checkpoint_alone_ends_bit_identical(tmp_path, config):
+    """kill -9 between validations (last.ckpt every batch here), resume with ckpt_path= alone:
+    the same final state and curves as the run never stopped."""
+    whole = train(*config, "iterations=12", f"hydra.run.dir={tmp_path / 'whole'}")
+    killed = train(
+        *config, "iterations=12", "checkpoint_minutes=1e-6", f"hydra.run.dir={tmp_path / 'cut'}"
     )
+    done = kill_after_checkpoint(tmp_path / "cut", killed, at_least=5)
+    assert done < 12
+    resumed = train(f"ckpt_path={tmp_path / 'cut' / 'checkpoints' / 'last.ckpt'}")
     out, err = resumed.communicate(timeout=300)
     assert resumed.returncode == 0, err
-    final = torch.load(tmp_path / "resumed" / "checkpoints" / "last.ckpt", weights_only=True)
-    assert int(final["state_dict"]["iteration"]) == done + 4  # the count went on from `done`
+    assert f"run folder {tmp_path / 'cut'}" in out  # the run's own folder
+    whole.communicate(timeout=300)
+    assert whole.returncode == 0
+    assert_same_run(tmp_path / "whole", tmp_path / "cut")
+
+
+def test_a_finished_run_extended_to_more_iterations_is_the_longer_run(tmp_path):
+    whole = train(*SMALL, "iterations=8", "val_every=4", f"hydra.run.dir={tmp_path / 'whole'}")
+    short = train(*SMALL, "iterations=4", "val_every=4", f"hydra.run.dir={tmp_path / 'ext'}")
+    short.communicate(timeout=300)
+    assert short.returncode == 0
+    longer = train(f"ckpt_path={tmp_path / 'ext' / 'checkpoints' / 'last.ckpt'}", "iterations=8")
+    out, err = longer.communicate(timeout=300)
+    assert longer.returncode == 0, err
+    whole.communicate(timeout=300)
+    assert whole.returncode == 0
+    assert_same_run(tmp_path / "whole", tmp_path / "ext")
+
+
+def test_sigterm_stops_after_the_iteration_saves_and_resumes_exactly(tmp_path):
+    whole = train(*SMALL, "iterations=30", "val_every=10", f"hydra.run.dir={tmp_path / 'whole'}")
+    stopped = train(*SMALL, "iterations=30", "val_every=10", f"hydra.run.dir={tmp_path / 'cut'}")
+    kill_after = tmp_path / "cut" / "tb"
+    while not kill_after.exists() and stopped.poll() is None:
+        time.sleep(0.05)
+    time.sleep(3.0)
+    stopped.send_signal(signal.SIGTERM)
+    out, err = stopped.communicate(timeout=300)
+    if stopped.returncode == 0:
+        pytest.skip("the run finished before SIGTERM arrived")
+    assert stopped.returncode == 130, err
+    assert "stopped early; resume with: python train.py ckpt_path=" in err
+    resumed = train(f"ckpt_path={tmp_path / 'cut' / 'checkpoints' / 'last.ckpt'}")
+    resumed.communicate(timeout=300)
+    whole.communicate(timeout=300)
+    assert resumed.returncode == 0 and whole.returncode == 0
+    assert_same_run(tmp_path / "whole", tmp_path / "cut")
 
 
 def test_short_training_on_the_noiseless_ball_learns(tmp_path):

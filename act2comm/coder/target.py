@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from act2comm.errors import ConfigError
+from act2comm.config import load_yaml
+from act2comm.errors import Act2CommError, ConfigError
 from act2comm.mdp import MDPError, TabularMDP
 from act2comm.theory import capacity, solve_optimum
 
@@ -25,7 +26,7 @@ def target_policy(mdp: TabularMDP, target, min_reward: float | None = None) -> n
         return capacity(mdp, min_reward).policy
     matrix = _read_matrix(target) if isinstance(target, str) else target
     try:
-        return mdp.policy_matrix(np.asarray(matrix, dtype=float))
+        return mdp.policy_matrix(np.asarray(matrix))
     except (MDPError, ValueError, TypeError) as e:
         raise ConfigError(f"code.target: {e}") from None
 
@@ -39,8 +40,8 @@ def _read_matrix(path: str):
             return np.load(p, allow_pickle=False)
         if p.suffix == ".json":
             return json.loads(p.read_text())
-        import yaml
-
-        return yaml.safe_load(p.read_text())
-    except Exception as e:
+        return load_yaml(p.read_text(), path)
+    except Act2CommError as e:  # YAML that does not parse, or uses aliases
+        raise ConfigError(f"code.target: {e}") from None
+    except (OSError, ValueError, UnicodeDecodeError) as e:
         raise ConfigError(f"code.target: cannot read {path} ({type(e).__name__})") from None

@@ -12,6 +12,7 @@ import os
 from pathlib import Path
 
 import lightning as L
+import numpy as np
 import torch
 from hydra import compose, initialize_config_dir
 from lightning.fabric.utilities.exceptions import MisconfigurationException
@@ -64,7 +65,20 @@ def build(config: dict, iterations_done: int = 0) -> tuple[Act2CommModule, Messa
         iterations_done=iterations_done,
     )
     check_memory(module, config)
+    check_capacity(module.mdp)
     return module, datamodule
+
+
+def check_capacity(mdp) -> None:
+    """Refuse an MDP whose capacity is 0 bits per step before training: every action leads
+    to the same next-state distribution in every state reachable from s_0, so the states
+    carry no trace of the actions and no message can be sent."""
+    T = mdp.T[mdp.reachable_states()]
+    if np.abs(T - T[:, :1]).max() <= 1e-12:
+        raise ConfigError(
+            f"{mdp.name}: every action has the same next-state distribution in every state "
+            "reachable from the initial state, so its capacity is 0: no message can be sent"
+        )
 
 
 def check_memory(module: Act2CommModule, config: dict) -> None:
@@ -97,10 +111,13 @@ def available_memory() -> int | None:
 
 
 def threads_for(requested: int | None, jobs: int = 1) -> int:
-    """torch threads for one job: ``requested``, or the cores this process may use divided
-    among ``jobs`` jobs running at once (a joblib sweep), at least one."""
+    """torch threads for one job: ``requested``, else ``OMP_NUM_THREADS`` if set, else the
+    cores this process may use divided among ``jobs`` jobs running at once (a joblib sweep
+    or CPU DDP), at least one."""
     if requested is not None:
         return int(requested)
+    if os.environ.get("OMP_NUM_THREADS", "").isdigit() and int(os.environ["OMP_NUM_THREADS"]):
+        return int(os.environ["OMP_NUM_THREADS"])
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     return max(1, (cores or 1) // max(1, jobs))
 

@@ -1,0 +1,41 @@
+"""Runs many command lines of ``train.py`` / ``evaluate.py`` in one process, as a user would
+type them (Hydra and all), and reports each one's exit code and output: the bad-input tests
+would take minutes as one process each. Input on stdin, output on stdout, both JSON:
+``[[script, [args...], {env...}], ...]`` -> ``[{"code", "stderr", "stdout"}, ...]``."""
+
+import contextlib
+import io
+import json
+import os
+import runpy
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run(script: str, args: list[str], env: dict) -> dict:
+    import act2comm.app
+
+    act2comm.app._task_started = False  # a fresh process would start with it unset
+    saved = dict(os.environ)
+    os.environ.update(env)
+    sys.argv = [script, *args]
+    out, err, code = io.StringIO(), io.StringIO(), 0
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            runpy.run_path(str(ROOT / script), run_name="__main__")
+        except SystemExit as e:
+            code = e.code if isinstance(e.code, int) else 1
+        except BaseException as e:  # noqa: BLE001 -- a traceback is what the test looks for
+            err.write(f"Traceback: {type(e).__name__}: {e}\n")
+            code = -1
+    os.environ.clear()
+    os.environ.update(saved)
+    return {"code": code, "stderr": err.getvalue(), "stdout": out.getvalue()}
+
+
+if __name__ == "__main__":
+    cases = json.load(sys.stdin)
+    results = [run(*case) for case in cases]
+    json.dump(results, sys.__stdout__)
