@@ -18,14 +18,15 @@ def main(cfg: DictConfig) -> None:
     jobs = hc.launcher.get("n_jobs", 1) if hc.mode.name == "MULTIRUN" else 1
     default = hydra.compose("train") if cfg.ckpt_path else None  # what the overrides changed
     metrics = train(cfg, hc.runtime.output_dir, default, jobs=jobs if jobs > 0 else 10**6)
+    if metrics.pop("stopped", None):  # Ctrl-C or SIGTERM
+        last = f"{hc.runtime.output_dir}/checkpoints/last.ckpt"
+        done = int(metrics["iterations"])
+        print(f"stopped at iteration {done}; resume with: python train.py ckpt_path={last}",
+              file=sys.stderr)  # fmt: skip
+        sys.exit(130)
     if metrics:  # rank 0 of a DDP run, or the only process
-        stopped = metrics.pop("stopped", None)
         shown = ", ".join(f"{k} = {v:.4g}" for k, v in sorted(metrics.items()))
         print(f"done: {shown}; run folder {hc.runtime.output_dir}")
-        if stopped:
-            last = f"{hc.runtime.output_dir}/checkpoints/last.ckpt"
-            print(f"stopped early; resume with: python train.py ckpt_path={last}", file=sys.stderr)
-            sys.exit(130)
 
 
 if __name__ == "__main__":

@@ -23,8 +23,9 @@ from act2comm.training.run import build, compose_config  # noqa: E402
 def main(out: str, *overrides: str) -> None:
     config = compose_config("env=lucky_wheel", "trainer=ddp", *overrides)
     module, data = build(config)
+    trainer_args = {k: v for k, v in config["trainer"].items() if k != "threads"}
     trainer = L.Trainer(
-        **config["trainer"],
+        **trainer_args,
         max_steps=int(config["iterations"]) * (int(module.cfg["s_in"]) + 3),
         logger=False,
         enable_checkpointing=False,

@@ -138,7 +138,7 @@ def test_sigterm_stops_after_the_iteration_saves_and_resumes_exactly(tmp_path):
     if stopped.returncode == 0:
         pytest.skip("the run finished before SIGTERM arrived")
     assert stopped.returncode == 130, err
-    assert "stopped early; resume with: python train.py ckpt_path=" in err
+    assert "; resume with: python train.py ckpt_path=" in err
     resumed = train(f"ckpt_path={tmp_path / 'cut' / 'checkpoints' / 'last.ckpt'}")
     resumed.communicate(timeout=300)
     whole.communicate(timeout=300)
@@ -197,7 +197,9 @@ def test_a_nonfinite_loss_stops_the_run_after_saving(tmp_path):
 
     module, _ = build(compose_config())
     saved = []
-    module._trainer = SimpleNamespace(default_root_dir=str(tmp_path), save_checkpoint=saved.append)
+    module._trainer = SimpleNamespace(
+        default_root_dir=str(tmp_path), save_checkpoint=lambda path, **kw: saved.append(path)
+    )
     with pytest.raises(Act2CommError, match="encoder loss is nan at iteration 0"):
         module._step(None, torch.tensor(float("nan")), "encoder")
     assert saved == [f"{tmp_path}/nonfinite.ckpt"]

@@ -31,28 +31,33 @@ class IterationProgressBar(TQDMProgressBar):
         super().on_train_batch_end(trainer, module, outputs, batch, int(module.iteration) - 1)
 
 
+class RunStopped(Exception):
+    """Training stopped on Ctrl-C or SIGTERM, after saving ``last.ckpt``."""
+
+
 class RunCheckpoint(L.Callback):
     """``last.ckpt`` between validations, every ``minutes`` of wall time; and a graceful
-    stop on Ctrl-C or SIGTERM: the iteration under way finishes, then training stops (and
-    ``train`` validates and saves ``last.ckpt``); a second Ctrl-C interrupts at once.
+    stop on Ctrl-C or SIGTERM: the iteration under way finishes, ``last.ckpt`` is saved and
+    :class:`RunStopped` ends the run (a second Ctrl-C interrupts at once).
 
     Saves are taken at the end of a training batch, which Lightning's loops resume from
-    exactly (it counts that batch done and runs its validation if one was due)."""
+    exactly (it counts that batch done and runs its validation if one was due). The stop is
+    not Lightning's ``should_stop``: that validates the weights on the spot, a validation
+    (and a best.ckpt candidate) the same run never stopped would not have."""
 
     def __init__(self, path: Path, minutes: float | None):
         self.path, self.seconds = Path(path), None if minutes is None else 60.0 * minutes
         self.stop_signal: int | None = None
         self._last = time.monotonic()
         self._previous: dict = {}
-        self._trainer: L.Trainer | None = None
 
     def on_train_start(self, trainer: L.Trainer, module) -> None:
         """Installed after Lightning's own SIGTERM handler, which would raise mid-step."""
-        self._last, self._trainer = time.monotonic(), trainer
+        self._last = time.monotonic()
         for sig in (signal.SIGINT, signal.SIGTERM):
             self._previous[sig] = signal.signal(sig, self._on_signal)
 
-    def on_train_end(self, trainer: L.Trainer, module) -> None:
+    def teardown(self, trainer: L.Trainer, module, stage: str) -> None:
         for sig, handler in self._previous.items():
             signal.signal(sig, handler)
         self._previous = {}
@@ -61,12 +66,18 @@ class RunCheckpoint(L.Callback):
         if self.stop_signal is not None and signum == signal.SIGINT:
             raise KeyboardInterrupt  # the second Ctrl-C
         self.stop_signal = signum
-        self._trainer.should_stop = True  # Lightning stops after the batch under way
 
     def on_train_batch_end(self, trainer: L.Trainer, module, outputs, batch, batch_idx) -> None:
-        if self.seconds is not None and time.monotonic() - self._last >= self.seconds:
+        due = self.seconds is not None and time.monotonic() - self._last >= self.seconds
+        if due or self.stop_signal is not None:
             trainer.save_checkpoint(self.path, weights_only=False)
             self._last = time.monotonic()
+
+    def on_train_batch_start(self, trainer: L.Trainer, module, batch, batch_idx) -> None:
+        """The stop comes before the next step: the last one is logged (and validated, if
+        due) as in a run never stopped; last.ckpt was saved at its end."""
+        if self.stop_signal is not None:
+            raise RunStopped(f"stopped by signal {self.stop_signal}")
 
 
 def _tensorboard(trainer: L.Trainer):

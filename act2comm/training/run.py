@@ -27,6 +27,7 @@ from act2comm.training.callbacks import (
     MessageFigure,
     PolicyFigure,
     RunCheckpoint,
+    RunStopped,
 )
 from act2comm.training.checkpoint import read_checkpoint, resumed_config, stored_config
 from act2comm.training.data import MessageDataModule
@@ -153,10 +154,10 @@ def train(
     out = Path(out_dir)
     check_run_folder(out, resume is not None)
     trainer = make_trainer(config, out, done)
-    trainer.fit(
-        module, datamodule, ckpt_path=config.get("ckpt_path"), weights_only=True
-    )  # read safely above already; Lightning reads it again, as safely
-    stopped = trainer.should_stop and int(module.iteration) < int(config["iterations"])
+    try:  # the checkpoint was read safely above; Lightning reads it again, as safely
+        trainer.fit(module, datamodule, ckpt_path=config.get("ckpt_path"), weights_only=True)
+    except RunStopped:  # Ctrl-C or SIGTERM: last.ckpt is saved
+        return {"iterations": int(module.iteration), "stopped": 1.0}
     if module.validated_at != int(module.iteration):  # the budget ended off val_every
         validate_unlogged(trainer, module, datamodule)
     trainer.save_checkpoint(out / "checkpoints" / "last.ckpt", weights_only=False)
@@ -164,8 +165,6 @@ def train(
         return {}
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items() if k.startswith("val/")}
     metrics["iterations"] = int(module.iteration)
-    if stopped:
-        metrics["stopped"] = 1.0  # asked to stop (Ctrl-C, SIGTERM) before the budget
     log_hparams(trainer.logger, config, metrics, float(module.spec.rate))
     return metrics
 
