@@ -7,7 +7,8 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from act2comm.app import exit_on_error, hydra_exit_codes, resume_arguments
+from act2comm.app import exit_on_error, hydra_exit_codes
+from act2comm.training.checkpoint import resume_arguments
 from act2comm.training.run import train
 
 

@@ -21,18 +21,20 @@ for line in lines:
     verdicts[module][status] += 1
     if status == "survived":
         survivors.append(name)
-print("| module | mutants | killed | survived | timeout | other | surviving |")
+print("| module | mutants | killed | timeout | survived | not run | surviving of those run |")
 print("|---|---|---|---|---|---|---|")
+
+
+def row(name: str, c: collections.Counter) -> str:
+    run = c["killed"] + c["timeout"] + c["survived"]
+    share = f"{100 * c['survived'] / run:.1f}%" if run else "—"
+    cells = (sum(c.values()), c["killed"], c["timeout"], c["survived"], sum(c.values()) - run)
+    return f"| {name} | " + " | ".join(map(str, cells)) + f" | {share} |"
+
+
 total = collections.Counter()
 for module, c in sorted(verdicts.items()):
-    n = sum(c.values())
-    other = n - c["killed"] - c["survived"] - c["timeout"]
     total.update(c)
-    row = f"| {module} | {n} | {c['killed']} | {c['survived']} | {c['timeout']} | {other} |"
-    print(f"{row} {100 * c['survived'] / n:.1f}% |")
-n = sum(total.values())
-if n:
-    other = n - total["killed"] - total["survived"] - total["timeout"]
-    row = f"| all | {n} | {total['killed']} | {total['survived']} | {total['timeout']} | {other} |"
-    print(f"{row} {100 * total['survived'] / n:.1f}% |")
+    print(row(module, c))
+print(row("all", total))
 print("\nsurvivors:", *survivors, sep="\n  ")

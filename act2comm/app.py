@@ -1,12 +1,11 @@
 """Glue for the thin entry points: one-line errors and exit code 2 instead of tracebacks,
-unique run folders, and a resumed run's own folder."""
+unique run folders, outputs checked before work and written atomically."""
 
 from __future__ import annotations
 
 import functools
 import os
 import sys
-import time
 import warnings
 from contextlib import contextmanager
 from pathlib import Path
@@ -55,26 +54,6 @@ def hydra_exit_codes():
         if e.code == 1 and not _task_started:
             sys.exit(2)
         raise
-
-
-def resume_arguments(argv: list[str]) -> list[str]:
-    """``ckpt_path=RUN/checkpoints/x.ckpt`` without ``hydra.run.dir``: the run folder is RUN,
-    and Hydra's record of this resume goes to ``RUN/.hydra/resumed-TIME`` (the run's own
-    ``.hydra`` stays as it was)."""
-    from act2comm.training.checkpoint import run_folder
-
-    paths = [a.split("=", 1)[1] for a in argv if a.startswith("ckpt_path=")]
-    if not paths or not Path(paths[-1]).is_file():
-        return argv  # nothing to resume (train reports a missing checkpoint)
-    extra = []
-    if not any(a.startswith("hydra.run.dir=") for a in argv):
-        folder = str(run_folder(paths[-1]))
-        extra.append(
-            f"hydra.run.dir='{folder}'" if "'" not in folder else f"hydra.run.dir={folder}"
-        )
-    if not any(a.startswith("hydra.output_subdir=") for a in argv):
-        extra.append(f"hydra.output_subdir=.hydra/resumed-{time.strftime('%Y-%m-%d_%H-%M-%S')}")
-    return [*argv, *extra]
 
 
 def prepare_output(path: str | Path) -> Path:

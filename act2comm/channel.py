@@ -16,19 +16,18 @@ class EASChannel:
     """Samples ``s_{t+1} ~ T[s_t, U[s_t, t]]`` exactly, by inverse CDF, for B messages at once."""
 
     def __init__(self, mdp: TabularMDP):
-        self.mdp = mdp
         self.n_states, self.n_actions = mdp.n_states, mdp.n_actions
-        T = torch.tensor(mdp.T, dtype=torch.float64)
-        cdf = T.cumsum(dim=-1)
+        cdf = torch.tensor(mdp.T).cumsum(dim=-1)  # float64, as the validated T
         cdf[..., -1] = 1.0  # rows sum to 1 within 1e-9: make the last bin absorb rounding
         self.cdf_rows = cdf.reshape(-1, self.n_states)  # row s * X + x: CDF of T(.|s, x)
         self.reward = torch.tensor(mdp.r, dtype=torch.float32)  # r[s, x]
 
     def step(self, s: torch.Tensor, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-        """Next states for states ``s`` (B,), actions ``x`` (B,) and uniforms ``u`` (B,):
-        s' = min{j : u < CDF(j | s, x)}, i.e. s' ~ T(.|s, x)."""
+        """Next states for states ``s`` (B,), actions ``x`` (B,) and uniforms ``u`` (B,) in
+        [0, 1): s' = min{j : u < CDF(j | s, x)}, i.e. s' ~ T(.|s, x) (at most S - 1, as the
+        last CDF entry is 1)."""
         cdf = self.cdf_rows.index_select(0, s * self.n_actions + x)  # (B, S)
-        return (u[:, None] >= cdf).sum(dim=-1).clamp_(max=self.n_states - 1)
+        return (u[:, None] >= cdf).sum(dim=-1)
 
     def rollout(
         self, s0: torch.Tensor, U: torch.Tensor, gen: torch.Generator

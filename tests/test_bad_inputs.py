@@ -116,7 +116,8 @@ def _cases(d):
         [f"ckpt_path={ck['good']}", "code.rate=1/5"],  # contradicts the checkpoint
         [f"ckpt_path={ck['good']}", "seed=5"],
         [f"ckpt_path={ck['good']}", "iterations=1"],  # it is at iteration 2
-        *[["env=file", f"env.path={mdp[name]}"] for name in mdp],
+        *[["env=file", f"env.path={mdp[name]}"] for name in mdp if name != "big"],
+        ["env=file", f"env.path={mdp['big']}", "data.batch_size=65536"],  # ~600 GiB
     ]
     cases = [
         ["train.py", [*TINY_TRAINING, *args, f"hydra.run.dir={d / f'train{i}'}"], {}]
@@ -147,7 +148,7 @@ def _cases(d):
     cases += [
         [
             "evaluate.py",
-            [*args, "n_messages=64", "batch_size=64", f"hydra.run.dir={d / f'e{i}'}"],
+            ["n_messages=64", "batch_size=64", *args, f"hydra.run.dir={d / f'e{i}'}"],
             {},
         ]
         for i, args in enumerate(evaluate)
@@ -183,7 +184,7 @@ def test_every_bad_input_is_refused_with_one_error_line_and_exit_2(outcomes):
     for (script, args, env), result in pairs:
         shown = " ".join(a for a in args if not a.startswith(("hydra.run.dir", *TINY_TRAINING)))
         lines = [ln for ln in result["stderr"].splitlines() if ln.startswith("error")]
-        hydra = "Error" in result["stderr"] and "bogus" in shown  # Hydra's own words
+        hydra = "Could not override" in result["stderr"] and "bogus" in shown  # Hydra's words
         ok = result["code"] == 2 and "Traceback" not in result["stderr"] and (lines or hydra)
         if not ok:
             failures.append(
@@ -202,17 +203,21 @@ def test_the_errors_name_what_is_wrong(outcomes):
         assert hits, fragment
         return hits[0]
 
-    assert "code.k must be an integer, got 'abc'" in error_for("code.k=abc")
-    assert "data.batch_size must be an integer, got 2.5" in error_for("data.batch_size=2.5")
-    assert "model.heads must divide model.d" in error_for("model.heads=3")
-    assert "non-finite weights" in error_for("nan.ckpt")
-    assert "refused by the safe loader" in error_for("payload.ckpt")
-    assert "contradicts the checkpoint's code.rate" in error_for("code.rate=1/5")
-    assert "contradicts the checkpoint's seed" in error_for("seed=5")
-    assert "aliases" in error_for("anchors.yaml")
-    assert "GiB" in error_for("big.npz")
-    assert "capacity is 0" in error_for("blind.npz")
-    assert "strings" in error_for("strings.json")
-    assert "booleans" in error_for("booleans.json")
-    assert "complex" in error_for("complex.npz")
-    assert "already holds a run" in error_for(f"hydra.run.dir={d / 'run'}")
+    expected = {
+        "code.k=abc": "code.k must be an integer, got 'abc'",
+        "data.batch_size=2.5": "data.batch_size must be an integer, got 2.5",
+        "model.heads=3": "model.heads must divide model.d",
+        "nan.ckpt": "non-finite weights",
+        "payload.ckpt": "refused by the safe loader",
+        "code.rate=1/5": "contradicts the checkpoint's code.rate",
+        "seed=5": "contradicts the checkpoint's seed",
+        "anchors.yaml": "aliases",
+        "big.npz": "GiB",
+        "blind.npz": "capacity is 0",
+        "strings.json": "strings",
+        "booleans.json": "booleans",
+        "complex.npz": "complex",
+        f"hydra.run.dir={d / 'run'}": "already holds a run",
+    }
+    wrong = {arg: text for arg, text in expected.items() if text not in error_for(arg)}
+    assert not wrong, wrong

@@ -158,6 +158,10 @@ def test_the_prefix_tree_gives_a_feedback_code_its_exact_likelihoods():
             assert ll[b, m].item() == pytest.approx(logp, abs=1e-9)
             if m == sent_m:
                 assert actions == sent.actions[b].tolist()
+    decoded = scheme.map_decoder.decode(sent.states)["ml"]
+    unique = (ll == ll.max(1, keepdim=True).values).sum(1) == 1
+    best = all_messages(spec.k)[ll.argmax(1)]
+    assert decoded.shape == (4, spec.k) and torch.equal(decoded[unique], best[unique])
 
 
 # --- the losses of Algorithm 1 ----------------------------------------------------------------
@@ -282,3 +286,67 @@ def test_an_absorbing_start_state_gives_v_star_and_c_from_the_start_state():
         rich = TabularMDP(T, r, initial_state=1)
         assert solve_optimum(rich).value == pytest.approx(5.0)
         assert capacity(rich).capacity_bits == pytest.approx(1.0, abs=1e-4)  # one bit a step
+
+
+# --- small exact cases the rest leaves open ---------------------------------------------------
+
+
+def test_interval_edge_cases_exactly():
+    assert clopper_pearson(10, 10) == pytest.approx((0.025 ** (1 / 10), 1.0))  # all wrong
+    assert ber_interval(np.zeros(600, int), 12) == (0.0, 3 / 600)  # rule of three
+    e = np.random.default_rng(3).poisson(0.2, 500)
+    assert ber_interval(e, 12) == ber_interval(e, 12)  # seeded: the same every time
+    assert mean_interval(np.array([0.7])) == (-np.inf, np.inf)  # one slot: no interval
+    lo, hi = mean_interval(np.array([0.0, 1.0]))
+    assert np.isfinite(lo) and np.isfinite(hi)
+
+
+def test_the_rollout_is_a_function_of_its_generator_alone():
+    channel = EASChannel(two_state_mdp())
+    U = torch.zeros(64, 2, 8, dtype=torch.long)
+    s0 = torch.zeros(64, dtype=torch.long)
+    a = channel.rollout(s0, U, torch.Generator().manual_seed(5))[0]
+    torch.manual_seed(0)  # the global generator must play no part
+    b = channel.rollout(s0, U, torch.Generator().manual_seed(5))[0]
+    c = channel.rollout(s0, U, torch.Generator().manual_seed(6))[0]
+    assert torch.equal(a, b) and not torch.equal(a, c)
+
+
+def test_quantizer_frequencies_and_soft_actions_by_formula():
+    from act2comm.coder.quantizer import hard_frequencies, played_counts
+
+    U = torch.tensor([[[0, 0, 1, 0], [1, 1, 1, 1], [0, 0, 0, 0]]])  # action 2 never played
+    f = hard_frequencies(U, 3)
+    assert f.shape == (1, 3, 3) and f[0].tolist() == [[0.75, 0.25, 0], [0, 1, 0], [1, 0, 0]]
+    Z, X, gamma = torch.tensor([-1.0, 0.3, 2.0]), 3, 4.0
+    a = X * torch.sigmoid(Z)
+    G = [torch.ones(3)] + [torch.sigmoid(gamma * (a - x)) for x in (1, 2)] + [torch.zeros(3)]
+    ref = torch.stack([G[x] - G[x + 1] for x in range(X)], -1)
+    assert torch.allclose(soft_actions(Z, X, gamma), ref, atol=1e-7)
+    A = torch.eye(3)[torch.tensor([[0, 2, 2]])]  # (1, 3, 3): actions 0, 2, 2
+    sums, visits = played_counts(A, torch.tensor([[0, 1, 1]]), 4)  # state 3 never visited
+    assert (
+        visits.tolist() == [1, 2, 0, 0] and sums.tolist()[1] == [0, 0, 2] and sums.shape == (4, 3)
+    )
+
+
+def test_map_refuses_more_than_its_limit_and_breaks_ties_by_its_own_seed():
+    from act2comm.errors import ConfigError
+    from act2comm.evaluation.map_decoder import MapDecoder, all_messages, check_enumerable
+
+    check_enumerable(16)
+    with pytest.raises(ConfigError, match="k = 17 > 16"):
+        check_enumerable(17)
+    assert all_messages(3, limit=3).shape == (8, 3)
+    with pytest.raises(ConfigError):
+        all_messages(4, limit=3)
+    ll = torch.zeros(4000, 8, dtype=torch.float64)  # every message equally likely
+    torch.manual_seed(0)
+    a, b, c = MapDecoder(3, seed=1), MapDecoder(3, seed=1), MapDecoder(3, seed=2)
+    block = a.block_map(ll)
+    assert torch.equal(block, b.block_map(ll)) and not torch.equal(block, c.block_map(ll))
+    counts = torch.bincount((block * torch.tensor([4, 2, 1])).sum(1), minlength=8)
+    assert counts.min() > 4000 / 8 * 0.8  # ties broken uniformly over the tied messages
+    bits = a.bitwise_map(ll)
+    assert torch.equal(bits, b.bitwise_map(ll))
+    assert abs(bits.float().mean().item() - 0.5) < 0.03

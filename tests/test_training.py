@@ -31,6 +31,13 @@ def train(*overrides: str, **kw) -> subprocess.Popen:
     )
 
 
+def finish(proc: subprocess.Popen) -> str:
+    """Wait for a training process; it must succeed. Returns its stdout."""
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    return out
+
+
 def tensorboard_scalars(run_dir: Path) -> dict:
     """Every scalar curve of a run as TensorBoard shows it (purged events dropped)."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
@@ -105,24 +112,17 @@ def test_a_killed_run_resumed_from_its_checkpoint_alone_ends_bit_identical(tmp_p
     done = kill_after_checkpoint(tmp_path / "cut", killed, at_least=5)
     assert done < 12
     resumed = train(f"ckpt_path={tmp_path / 'cut' / 'checkpoints' / 'last.ckpt'}")
-    out, err = resumed.communicate(timeout=300)
-    assert resumed.returncode == 0, err
-    assert f"run folder {tmp_path / 'cut'}" in out  # the run's own folder
-    whole.communicate(timeout=300)
-    assert whole.returncode == 0
+    assert f"run folder {tmp_path / 'cut'}" in finish(resumed)  # the run's own folder
+    finish(whole)
     assert_same_run(tmp_path / "whole", tmp_path / "cut")
 
 
 def test_a_finished_run_extended_to_more_iterations_is_the_longer_run(tmp_path):
     whole = train(*SMALL, "iterations=8", "val_every=4", f"hydra.run.dir={tmp_path / 'whole'}")
     short = train(*SMALL, "iterations=4", "val_every=4", f"hydra.run.dir={tmp_path / 'ext'}")
-    short.communicate(timeout=300)
-    assert short.returncode == 0
-    longer = train(f"ckpt_path={tmp_path / 'ext' / 'checkpoints' / 'last.ckpt'}", "iterations=8")
-    out, err = longer.communicate(timeout=300)
-    assert longer.returncode == 0, err
-    whole.communicate(timeout=300)
-    assert whole.returncode == 0
+    finish(short)
+    finish(train(f"ckpt_path={tmp_path / 'ext' / 'checkpoints' / 'last.ckpt'}", "iterations=8"))
+    finish(whole)
     assert_same_run(tmp_path / "whole", tmp_path / "ext")
 
 
@@ -139,10 +139,8 @@ def test_sigterm_stops_after_the_iteration_saves_and_resumes_exactly(tmp_path):
         pytest.skip("the run finished before SIGTERM arrived")
     assert stopped.returncode == 130, err
     assert "; resume with: python train.py ckpt_path=" in err
-    resumed = train(f"ckpt_path={tmp_path / 'cut' / 'checkpoints' / 'last.ckpt'}")
-    resumed.communicate(timeout=300)
-    whole.communicate(timeout=300)
-    assert resumed.returncode == 0 and whole.returncode == 0
+    finish(train(f"ckpt_path={tmp_path / 'cut' / 'checkpoints' / 'last.ckpt'}"))
+    finish(whole)
     assert_same_run(tmp_path / "whole", tmp_path / "cut")
 
 

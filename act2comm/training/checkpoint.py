@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import pickle
+import time
 import warnings
 import zipfile
 from pathlib import Path
@@ -93,3 +94,21 @@ def resumed_config(stored: dict, composed: dict, default: dict) -> dict:
             set_key(config, key, asked.get(key))
     config["ckpt_path"] = composed["ckpt_path"]
     return config
+
+
+def resume_arguments(argv: list[str]) -> list[str]:
+    """``ckpt_path=RUN/checkpoints/x.ckpt`` without ``hydra.run.dir``: the run folder is RUN,
+    and Hydra's record of this resume goes to ``RUN/.hydra/resumed-TIME`` (the run's own
+    ``.hydra`` stays as it was)."""
+    paths = [a.split("=", 1)[1] for a in argv if a.startswith("ckpt_path=")]
+    if not paths or not Path(paths[-1]).is_file():
+        return argv  # nothing to resume (train reports a missing checkpoint)
+    extra = []
+    if not any(a.startswith("hydra.run.dir=") for a in argv):
+        folder = str(run_folder(paths[-1]))
+        extra.append(
+            f"hydra.run.dir='{folder}'" if "'" not in folder else f"hydra.run.dir={folder}"
+        )
+    if not any(a.startswith("hydra.output_subdir=") for a in argv):
+        extra.append(f"hydra.output_subdir=.hydra/resumed-{time.strftime('%Y-%m-%d_%H-%M-%S')}")
+    return [*argv, *extra]
