@@ -165,6 +165,8 @@ def burn_in_messages(mdp, policy: np.ndarray, n: int, tol: float = 1e-3) -> int:
     regime: enough steps that the lazy chain (I + P_pi) / 2 of the target policy, started in
     s_0, is within ``tol`` in total variation of its long-run distribution (the lazy chain
     mixes for periodic chains too, and no faster than P_pi itself), and at least one message."""
+    policy = np.asarray(policy, dtype=float)  # a checkpoint keeps pi in float32
+    policy = policy / policy.sum(axis=1, keepdims=True)
     P = mdp.chain(policy)
     lazy, rho = 0.5 * (P + np.eye(len(P))), mdp.state_distribution(policy)
     x, steps = np.eye(len(P))[mdp.initial_state], 0
