@@ -8,7 +8,13 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from act2comm.app import exit_on_error, hydra_exit_codes, prepare_output, write_atomic
+from act2comm.app import (
+    exit_on_error,
+    hydra_exit_codes,
+    prepare_output,
+    threads_for,
+    write_atomic,
+)
 from act2comm.config import EVALUATE_KEYS, check_keys
 from act2comm.errors import ConfigError
 from act2comm.evaluation.evaluate import (
@@ -17,7 +23,6 @@ from act2comm.evaluation.evaluate import (
     run_baseline,
     run_checkpoint,
 )
-from act2comm.training.run import threads_for
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="evaluate")

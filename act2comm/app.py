@@ -77,3 +77,15 @@ def write_atomic(path: Path, text: str) -> None:
     tmp = path.parent / f".{path.name}.{os.getpid()}.tmp"
     tmp.write_text(text)
     os.replace(tmp, path)
+
+
+def threads_for(requested: int | None, jobs: int = 1) -> int:
+    """torch threads for one job: ``requested``, else ``OMP_NUM_THREADS`` if set, else the
+    cores this process may use divided among ``jobs`` jobs running at once (a joblib sweep
+    or CPU DDP), at least one."""
+    if requested is not None:
+        return int(requested)
+    if os.environ.get("OMP_NUM_THREADS", "").isdigit() and int(os.environ["OMP_NUM_THREADS"]):
+        return int(os.environ["OMP_NUM_THREADS"])
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return max(1, (cores or 1) // max(1, jobs))

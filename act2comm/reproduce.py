@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shlex
 import shutil
 import subprocess
@@ -23,7 +22,7 @@ from pathlib import Path
 
 import yaml
 
-from act2comm.app import write_atomic
+from act2comm.app import threads_for, write_atomic
 from act2comm.errors import Act2CommError, ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -110,7 +109,7 @@ def reproduce(name: str, row: dict, seed: int, zoo: Path, runs: Path) -> Path:
         "command": shlex.join(["python", *train]),
         "iterations": int(ckpt["state_dict"]["iteration"]),
         "wall_seconds_last_session": round(wall, 1),
-        "threads": int(os.environ.get("OMP_NUM_THREADS", os.cpu_count() or 1)),
+        "threads": threads_for(None),  # what train.py took, by the same rule
         "learning_curve": learning_curve(run / "tb"),
     }
     write_atomic(out / "train.json", json.dumps(record, indent=1) + "\n")

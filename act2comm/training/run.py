@@ -8,7 +8,6 @@ and ends bit-identical to the same run never stopped.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import lightning as L
@@ -20,6 +19,7 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.loggers import TensorBoardLogger
 from omegaconf import DictConfig, OmegaConf
 
+from act2comm.app import threads_for
 from act2comm.config import TRAIN_KEYS, check_keys
 from act2comm.errors import ConfigError
 from act2comm.training.callbacks import (
@@ -109,18 +109,6 @@ def available_memory() -> int | None:
     except OSError:
         pass
     return None
-
-
-def threads_for(requested: int | None, jobs: int = 1) -> int:
-    """torch threads for one job: ``requested``, else ``OMP_NUM_THREADS`` if set, else the
-    cores this process may use divided among ``jobs`` jobs running at once (a joblib sweep
-    or CPU DDP), at least one."""
-    if requested is not None:
-        return int(requested)
-    if os.environ.get("OMP_NUM_THREADS", "").isdigit() and int(os.environ["OMP_NUM_THREADS"]):
-        return int(os.environ["OMP_NUM_THREADS"])
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return max(1, (cores or 1) // max(1, jobs))
 
 
 def train(
