@@ -17,6 +17,7 @@ SMALL = [
     "data.val_batch_size=64",
     "model.s_in=2",
     "trainer.enable_progress_bar=false",
+    "trainer.threads=1",  # tests run two trainings at once on 2 cores
 ]
 
 
@@ -98,7 +99,7 @@ def kill_after_checkpoint(run_dir: Path, proc: subprocess.Popen, at_least: int) 
         [*SMALL, "val_every=4", "seed=3"],
         ["+experiment=ball_p02", "data.batch_size=32", "data.val_messages=64",
          "data.val_batch_size=64", "model.s_in=2", "val_every=4",
-         "trainer.enable_progress_bar=false"],
+         "trainer.enable_progress_bar=false", "trainer.threads=1"],
     ],
     ids=["wheel", "ball_p02"],
 )  # fmt: skip
