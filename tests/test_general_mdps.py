@@ -34,6 +34,7 @@ def test_optimum_agrees_with_value_iteration(npz_mdp):
     assert npz_mdp.average_reward(opt.policy) == pytest.approx(opt.value, abs=1e-8)
 
 
+@pytest.mark.slow
 def test_capacity_solvers_agree(npz_mdp):
     v_star = solve_optimum(npz_mdp).value
     free = capacity(npz_mdp, None, "cvxpy")
