@@ -164,6 +164,29 @@ def test_lookahead_moves_slow_weights_and_round_trips():
     opt2 = Lookahead(torch.optim.SGD([w2], lr=0.1), k=2, alpha=0.5)
     opt2.load_state_dict(state)
     assert opt2.inner_steps == 2 and opt2.slow[0].item() == pytest.approx(0.82)
+    fresh = Lookahead(torch.optim.SGD([torch.nn.Parameter(torch.zeros(1))], lr=0.1))
+    assert Lookahead(fresh.inner).state_dict()["slow"] is None  # not stepped yet
+    restored = Lookahead(torch.optim.SGD([torch.nn.Parameter(torch.zeros(1))], lr=0.1))
+    restored.load_state_dict(fresh.state_dict())
+    assert restored.slow is None
+
+
+def test_lookahead_pulls_back_to_weights_set_after_it_was_built():
+    """Lightning builds the optimizers before ``on_fit_start`` warm-starts the encoder
+    (``encoder_init=simplex``): the k-th step must not pull the weights back toward the
+    random initialisation."""
+    encoder = torch.nn.Linear(3, 2)
+    opt = Lookahead(torch.optim.SGD(encoder.parameters(), lr=0.0), k=5, alpha=0.5)
+    with torch.no_grad():  # the warm start
+        for p in encoder.parameters():
+            p.copy_(torch.arange(p.numel(), dtype=p.dtype).reshape(p.shape) + 7.0)
+    fitted = [p.detach().clone() for p in encoder.parameters()]
+    for _ in range(5):
+        opt.zero_grad()
+        encoder(torch.ones(1, 3)).sum().backward()
+        opt.step()  # lr 0: the fast weights stay, so the slow ones must equal them
+    for p, q in zip(encoder.parameters(), fitted, strict=True):
+        assert torch.equal(p.detach(), q)
 
 
 def test_ber_and_bler():

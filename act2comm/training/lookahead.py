@@ -2,6 +2,10 @@
 lookahead optimizer" (App. E). torch ships none, and the maintained packages that do pull in
 large dependencies, so this is the small, tested wrapper: every ``k`` inner steps the slow
 weights move ``alpha`` of the way to the fast ones, and the fast weights restart from them.
+
+The slow weights are taken at the first step, not when the optimizer is built: weights set
+in between (a warm start in ``on_fit_start``, after Lightning builds the optimizers) are the
+ones Lookahead pulls back to, not the random initialisation.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ class Lookahead(torch.optim.Optimizer):
         self.param_groups = inner.param_groups
         self.defaults = inner.defaults
         self.state = inner.state
-        self.slow = [p.detach().clone() for g in self.param_groups for p in g["params"]]
+        self.slow: list[torch.Tensor] | None = None  # taken at the first step
         self.inner_steps = 0
         self._optimizer_step_pre_hooks: dict = {}
         self._optimizer_step_post_hooks: dict = {}
@@ -27,6 +31,8 @@ class Lookahead(torch.optim.Optimizer):
 
     @torch.no_grad()
     def step(self, closure=None):
+        if self.slow is None:
+            self.slow = [p.detach().clone() for p in self._params()]
         loss = self.inner.step(closure)
         self.inner_steps += 1
         if self.inner_steps % self.k == 0:
@@ -41,14 +47,17 @@ class Lookahead(torch.optim.Optimizer):
     def state_dict(self) -> dict:
         return {
             "inner": self.inner.state_dict(),
-            "slow": [s.clone() for s in self.slow],
+            "slow": None if self.slow is None else [s.clone() for s in self.slow],
             "inner_steps": self.inner_steps,
         }
 
     def load_state_dict(self, state: dict) -> None:
         self.inner.load_state_dict(state["inner"])
-        for slow, saved in zip(self.slow, state["slow"], strict=True):
-            slow.copy_(saved)
+        saved = state["slow"]
+        self.slow = None if saved is None else [  # on the parameters' device
+            s.detach().to(p.device, p.dtype).clone()
+            for s, p in zip(saved, self._params(), strict=True)
+        ]
         self.inner_steps = int(state["inner_steps"])
         self.param_groups = self.inner.param_groups
         self.state = self.inner.state
