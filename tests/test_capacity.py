@@ -77,6 +77,13 @@ def test_capacity_is_the_closed_form(solver, level):
     assert point.min_reward == level and point.solver == solver
 
 
+def test_the_solver_named_is_the_one_that_runs_with_its_options():
+    start = capacity(bsc_mdp(), 0.8, "gradient", max_iter=0)  # Frank-Wolfe's first vertex
+    assert start.capacity_bits < f(0.8) - 0.1 and start.solver == "gradient"
+    with pytest.raises(TypeError):
+        capacity(bsc_mdp(), 0.8, "cvxpy", max_iter=0)  # not an option of the cvxpy solver
+
+
 def test_an_unknown_solver_is_refused():
     with pytest.raises(MDPError, match="unknown capacity solver 'newton' .use cvxpy or gradient"):
         capacity(bsc_mdp(), solver="newton")
@@ -90,6 +97,17 @@ def test_the_curve_runs_from_the_free_optimum_to_v_star():
     assert levels == pytest.approx(np.linspace(0.5, 1.0, 5), abs=1e-6)
     assert [point.capacity_bits for point in curve] == pytest.approx(f(np.array(levels)), abs=2e-6)
     assert curve[0].solver == "cvxpy" and curve[0].policy == pytest.approx(0.5, abs=1e-4)
+    two = capacity_curve(bsc_mdp(), 2, solver="gradient")  # the fewest points allowed
+    assert [point.solver for point in two] == ["gradient", "gradient"]
+    assert [point.min_reward for point in two] == pytest.approx([0.5, 1.0], abs=1e-6)
+
+
+def test_a_point_clips_and_normalises_the_solver_s_measure():
+    w = occupation(0.8, 0.8) * 2.0
+    w[0, 0] = -1e-9  # interior-point round-off
+    point = cap._point(bsc_mdp(), None, w, RewardSet(), "cvxpy")
+    assert point.occupation.min() == 0.0 and point.occupation.sum() == pytest.approx(1.0)
+    assert point.policy.min() >= 0.0
 
 
 def test_to_json_rounds_the_policy_and_keeps_the_numbers():
@@ -117,6 +135,11 @@ def test_reward_set_levels_faces_and_refusals():
         at = reward_set(mdp, v)
         assert at.level is None and at.face.tolist() == [[False, True], [False, True]]
     assert reward_set(mdp, 1.0 - 1e-6).level == pytest.approx(1.0 - 1e-6)
+    assert reward_set(mdp, 1.0 + 1.5e-9).face is not None  # within 1e-9 (1 + |V*|) of V*
+    assert reward_set(mdp, 1.0 - 1.5e-9).face is not None
+    assert reward_set(mdp, 1.0 - 2.5e-9).level == 1.0 - 2.5e-9
+    with pytest.raises(InfeasibleRewardError):
+        reward_set(mdp, 1.0 + 2.5e-9)
     with pytest.raises(InfeasibleRewardError, match=r"bsc: reward level V = 1.01 is infeasible, "
                        r"above the optimum V\* = 1$"):
         reward_set(mdp, 1.01)
@@ -143,6 +166,8 @@ def test_feasibility_is_checked_to_its_tolerance():
     assert not cap._feasible(mdp, w, face, A_eq, b_eq)  # plays x = 0
     assert cap._feasible(mdp, occupation(1.0, 1.0).reshape(-1), face, A_eq, b_eq)
     assert cap._feasible(mdp, w - np.array([0, 0, 0, 5e-8]), RewardSet(), A_eq, b_eq)
+    always_one = occupation(1.0, 1.0).reshape(-1)  # w(s, 0) = 0: negative round-off there
+    assert cap._feasible(mdp, always_one - np.array([1e-3, 0, 0, 0]), face, A_eq, b_eq)
     assert not cap._feasible(mdp, w - np.array([0, 0, 0, 2e-7]), RewardSet(), A_eq, b_eq)
 
 
@@ -176,6 +201,9 @@ def test_lemma_2_gradient_by_formula_with_its_floor():
     w = np.array([[0.1 * 0.5, 0.9 * 0.5], [0.0, -1e-9]])
     assert mi_gradient(w, mdp.T)[1] == pytest.approx([neg_entropy + np.log(2)] * 2, abs=1e-12)
     assert mi_gradient(w, mdp.T)[0] == pytest.approx([g0, g1], abs=1e-12)
+    # negative round-off is clipped before the conditional pi(x|s) is formed
+    w = np.array([[0.5, -0.1], [0.2, 0.3]])
+    assert mi_gradient(w, mdp.T) == pytest.approx(mi_gradient(np.clip(w, 0, None), mdp.T))
     # a never-reached next state: slope -log(floor)
     T = np.zeros((2, 2, 2))
     T[:, 0, 0] = T[:, 1, 1] = 1.0
@@ -215,6 +243,9 @@ def test_frank_wolfe_stops_at_its_gap_and_its_iteration_limit():
         assert mutual_information(start, mdp.T) < exact - 0.1
         one = cap._solve_frank_wolfe(mdp, rewards, max_iter=1)
         assert mutual_information(one, mdp.T) == pytest.approx(exact, abs=1e-12)
+    # with a negative tolerance the gap test never stops it: the zero step at the optimum does
+    stalled = cap._solve_frank_wolfe(mdp, RewardSet(), tol=-1.0)
+    assert mutual_information(stalled, mdp.T) == pytest.approx(f(0.5), abs=1e-12)
     rng = np.random.default_rng(3)
     mdp = TabularMDP(rng.dirichlet(np.full(3, 0.5), size=(3, 3)), rng.random((3, 3)))
     exact = capacity(mdp).capacity_bits * LN2
