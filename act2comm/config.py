@@ -39,6 +39,7 @@ TRAIN_KEYS = {
     "model.bound_gamma": (_FLOAT, 0.0, None),
     "model.search_flips": (_INT, 1, None),
     "model.search_weight": (_FLOAT, 0.0, None),
+    "model.search_messages?": (_INT, 1, None),
     "model.decoder_steps": (_INT, 1, None),
     "model.encoder_iterations?": (_INT, 0, None),
     "model.init_steps": (_INT, 1, None),

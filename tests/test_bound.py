@@ -13,6 +13,7 @@ from act2comm.coder.bound import (
     flip_gains,
     greedy_flips,
     hard_bound,
+    reward_gains,
     round_codebooks,
 )
 from act2comm.coder.encoder import Encoder
@@ -85,6 +86,64 @@ def test_greedy_flips_lower_the_bound_by_the_drop_they_report():
     torch.testing.assert_close(J0 - J1, drop)
     assert (drop > 0).all()
     assert ((better != U).flatten(1).sum(1) <= 4).all()
+
+
+def _expected_round_reward(U, T, r, s0):
+    """Brute force: the mean over values of E[sum_t r(s_t, u_v(s_t, t))] / n, by enumerating
+    every state path of one codebook set U (V, S, n) from s0."""
+    V, S, n = U.shape
+    total = 0.0
+    for v in range(V):
+        for path in itertools.product(range(S), repeat=n):
+            prob, gain, s = 1.0, 0.0, s0
+            for t in range(n):
+                x = int(U[v, s, t])
+                gain += float(r[s, x])
+                if t + 1 < n:
+                    prob *= float(T[s, x, path[t + 1]])
+                    s = path[t + 1]
+            total += prob * gain if path[0] == 0 else 0.0
+    return total / (V * n)
+
+
+@pytest.mark.parametrize("env", ["lucky_wheel", "random_3x3"])
+def test_reward_gains_are_the_exact_changes_of_the_round_reward(env):
+    """The round's mean reward and every single-entry change of it, against enumeration of
+    the state paths (path[0] is a dummy: the start state is s0)."""
+    torch.manual_seed(5)
+    if env == "lucky_wheel":
+        mdp = make_env(env)
+        T, r = _T(mdp), torch.tensor(mdp.r, dtype=torch.float64)
+    else:  # dense transitions and rewards that depend on the action
+        T = torch.distributions.Dirichlet(torch.ones(3)).sample((3, 3)).double()
+        T = T / T.sum(-1, keepdim=True)
+        r = torch.rand(3, 3, dtype=torch.float64)
+    S, X = r.shape
+    U, s0 = torch.randint(0, X, (2, 2, S, 3)), torch.randint(0, S, (2,))
+    mean, gains = reward_gains(U, T, r, s0)
+    for i in range(2):
+        exact = _expected_round_reward(U[i], T, r, int(s0[i]))
+        assert float(mean[i]) == pytest.approx(exact, abs=1e-12)
+    for n, v, s, t, x in itertools.product(range(2), range(2), range(S), range(3), range(X)):
+        changed = U[n].clone()
+        changed[v, s, t] = x
+        delta = _expected_round_reward(changed, T, r, int(s0[n])) - float(mean[n])
+        assert float(gains[n, v, s, t, x]) == pytest.approx(delta, abs=1e-12)
+
+
+def test_reward_weighted_flips_raise_the_reward_and_report_their_score():
+    torch.manual_seed(6)
+    mdp = make_env("lucky_wheel")
+    T, h = _T(mdp), bit_fractions(3).double()
+    r = torch.tensor(mdp.r, dtype=torch.float64)
+    U, s0 = torch.randint(0, 2, (5, 8, 3, 6)), torch.randint(0, 3, (5,))
+    plain, _ = greedy_flips(U, T, s0, h, flips=4)
+    better, drop = greedy_flips(U, T, s0, h, flips=4, r=r, reward_weight=50.0)
+    before, after = reward_gains(U, T, r, s0)[0], reward_gains(better, T, r, s0)[0]
+    score = lambda V: hard_bound(V, T, s0, h) - 50.0 * reward_gains(V, T, r, s0)[0]  # noqa: E731
+    torch.testing.assert_close(score(U) - score(better), drop)
+    assert (after > before).all() and (drop > 0).all()
+    assert (reward_gains(plain, T, r, s0)[0] < after).all()
 
 
 def _wheel_round(feedback: bool):

@@ -114,7 +114,12 @@ def test_to_json_rounds_the_policy_and_keeps_the_numbers():
     point = capacity(bsc_mdp(), 0.8)
     data = point.to_json()
     assert set(data) == {
-        "min_reward", "capacity_bits", "reward", "upper_bound_bits", "solver", "policy"
+        "min_reward",
+        "capacity_bits",
+        "reward",
+        "upper_bound_bits",
+        "solver",
+        "policy",
     }
     assert data["min_reward"] == 0.8 and data["solver"] == "cvxpy"
     assert data["capacity_bits"] == point.capacity_bits and data["reward"] == point.reward
@@ -140,8 +145,11 @@ def test_reward_set_levels_faces_and_refusals():
     assert reward_set(mdp, 1.0 - 2.5e-9).level == 1.0 - 2.5e-9
     with pytest.raises(InfeasibleRewardError):
         reward_set(mdp, 1.0 + 2.5e-9)
-    with pytest.raises(InfeasibleRewardError, match=r"bsc: reward level V = 1.01 is infeasible, "
-                       r"above the optimum V\* = 1$"):
+    with pytest.raises(
+        InfeasibleRewardError,
+        match=r"bsc: reward level V = 1.01 is infeasible, "
+        r"above the optimum V\* = 1$",
+    ):
         reward_set(mdp, 1.01)
     with pytest.raises(InfeasibleRewardError):
         reward_set(mdp, 1.0 + 1e-6)
@@ -249,11 +257,16 @@ def test_frank_wolfe_stops_at_its_gap_and_its_iteration_limit():
     rng = np.random.default_rng(3)
     mdp = TabularMDP(rng.dirichlet(np.full(3, 0.5), size=(3, 3)), rng.random((3, 3)))
     exact = capacity(mdp).capacity_bits * LN2
-    gap = {tol: exact - mutual_information(cap._solve_frank_wolfe(mdp, RewardSet(), tol=tol),
-                                            mdp.T) * LN2 for tol in (1e-1, 1e-3, 1e-9)}
+    gap = {
+        tol: exact
+        - mutual_information(cap._solve_frank_wolfe(mdp, RewardSet(), tol=tol), mdp.T) * LN2
+        for tol in (1e-1, 1e-3, 1e-9)
+    }
     assert 1e-3 < gap[1e-1] <= 1e-1 and 1e-6 < gap[1e-3] <= 1e-3 and abs(gap[1e-9]) < 1e-7
-    steps = [mutual_information(cap._solve_frank_wolfe(mdp, RewardSet(), max_iter=n), mdp.T)
-             for n in (0, 1, 2, 5)]
+    steps = [
+        mutual_information(cap._solve_frank_wolfe(mdp, RewardSet(), max_iter=n), mdp.T)
+        for n in (0, 1, 2, 5)
+    ]
     assert steps == sorted(steps) and exact / LN2 - steps[-1] > 1e-3  # ascent, not yet there
 
 
@@ -287,6 +300,9 @@ def test_cvxpy_falls_back_to_scs_and_refuses_an_inaccurate_answer(monkeypatch):
     assert point.capacity_bits == pytest.approx(f(0.8), abs=1e-4)
 
     monkeypatch.setattr(cap, "_feasible", lambda *a, **k: False)
-    with pytest.raises(MDPError, match=r"bsc: the capacity program could not be solved "
-                       r"accurately \(optimal\); try --solver gradient"):
+    with pytest.raises(
+        MDPError,
+        match=r"bsc: the capacity program could not be solved "
+        r"accurately \(optimal\); try --solver gradient",
+    ):
         capacity(bsc_mdp(), 0.8)

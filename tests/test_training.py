@@ -367,3 +367,40 @@ def test_encoder_init_bad_config_is_one_error_line(tmp_path, override):
     out, err = proc.communicate(timeout=300)
     assert proc.returncode == 2, err
     assert err.strip().splitlines()[-1].startswith("error: model.")
+
+
+def test_best_ckpt_is_the_lowest_validation_ber_among_those_that_meet_the_reward(tmp_path):
+    """val/select: the validation BER where the reward meets code.min_reward within 0.02,
+    1 + BER where it does not; best.ckpt holds the lowest, and the evaluator says so."""
+    from act2comm.evaluation.evaluate import run_checkpoint
+    from act2comm.training.module import selection
+
+    assert selection(3, 0.1, 1.49, 1.5)["score"] == 0.1  # within 0.02 of V
+    assert selection(3, 0.1, 1.47, 1.5) == {
+        "iteration": 3, "ber": 0.1, "reward": 1.47, "reward_level": 1.5,
+        "meets_reward": False, "score": 1.1,
+    }  # fmt: skip
+    assert selection(3, 0.1, -5.0, None)["score"] == 0.1  # no level: the BER
+    finish(train(
+        *SMALL, "code.target=capacity", "code.min_reward=1.5", "model.lam=1",
+        "iterations=8", "val_every=2", f"hydra.run.dir={tmp_path}",
+    ))  # fmt: skip
+    scores = [value for _, value in tensorboard_scalars(tmp_path)["val/select"]]
+    rewards = [value for _, value in tensorboard_scalars(tmp_path)["val/reward"]]
+    bers = [value for _, value in tensorboard_scalars(tmp_path)["val/ber"]]
+    assert len(scores) == 4
+    for score, reward, ber in zip(scores, rewards, bers, strict=True):
+        assert score == pytest.approx(ber if reward >= 1.48 else 1 + ber, abs=1e-6)
+    best = torch.load(tmp_path / "checkpoints" / "best.ckpt", weights_only=True)["validation"]
+    assert best["score"] == pytest.approx(min(scores), abs=1e-6)
+    assert best["iteration"] == 2 * (1 + scores.index(min(scores)))
+    report = run_checkpoint(
+        str(tmp_path / "checkpoints" / "best.ckpt"), 64, 64, 5, "continuous", "neural"
+    )
+    assert report["checkpoint"]["validation"] == best
+    assert report["checkpoint"]["chosen_by"].startswith("best.ckpt: the lowest validation BER")
+    last = run_checkpoint(
+        str(tmp_path / "checkpoints" / "last.ckpt"), 64, 64, 5, "continuous", "neural"
+    )
+    assert last["checkpoint"]["validation"]["iteration"] == 8
+    assert last["checkpoint"]["chosen_by"].startswith("the weights the checkpoint holds")

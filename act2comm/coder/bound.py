@@ -128,14 +128,51 @@ def flip_gains(U: torch.Tensor, T: torch.Tensor, s0: torch.Tensor, h: torch.Tens
     return dJ.permute(0, 1, 3, 2, 4)  # (N, V, S, n, X)
 
 
-def greedy_flips(U: torch.Tensor, T: torch.Tensor, s0: torch.Tensor, h: torch.Tensor, flips: int):
+def reward_gains(U: torch.Tensor, T: torch.Tensor, r: torch.Tensor, s0: torch.Tensor):
+    """The round's mean reward per step and its exact change when one entry u_v(s, t) of U
+    (N, V, S, n) becomes action x: ((N,), (N, V, S, n, X)), the mean over the V values.
+
+    With p_t the state distribution at step t under value v's rules (p_0 = e_{s0}) and G_t
+    the reward to go, G_t(s) = r(s, u_v(s, t)) + sum_s' P_v(s' | s, t) G_{t+1}(s'), G_n = 0,
+    value v earns G_0(s0) / n per step; setting u_v(s, t) = x changes that by
+    p_t(s) [r(s, x) - r(s, u) + sum_s' (T(s, x, s') - P_v(s' | s, t)) G_{t+1}(s')] / n."""
+    N, V, S, n = U.shape
+    P = transition_kernels(F.one_hot(U, T.shape[1]).to(T.dtype), T)  # (N, V, n, S, S)
+    played = r[torch.arange(S)[:, None], U]  # (N, V, S, n): r(s, u_v(s, t))
+    p = [F.one_hot(s0, S).to(T.dtype)[:, None].expand(N, V, S)]
+    for t in range(n - 1):
+        p.append(torch.einsum("nvs,nvsy->nvy", p[-1], P[:, :, t]))
+    G = [torch.zeros(N, V, S, dtype=T.dtype)]  # G_n
+    for t in range(n - 1, -1, -1):
+        G.insert(0, played[..., t] + torch.einsum("nvsy,nvy->nvs", P[:, :, t], G[0]))
+    p_t, G_next = torch.stack(p, dim=3), torch.stack(G[1:], dim=3)  # (N, V, S, n)
+    ahead = torch.einsum("sxy,nvyt->nvstx", T, G_next)  # sum_s' T(s, x, s') G_{t+1}(s')
+    here = torch.einsum("nvtsy,nvyt->nvst", P, G_next)[..., None]
+    change = r[None, None, :, None, :] - played[..., None] + ahead - here
+    mean = G[0][torch.arange(N), :, s0].mean(1) / n
+    return mean, p_t[..., None] * change / (n * V)
+
+
+def greedy_flips(
+    U: torch.Tensor,
+    T: torch.Tensor,
+    s0: torch.Tensor,
+    h: torch.Tensor,
+    flips: int,
+    r: torch.Tensor | None = None,
+    reward_weight: float = 0.0,
+):
     """Up to ``flips`` greedy steps on each codebook of U (N, V, S, n): the single entry change
-    that lowers J most, while one does. Returns the new codebooks and each one's drop of J (N,)."""
+    that lowers J - reward_weight * (the round's mean reward per step) most, while one does
+    (ours: with reward_weight = lambda > 0 the search trades bits against the reward the code
+    earns where it is played). Returns the new codebooks and each one's drop of that score (N,)."""
     U, drop = U.clone(), torch.zeros(U.shape[0], dtype=T.dtype)
     rows = torch.arange(U.shape[0])
     for _ in range(flips):
-        gains = flip_gains(U, T, s0, h).flatten(1)
-        best, where = gains.min(dim=1)
+        gains = flip_gains(U, T, s0, h)
+        if reward_weight > 0:
+            gains = gains - reward_weight * reward_gains(U, T, r, s0)[1]
+        best, where = gains.flatten(1).min(dim=1)
         better = best < -1e-12
         if not better.any():
             break
@@ -157,6 +194,9 @@ def encoder_objective(
     gamma: float,
     flips: int,
     flip_weight: float = 1.0,
+    r: torch.Tensor | None = None,
+    reward_weight: float = 0.0,
+    messages: int | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """(loss, J of the hard code), both means over messages and rounds.
 
@@ -164,8 +204,13 @@ def encoder_objective(
     pair kernels). ``search`` adds, for the entries the greedy flips change, the cross-entropy
     of sigmoid(z) to the centre (x + 1/2) / |X| of the new action's quantizer bin, weighted by
     ``flip_weight`` times the drop of J the flips promise: the gradient pushes exactly them
-    across their thresholds."""
+    across their thresholds; ``reward_weight`` > 0 (lambda) lets the flips trade J against
+    the round's reward (:func:`greedy_flips`). ``messages``: only the first this many of the
+    batch are scored (the cost is linear in them)."""
     spec, X = encoder.spec, T.shape[1]
+    if messages is not None:
+        message, states = message[:messages], states[:messages]
+        feedback = None if feedback is None else feedback[:messages]
     h = bit_fractions(spec.mu).to(T.dtype)
     loss, J = 0.0, 0.0
     for tau in range(spec.rounds):
@@ -178,7 +223,7 @@ def encoder_objective(
         round_J = union_bound(forward_messages(K, s0)[-1].sum(-1), h).mean()
         loss, J = loss + round_J, J + round_J.detach()
         if mode == "search":
-            better, drop = greedy_flips(U, T, s0, h, flips)
+            better, drop = greedy_flips(U, T, s0, h, flips, r, reward_weight)
             target = (better.to(z.dtype) + 0.5) / X
             ce = F.binary_cross_entropy_with_logits(z, target, reduction="none")
             flip = (ce * (better != U)).flatten(1).sum(1)  # over the changed entries

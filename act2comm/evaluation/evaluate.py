@@ -44,7 +44,7 @@ from act2comm.evaluation.map_decoder import (
 from act2comm.evaluation.stats import ber_interval, clopper_pearson, mean_interval
 from act2comm.theory import capacity, solve_optimum
 from act2comm.training.checkpoint import read_checkpoint
-from act2comm.training.module import Act2CommModule
+from act2comm.training.module import REWARD_SLACK, Act2CommModule
 
 DECODERS = ("neural", "ml", "ml_bitwise")
 MODES = ("continuous", "reset")
@@ -384,7 +384,7 @@ def run_checkpoint(
 ) -> dict:
     """Evaluate a trained Act2Comm checkpoint; ``requested`` env/code settings must match;
     ``sampling``: burn-in, target errors and progress (:func:`evaluate`)."""
-    module, _ = load_checkpoint(ckpt_path)
+    module, ckpt = load_checkpoint(ckpt_path)
     check_requested(module.hparams.config, requested or {})
     scheme = NeuralScheme(module, seed)
     rules = decoders_for(decoder, scheme.decoders)
@@ -395,7 +395,26 @@ def run_checkpoint(
     return {
         **report,
         **_point(module.hparams.config, "act2comm", module.mdp.name, seed, digest),
+        "checkpoint": checkpoint_choice(ckpt_path, ckpt),
     }
+
+
+def checkpoint_choice(path: str | Path, ckpt: dict) -> dict:
+    """Which checkpoint was evaluated and why: the validation it was saved at (iteration,
+    BER, reward, whether the reward met the level) and the rule that chose it."""
+    callbacks = ckpt.get("callbacks", {})
+    monitors = [s.get("monitor") for name, s in callbacks.items() if "ModelCheckpoint" in name]
+    best = Path(path).name.startswith("best")
+    if best and "val/select" in monitors:
+        why = (
+            "best.ckpt: the lowest validation BER among validations whose reward met "
+            f"code.min_reward within {REWARD_SLACK} (all of them without a level)"
+        )
+    elif best:
+        why = f"best.ckpt: the lowest {monitors[0] if monitors else 'monitored value'}"
+    else:
+        why = "the weights the checkpoint holds (not chosen by validation)"
+    return {"path": str(path), "validation": ckpt.get("validation") or None, "chosen_by": why}
 
 
 def run_baseline(

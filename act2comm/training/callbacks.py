@@ -9,6 +9,7 @@ from pathlib import Path
 
 import lightning as L
 from lightning.pytorch.callbacks import TQDMProgressBar
+from lightning.pytorch.utilities import rank_zero_info
 
 
 class IterationProgressBar(TQDMProgressBar):
@@ -29,6 +30,46 @@ class IterationProgressBar(TQDMProgressBar):
 
     def on_train_batch_end(self, trainer: L.Trainer, module, outputs, batch, batch_idx) -> None:
         super().on_train_batch_end(trainer, module, outputs, batch, int(module.iteration) - 1)
+
+
+class WallTimeEstimate(L.Callback):
+    """Prints the run's expected wall time at its start, from the rate of its first
+    ``probe`` iterations (of this process: a resumed run counts from where it resumed), and
+    again after its first validation, with the validations still due at that one's cost."""
+
+    def __init__(self, probe: int = 3):
+        self.probe, self._seen, self._clock = probe, 0, 0.0
+        self._per_iteration: float | None = None
+        self._validation_started: float | None = None
+
+    def on_train_start(self, trainer: L.Trainer, module) -> None:
+        self._seen, self._clock, self._per_iteration = 0, time.monotonic(), None
+
+    def on_train_batch_end(self, trainer: L.Trainer, module, outputs, batch, batch_idx) -> None:
+        self._seen += 1
+        if self._seen == self.probe:
+            self._per_iteration = (time.monotonic() - self._clock) / self.probe
+            self._report(module, 0.0, "validations not counted yet")
+
+    def on_validation_start(self, trainer: L.Trainer, module) -> None:
+        self._validation_started = time.monotonic()
+
+    def on_validation_end(self, trainer: L.Trainer, module) -> None:
+        if self._per_iteration is None or self._validation_started is None:
+            return
+        seconds, self._validation_started = time.monotonic() - self._validation_started, None
+        config = module.hparams.config
+        due = (int(config["iterations"]) - int(module.iteration)) // int(config["val_every"])
+        self._report(module, (due + 1) * seconds, f"{due + 1} validations of {seconds:.1f} s")
+        self._per_iteration = None  # once
+
+    def _report(self, module, extra: float, what: str) -> None:
+        left = int(module.hparams.config["iterations"]) - int(module.iteration)
+        minutes = (self._per_iteration * left + extra) / 60
+        rank_zero_info(
+            f"expected wall time: {minutes:.1f} min more ({left} iterations at "
+            f"{self._per_iteration:.2f} s, the rate of the first {self.probe}; {what})"
+        )
 
 
 class RunStopped(Exception):

@@ -54,10 +54,14 @@ class Lookahead(torch.optim.Optimizer):
     def load_state_dict(self, state: dict) -> None:
         self.inner.load_state_dict(state["inner"])
         saved = state["slow"]
-        self.slow = None if saved is None else [  # on the parameters' device
-            s.detach().to(p.device, p.dtype).clone()
-            for s, p in zip(saved, self._params(), strict=True)
-        ]
+        self.slow = (
+            None
+            if saved is None
+            else [  # on the parameters' device
+                s.detach().to(p.device, p.dtype).clone()
+                for s, p in zip(saved, self._params(), strict=True)
+            ]
+        )
         self.inner_steps = int(state["inner_steps"])
         self.param_groups = self.inner.param_groups
         self.state = self.inner.state

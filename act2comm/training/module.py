@@ -63,10 +63,12 @@ LATER_KEYS = {  # added later: what the checkpoints from before them ran
     "search_flips": 1,
     "decoder_steps": 2,
     "search_weight": 1.0,
+    "search_messages": None,
     "encoder_iterations": None,
     "encoder_init": None,
     "init_steps": 300,
 }
+REWARD_SLACK = 0.02  # a validation meets reward level V if its reward is >= V - this
 CONTROL_ON = ("codeword", "played")
 LAM_UPDATES = ("none", "dual")
 ENCODER_LOSSES = ("critic", "bound", "search")
@@ -165,8 +167,10 @@ class Act2CommModule(L.LightningModule):
         pi = target_policy(self.mdp, code["target"], code.get("min_reward"))
         self.register_buffer("target", torch.tensor(pi, dtype=torch.float32))
         self.register_buffer("T", torch.tensor(self.mdp.T, dtype=torch.float32), persistent=False)
+        self.register_buffer("r", torch.tensor(self.mdp.r, dtype=torch.float32), persistent=False)
         self.register_buffer("iteration", torch.tensor(0, dtype=torch.long))
         self.validated_at = -1  # the iteration of the last validation
+        self.validation: dict = {}  # its numbers, saved with every checkpoint
         self.lam_now = float(model["lam"])  # lambda before the warm-up ramp; moves if dual
         self.reward_goal = self.mdp.average_reward(pi)  # V(pi): what lam_update=dual aims at
         S, X = self.mdp.n_states, self.mdp.n_actions
@@ -284,7 +288,8 @@ class Act2CommModule(L.LightningModule):
             L_com, logged["train/J"] = encoder_objective(
                 self.encoder, self.T, message, main.feedback, main.states, mode,
                 self.cfg["bound_gamma"], int(self.cfg["search_flips"]),
-                float(self.cfg["search_weight"]),
+                float(self.cfg["search_weight"]), self.r, self._lam(),
+                self.cfg["search_messages"],
             )  # fmt: skip
         L_cont = self._control_loss(Z, main.states)
         self._step(opt_encoder, L_com + self._lam() * L_cont, "encoder")  # L_all
@@ -332,9 +337,11 @@ class Act2CommModule(L.LightningModule):
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         checkpoint["lam_now"] = self.lam_now  # a resumed dual run goes on from its lambda
+        checkpoint["validation"] = dict(self.validation)  # what best.ckpt was chosen by
 
     def on_load_checkpoint(self, checkpoint: dict) -> None:
         self.lam_now = float(checkpoint.get("lam_now", self.cfg["lam"]))
+        self.validation = dict(checkpoint.get("validation", {}))
 
     def _critic_steps(self, opt, Z: torch.Tensor, s0: torch.Tensor, gen: torch.Generator):
         """s_in inner steps on neighbours of Z; their targets come from one batched rollout
@@ -421,11 +428,33 @@ class Act2CommModule(L.LightningModule):
 
     def on_validation_epoch_end(self) -> None:
         self.validated_at = int(self.iteration)
+        reward = self.trainer.strategy.reduce(torch.stack(self._val_reward).mean(), "mean")
+        self.validation = selection(
+            int(self.iteration), float(self.val_ber.compute()), float(reward),
+            self.hparams.config["code"].get("min_reward"),
+        )  # fmt: skip
         self.log_dict(
             {
-                "val/reward": torch.stack(self._val_reward).mean(),
+                "val/reward": reward,
                 "val/control_mse": torch.stack(self._val_mse).mean(),
+                "val/select": self.validation["score"],
                 "step": self.iteration.float(),
             },
             sync_dist=True,  # DDP: the mean over ranks (BER and BLER sync as torchmetrics)
         )
+
+
+def selection(iteration: int, ber: float, reward: float, level: float | None) -> dict:
+    """What ``best.ckpt`` minimises (``val/select``, ours): the validation BER where the
+    validation reward meets the level V (``code.min_reward``) within REWARD_SLACK, and 1 + BER
+    where it does not, so any checkpoint that meets V ranks above every one that does not.
+    Without a level (lambda = 0 rows) it is the BER."""
+    meets = level is None or reward >= level - REWARD_SLACK
+    return {
+        "iteration": iteration,
+        "ber": ber,
+        "reward": reward,
+        "reward_level": level,
+        "meets_reward": bool(meets),
+        "score": ber if meets else 1.0 + ber,
+    }

@@ -28,6 +28,7 @@ from act2comm.training.callbacks import (
     PolicyFigure,
     RunCheckpoint,
     RunStopped,
+    WallTimeEstimate,
 )
 from act2comm.training.checkpoint import read_checkpoint, resumed_config, stored_config
 from act2comm.training.data import MessageDataModule
@@ -211,6 +212,7 @@ def make_trainer(config: dict, out: Path, done: int) -> L.Trainer:
                 RunCheckpoint(checkpoints / "last.ckpt", config.get("checkpoint_minutes")),
                 PolicyFigure(),
                 MessageFigure(),
+                WallTimeEstimate(),
             ]
             + ([IterationProgressBar()] if progress_bar else []),
         )

@@ -1,4 +1,4 @@
 checkpoint:
-  monitor: val/ber
+  monitor: val/select  # validation BER among validations that meet code.min_reward (within 0.02)
   mode: min
   save_last: true

@@ -23,6 +23,8 @@ encoder_loss: critic  # critic (the paper) | bound: the gradient of the rounds' 
 bound_gamma: 5.0      # bound: temperature of the soft actions
 search_flips: 1       # search: greedy flips per codebook and iteration
 search_weight: 1.0    # search: weight of the flip term (times the drop of the bound it promises)
+search_messages: null # bound, search: score the code on this many of the batch's messages (null: all;
+                      # the cost grows with messages x 4^mu x steps x |S|^2)
 decoder_steps: 2      # decoder steps per iteration (the paper: 2)
 encoder_iterations: null  # set: critic and encoder train only this many iterations, then the
                       # decoder alone (our addition)
