@@ -43,6 +43,7 @@ TRAIN_KEYS = {
     "model.decoder_steps": (_INT, 1, None),
     "model.encoder_iterations?": (_INT, 0, None),
     "model.init_steps": (_INT, 1, None),
+    "model.init_draws": (_INT, 1, None),
     "model.s_in": (_INT, 1, None),
     "model.sigma_w2": (_FLOAT, 0.0, None),
     "model.lr_encoder": (_FLOAT, 0.0, None),

@@ -330,7 +330,7 @@ def test_encoder_init_simplex_plays_the_code_and_the_decoder_learns_it(tmp_path)
     """encoder_init=simplex with encoder_iterations=0: every played action is the simplex
     code's, and the decoder alone learns to decode it."""
     from act2comm.coder.system import message_blocks, transmit
-    from act2comm.coder.warm_start import simplex_codewords
+    from act2comm.coder.warm_start import codewords, simplex_code
     from act2comm.training.module import Act2CommModule
 
     proc = train(
@@ -350,7 +350,9 @@ def test_encoder_init_simplex_plays_the_code_and_the_decoder_learns_it(tmp_path)
     bits = torch.randint(0, 2, (512, 6), generator=gen)
     s0 = torch.randint(0, module.mdp.n_states, (512,), generator=gen)
     sent = transmit(module.encoder, module.channel, message_blocks(bits, module.spec), s0, gen)
-    assert torch.equal(sent.actions, simplex_codewords(bits, module.spec))
+    assert torch.equal(
+        sent.actions, codewords(bits, simplex_code(module.spec, 3), module.spec)[:, 0]
+    )
 
 
 @pytest.mark.parametrize(

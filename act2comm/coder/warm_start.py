@@ -1,14 +1,19 @@
-"""Start the encoder at a linear block code (``model.encoder_init=simplex``; ours, not in
-the paper).
+"""Start the encoder at a designed round code (``model.encoder_init``; ours, not in the paper).
 
-The critic and the union-bound search both move a hard-quantized code by local steps, and on
-the wheel they settle in local optima of its sign pattern (README, "Why the critic's wheel
-code stalls"). This instead fits the encoder, before training, to play in every round and
-every state row the codeword of the binary linear (mu / R, mu) code of
-:func:`act2comm.theory.erasure_codes.simplex_generator` (the nonzero mu-bit columns, cycled),
-which is the exhaustive optimum on the wheel's BEC(0.2) rounds at mu / R = 6 and 9. The fit
-is a cross-entropy on the encoder's own rollouts (so it sees the feedback it will see), with
-its own Adam and generator; training then goes on from the fitted encoder.
+The critic and the union-bound search both move a hard-quantized code by local steps, and from
+a random start they settle in local optima of its sign pattern (README, "Why the critic's
+wheel code stalls"). Instead the encoder is first fitted, before training, to play a round
+code C[tau, v, s, t] -- the action of value v of block tau in state s at step t of round tau:
+
+* ``simplex``: in every round and state row the codeword of the binary linear (mu / R, mu)
+  code of :func:`act2comm.theory.erasure_codes.simplex_generator` (the nonzero mu-bit columns,
+  cycled), the exhaustive optimum on the wheel's BEC(0.2) rounds at mu / R = 6 and 9;
+* ``random_code``: entries drawn independently from the target policy pi(.|s) (pi*_V for
+  ``code.target=capacity``), so the code earns V in expectation; of ``draws`` codes the one
+  with the lowest union-Bhattacharyya bound (coder/bound.py) averaged over start states.
+
+The fit is a cross-entropy on the encoder's own rollouts (so it sees the feedback it will
+see), with its own Adam and generator; training then goes on from the fitted encoder.
 """
 
 from __future__ import annotations
@@ -17,45 +22,80 @@ import torch
 import torch.nn.functional as F
 
 from act2comm.channel import EASChannel
+from act2comm.coder.bound import bit_fractions, hard_bound
 from act2comm.coder.encoder import Encoder, belief_map
 from act2comm.coder.quantizer import quantize
 from act2comm.coder.spec import CodeSpec
-from act2comm.coder.system import message_blocks, transmit
+from act2comm.coder.system import all_values, block_labels, message_blocks, transmit
 from act2comm.theory.erasure_codes import simplex_generator
 
 
-def simplex_codewords(bits: torch.Tensor, spec: CodeSpec) -> torch.Tensor:
-    """The code's binary actions for messages (N, k): block tau's codeword in round tau's
-    steps, (N, n)."""
+def simplex_code(spec: CodeSpec, n_states: int) -> torch.Tensor:
+    """The simplex round code in every round and state: (l, 2^mu, S, mu / R)."""
     G = torch.as_tensor(simplex_generator(spec.mu, spec.steps_per_round), dtype=torch.long)
-    return (bits.reshape(-1, spec.rounds, spec.mu).long() @ G % 2).reshape(bits.shape[0], -1)
+    words = all_values(spec.mu) @ G % 2  # (2^mu, n_round)
+    return words[None, :, None].expand(spec.rounds, -1, n_states, -1).clone()
 
 
-def fit_to_simplex_code(
-    encoder: Encoder, channel: EASChannel, steps: int, batch: int, lr: float, seed: int
+def random_round_code(
+    spec: CodeSpec, policy: torch.Tensor, T: torch.Tensor, draws: int, seed: int
+) -> torch.Tensor:
+    """Of ``draws`` codes with entries C[tau, v, s, t] ~ policy(.|s), the one whose rounds
+    have the lowest union bound J, averaged over every start state: (l, 2^mu, S, mu / R)."""
+    gen = torch.Generator().manual_seed(seed)
+    (S, X), V, n = policy.shape, spec.n_symbols, spec.steps_per_round
+    h, starts = bit_fractions(spec.mu).to(T.dtype), torch.arange(S)
+    rows = policy.to(torch.float64)[None, :, None].expand(V, S, n, X).reshape(-1, X)
+    best, best_J = None, float("inf")
+    for _ in range(draws):
+        picks = torch.multinomial(rows, spec.rounds, replacement=True, generator=gen)
+        code = picks.T.reshape(spec.rounds, V, S, n)
+        J = sum(float(hard_bound(c.expand(S, -1, -1, -1), T, starts, h).mean()) for c in code)
+        if J < best_J:
+            best, best_J = code, J
+    return best
+
+
+def codewords(bits: torch.Tensor, code: torch.Tensor, spec: CodeSpec) -> torch.Tensor:
+    """The rules the round code sends for messages (N, k): (N, S, n), round tau's steps
+    holding C[tau, value of block tau]."""
+    labels = block_labels(bits, spec)  # (N, l)
+    rows = code[torch.arange(spec.rounds), labels]  # (N, l, S, n_round)
+    return rows.permute(0, 2, 1, 3).reshape(bits.shape[0], code.shape[2], -1)
+
+
+def fit_to_code(
+    encoder: Encoder,
+    channel: EASChannel,
+    code: torch.Tensor,
+    steps: int,
+    batch: int,
+    lr: float,
+    seed: int,
 ) -> float:
-    """Fit ``encoder`` to the simplex code in every state row; returns the fraction of a
-    fresh batch's codeword entries (all states) that quantize to the code's action."""
+    """Fit ``encoder`` to the round code (l, 2^mu, S, n_round) in every state row; returns the
+    fraction of a fresh batch's codeword entries (all states) that quantize to the code's
+    action. Action x is taught as sigmoid(z) -> x / (|X| - 1), inside the quantizer's bin of
+    x (0 and 1 for binary actions)."""
     spec, gen = encoder.spec, torch.Generator().manual_seed(seed)
     opt = torch.optim.Adam(encoder.parameters(), lr=lr)
-    rounds = list(range(spec.rounds))
+    rounds, X = list(range(spec.rounds)), channel.n_actions
 
     def batch_of_targets():
         bits = torch.randint(0, 2, (batch, spec.k), generator=gen)
         s0 = torch.randint(0, channel.n_states, (batch,), generator=gen)
         message = message_blocks(bits, spec)
         feedback = transmit(encoder, channel, message, s0, gen).feedback  # its own rollouts
-        target = simplex_codewords(bits, spec)[:, None].expand(-1, channel.n_states, -1)
-        return message, feedback, target.float()
+        return message, feedback, codewords(bits, code, spec)
 
     for _ in range(steps):
         message, feedback, target = batch_of_targets()
         Z = belief_map(encoder.beliefs(message, feedback, rounds))  # (N, S, n)
-        loss = F.binary_cross_entropy_with_logits(Z, target)  # Z > 0 plays action 1
+        loss = F.binary_cross_entropy_with_logits(Z, target.float() / (X - 1))
         opt.zero_grad()
         loss.backward()
         opt.step()
     message, feedback, target = batch_of_targets()
     with torch.no_grad():
-        U = quantize(belief_map(encoder.beliefs(message, feedback, rounds)), 2)
+        U = quantize(belief_map(encoder.beliefs(message, feedback, rounds)), X)
     return float((U == target).float().mean())

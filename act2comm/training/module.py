@@ -45,7 +45,7 @@ from act2comm.coder.quantizer import (
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import block_labels, labels_to_bits, message_blocks, transmit
 from act2comm.coder.target import target_policy
-from act2comm.coder.warm_start import fit_to_simplex_code
+from act2comm.coder.warm_start import fit_to_code, random_round_code, simplex_code
 from act2comm.envs import env_from_config
 from act2comm.errors import Act2CommError, ConfigError
 from act2comm.training.lookahead import Lookahead
@@ -67,12 +67,13 @@ LATER_KEYS = {  # added later: what the checkpoints from before them ran
     "encoder_iterations": None,
     "encoder_init": None,
     "init_steps": 300,
+    "init_draws": 16,
 }
 REWARD_SLACK = 0.02  # a validation meets reward level V if its reward is >= V - this
 CONTROL_ON = ("codeword", "played")
 LAM_UPDATES = ("none", "dual")
 ENCODER_LOSSES = ("critic", "bound", "search")
-ENCODER_INITS = (None, "simplex")
+ENCODER_INITS = (None, "simplex", "random_code")
 
 
 def optimizer_steps(model: dict, iterations: int) -> int:
@@ -111,7 +112,8 @@ def check_model_config(model: dict) -> None:
         )
     if model["encoder_init"] not in ENCODER_INITS:
         raise ConfigError(
-            f"model.encoder_init must be null or simplex, got {model['encoder_init']!r}"
+            f"model.encoder_init must be null, simplex or random_code, "
+            f"got {model['encoder_init']!r}"
         )
     if int(model["init_steps"]) < 1:
         raise ConfigError(f"model.init_steps must be >= 1, got {model['init_steps']}")
@@ -323,17 +325,24 @@ class Act2CommModule(L.LightningModule):
             self.lam_now = float(np.clip(self.lam_now * np.exp(step), 1e-3, 1e4))
 
     def on_fit_start(self) -> None:
-        """``encoder_init=simplex`` (ours): a fresh run's encoder first fits the simplex code
-        (coder/warm_start.py); a resumed run (iteration > 0) keeps its restored weights."""
-        if self.cfg["encoder_init"] != "simplex" or int(self.iteration) > 0:
+        """``encoder_init=simplex|random_code`` (ours): a fresh run's encoder first fits a
+        designed round code (coder/warm_start.py); a resumed run (iteration > 0) keeps its
+        restored weights."""
+        init = self.cfg["encoder_init"]
+        if init is None or int(self.iteration) > 0:
             return
-        config = self.hparams.config
-        agreement = fit_to_simplex_code(
-            self.encoder, self.channel, int(self.cfg["init_steps"]),
-            int(config["data"]["batch_size"]), float(self.cfg["lr_encoder"]),
-            int(config["seed"]) + 20_000,
+        config, seed = self.hparams.config, int(self.hparams.config["seed"])
+        if init == "simplex":
+            code = simplex_code(self.spec, self.mdp.n_states)
+        else:  # drawn from the target policy, the best of init_draws by the union bound
+            T = self.T.double().cpu()
+            target = self.target.double().cpu()
+            code = random_round_code(self.spec, target, T, int(self.cfg["init_draws"]), seed)
+        agreement = fit_to_code(
+            self.encoder, self.channel, code, int(self.cfg["init_steps"]),
+            int(config["data"]["batch_size"]), float(self.cfg["lr_encoder"]), seed + 20_000,
         )  # fmt: skip
-        rank_zero_info(f"encoder_init=simplex: {agreement:.4%} of the codeword entries agree")
+        rank_zero_info(f"encoder_init={init}: {agreement:.4%} of the codeword entries agree")
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         checkpoint["lam_now"] = self.lam_now  # a resumed dual run goes on from its lambda

@@ -1,7 +1,8 @@
 # @package _global_
 # The rate-reward trade-off recipe: python train.py +experiment=tradeoff env=NAME [env.p=P]
 #   code.rate=R code.min_reward=V
-# The encoder trains by greedy flips on the rounds' union-Bhattacharyya bound that also weigh
+# The encoder is first fitted to a round code drawn from pi*_V (model.encoder_init=
+# random_code: the best of init_draws by the union bound), then trains by greedy flips on the rounds' union-Bhattacharyya bound that also weigh
 # the round's exact expected reward by lambda (model.encoder_loss=search, coder/bound.py);
 # lambda follows the reward by dual ascent (model.lam_update=dual), and the control loss
 # reads the actions actually played (model.control_on=played). The target is pi*_V of
@@ -9,7 +10,9 @@
 code:
   target: capacity
 model:
+  encoder_init: random_code
   encoder_loss: search
+  search_messages: 32
   bound_gamma: 20.0
   decoder_steps: 4
   control_on: played

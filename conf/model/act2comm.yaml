@@ -30,8 +30,10 @@ encoder_iterations: null  # set: critic and encoder train only this many iterati
                       # decoder alone (our addition)
 encoder_init: null    # null (the paper: random) | simplex: first fit the encoder to the linear
                       # code of the cycled nonzero mu-bit columns in every state (ours,
-                      # act2comm/coder/warm_start.py; binary actions only)
-init_steps: 300       # simplex: the fit's Adam steps (batch data.batch_size, rate lr_encoder)
+                      # act2comm/coder/warm_start.py; binary actions only) | random_code: to a
+                      # round code drawn from the target policy (pi*_V for target=capacity)
+init_steps: 300       # encoder_init: the fit's Adam steps (batch data.batch_size, rate lr_encoder)
+init_draws: 16        # random_code: codes drawn; the one of lowest union bound is fitted
 s_in: 20              # critic inner steps per iteration
 sigma_w2: 0.1         # variance of the critic's neighbour noise
 lr_encoder: 1.0e-3
