@@ -195,6 +195,50 @@ def test_the_objective_is_the_hard_bound_and_reaches_the_encoder(mode):
     assert sum(float(g.abs().sum()) for g in grads) > 0
 
 
+def test_search_messages_scores_the_first_messages_only():
+    spec, mdp, encoder, _, message, sent = _wheel_round(feedback=True)
+    T, r = torch.tensor(mdp.T, dtype=torch.float32), torch.tensor(mdp.r, dtype=torch.float32)
+    few = encoder_objective(
+        encoder, T, message, sent.feedback, sent.states, "search", 5.0, 2, 1.0, r, 3.0, 4
+    )
+    sliced = encoder_objective(
+        encoder, T, message[:4], sent.feedback[:4], sent.states[:4], "search", 5.0, 2, 1.0, r,
+        3.0,
+    )  # fmt: skip
+    assert few[0].item() == pytest.approx(sliced[0].item(), rel=1e-6)
+    assert float(few[1]) == pytest.approx(float(sliced[1]), rel=1e-6)
+
+
+def test_a_random_round_code_is_drawn_from_the_policy_and_the_best_of_its_draws():
+    from act2comm.coder.warm_start import codewords, random_round_code, simplex_code
+
+    spec, mdp = CodeSpec.create(12, 3, "1/3"), make_env("lucky_wheel")
+    T, h = _T(mdp), bit_fractions(3).double()
+    deterministic = torch.tensor([[1.0, 0.0], [0.0, 1.0], [1.0, 0.0]], dtype=torch.float64)
+    code = random_round_code(spec, deterministic, T, 2, 0)
+    assert code.shape == (4, 8, 3, 9)
+    assert (code[:, :, 0] == 0).all() and (code[:, :, 1] == 1).all() and (code[:, :, 2] == 0).all()
+    pi = torch.tensor([[0.7, 0.3], [0.3, 0.7], [0.5, 0.5]], dtype=torch.float64)
+    starts = torch.arange(3)
+
+    def J(c):
+        return sum(
+            float(hard_bound(round_.expand(3, -1, -1, -1), T, starts, h).mean()) for round_ in c
+        )
+
+    first, best = random_round_code(spec, pi, T, 1, 7), random_round_code(spec, pi, T, 8, 7)
+    assert J(best) <= J(first)
+    many = torch.cat([random_round_code(spec, pi, T, 1, seed) for seed in range(20)])
+    share = torch.stack([(many[:, :, s] == 1).double().mean() for s in range(3)])
+    torch.testing.assert_close(share, pi[:, 1], atol=0.02, rtol=0)  # 17280 draws a state
+    bits = torch.randint(0, 2, (5, 12))
+    rules = codewords(bits, code, spec)  # (N, S, n): block tau's value picks round tau's rows
+    values = (bits.reshape(5, 4, 3) * torch.tensor([4, 2, 1])).sum(-1)
+    for tau in range(4):
+        assert torch.equal(rules[:, :, 9 * tau : 9 * (tau + 1)], code[tau, values[:, tau]])
+    assert torch.equal(simplex_code(spec, 3)[0, 5, 1], simplex_code(spec, 3)[3, 5, 2])
+
+
 def test_encoder_loss_config():
     base = {"lam": 0.0, "lam_warmup": 0, "control_on": "codeword", "lam_update": "none",
             "dual_lr": 0.5, "gamma": 50.0, "sigma_w2": 0.1, "s_in": 20,
