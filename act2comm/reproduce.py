@@ -99,6 +99,9 @@ def reproduce(name: str, row: dict, seed: int, zoo: Path, runs: Path) -> Path:
     wall = _python(*train, f"hydra.run.dir={run}", *resume)
     out.mkdir(parents=True, exist_ok=True)
     shutil.copy2(last, out / "last.ckpt")
+    best = run / "checkpoints" / "best.ckpt"  # what the row is evaluated at
+    if best.is_file():
+        shutil.copy2(best, out / "best.ckpt")
     import torch
 
     ckpt = torch.load(out / "last.ckpt", map_location="cpu", weights_only=True)
@@ -120,14 +123,23 @@ def reproduce(name: str, row: dict, seed: int, zoo: Path, runs: Path) -> Path:
 EVALUATIONS = ("evaluation.json", "evaluation_ml.json", "random_code.json")
 
 
+def evaluated_checkpoint(out: Path) -> Path:
+    """``best.ckpt`` (the lowest validation BER among validations that met the reward level,
+    ``val/select``) where the row has one; rows trained before it existed have ``last.ckpt``
+    only. Each evaluation JSON names the file and why it was chosen."""
+    best = out / "best.ckpt"
+    return best if best.is_file() else out / "last.ckpt"
+
+
 def evaluate(row: dict, out: Path, scratch: Path, only=EVALUATIONS) -> None:
-    """The row's evaluations of ``out/last.ckpt`` (those named in ``only``): the neural
-    decoder, exact MAP and the random-coding baseline at the same point."""
+    """The row's evaluations of its checkpoint (:func:`evaluated_checkpoint`; those named in
+    ``only``): the neural decoder, exact MAP and the random-coding baseline at the point."""
     import torch
 
-    ckpt = torch.load(out / "last.ckpt", map_location="cpu", weights_only=True)
+    path = evaluated_checkpoint(out)
+    ckpt = torch.load(path, map_location="cpu", weights_only=True)
     config = ckpt["hyper_parameters"]["config"]
-    ckpt_arg = f"ckpt_path={out / 'last.ckpt'}"
+    ckpt_arg = f"ckpt_path={path}"
     evaluations = {
         "evaluation.json": [ckpt_arg, f"n_messages={row['messages']}"],
         "random_code.json": random_code_args(config, row["random_code_messages"]),

@@ -34,6 +34,16 @@ def test_a_row_is_trained_evaluated_and_tabulated(tmp_path):
     assert results(["--zoo", str(zoo), "--out", str(out), "--rows", str(rows)]) == 0
     text = (out / "README.md").read_text()
     assert "| tiny | 0 | 0.00106 |" in text
+    neural = json.loads((folder / "evaluation.json").read_text())
+    assert (folder / "best.ckpt").is_file()
+    assert neural["checkpoint"]["path"] == str(folder / "best.ckpt")
+    assert neural["checkpoint"]["chosen_by"].startswith("best.ckpt: the lowest validation BER")
+    (entry,) = json.loads((out / "zoo.json").read_text())
+    assert entry["name"] == "tiny" and entry["kind"] == "paper_critic"
+    assert entry["env"] == "lucky_wheel" and entry["p"] == 0.2 and entry["min_reward"] is None
+    assert entry["checkpoint"] == str(folder / "best.ckpt") and entry["encoder_init"] is None
+    assert entry["ber"] == neural["ber"] and entry["n_messages"] == 300
+    assert entry["iterations"] == 2 and entry["wall_minutes"] >= 0
     assert (out / "figures" / "lucky_wheel_p0.2_tradeoff.png").exists()
     assert [p.name for p in (out / "figures").glob("learning_curves*.png")] == [
         "learning_curves_lucky_wheel_p0.2_k6_r0.333.png"
