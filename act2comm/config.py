@@ -40,10 +40,12 @@ TRAIN_KEYS = {
     "model.search_flips": (_INT, 1, None),
     "model.search_weight": (_FLOAT, 0.0, None),
     "model.search_messages?": (_INT, 1, None),
+    "model.search_anchor": (_FLOAT, 0.0, None),
     "model.decoder_steps": (_INT, 1, None),
     "model.encoder_iterations?": (_INT, 0, None),
     "model.init_steps": (_INT, 1, None),
     "model.init_draws": (_INT, 1, None),
+    "model.init_lr?": (_FLOAT, 0.0, None),
     "model.s_in": (_INT, 1, None),
     "model.sigma_w2": (_FLOAT, 0.0, None),
     "model.lr_encoder": (_FLOAT, 0.0, None),
@@ -61,6 +63,7 @@ TRAIN_KEYS = {
     "trainer.threads?": (_INT, 1, None),
 }
 POSITIVE = {  # > rather than >= their low bound
+    "model.init_lr",
     "model.gamma",
     "model.bound_gamma",
     "model.lr_encoder",

@@ -169,31 +169,31 @@ rows:
     budget: *tradeoff
   ball_p0_v15_r15:
     what: Catch the Ball p = 0, V = 1.5, R = 1/5
-    train: [+experiment=ball_p0]
+    train: [+experiment=paper/ball_p0]
     paper: 0.0
     budget: *tradeoff
   ball_p0_v128_r13:
     what: Catch the Ball p = 0, V = 1.28, R = 1/3
-    train: [+experiment=ball_p0, code.rate=1/3, code.min_reward=1.28]
+    train: [+experiment=paper/ball_p0, code.rate=1/3, code.min_reward=1.28]
     paper: 0.0
     budget: *tradeoff
   ball_p02_v08_r14:
     what: Catch the Ball p = 0.2, V = 0.8, R = 1/4
-    train: [+experiment=ball_p02]
+    train: [+experiment=paper/ball_p02]
     paper: 1.5e-2
     budget: *tradeoff
   ball_p02_v08_r15:
     what: Catch the Ball p = 0.2, V = 0.8, R = 1/5
-    train: [+experiment=ball_p02, code.rate=1/5]
+    train: [+experiment=paper/ball_p02, code.rate=1/5]
     paper: null
     budget: *tradeoff
   robot_v045_r15:
     what: Erratic Robot p = 0.2, V = 0.45, R = 1/5
-    train: [+experiment=robot_p02, model.gamma=10]
+    train: [+experiment=paper/robot_p02, model.gamma=10]
     paper: 0.0
     budget: *tradeoff
   robot_v023_r13:
     what: Erratic Robot p = 0.2, V = 0.23, R = 1/3
-    train: [+experiment=robot_p02, code.rate=1/3, code.min_reward=0.23, model.gamma=10]
+    train: [+experiment=paper/robot_p02, code.rate=1/3, code.min_reward=0.23, model.gamma=10]
     paper: 0.0
     budget: *tradeoff

@@ -97,7 +97,7 @@ def kill_after_checkpoint(run_dir: Path, proc: subprocess.Popen, at_least: int) 
     "config",
     [
         [*SMALL, "val_every=4", "seed=3"],
-        ["+experiment=ball_p02", "data.batch_size=32", "data.val_messages=64",
+        ["+experiment=paper/ball_p02", "data.batch_size=32", "data.val_messages=64",
          "data.val_batch_size=64", "model.s_in=2", "val_every=4",
          "trainer.enable_progress_bar=false", "trainer.threads=1"],
     ],

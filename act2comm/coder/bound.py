@@ -197,6 +197,7 @@ def encoder_objective(
     r: torch.Tensor | None = None,
     reward_weight: float = 0.0,
     messages: int | None = None,
+    anchor: float = 0.0,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """(loss, J of the hard code), both means over messages and rounds.
 
@@ -206,7 +207,12 @@ def encoder_objective(
     ``flip_weight`` times the drop of J the flips promise: the gradient pushes exactly them
     across their thresholds; ``reward_weight`` > 0 (lambda) lets the flips trade J against
     the round's reward (:func:`greedy_flips`). ``messages``: only the first this many of the
-    batch are scored (the cost is linear in them)."""
+    batch are scored (the cost is linear in them). ``anchor`` > 0 (ours, for a warm-started
+    encoder) adds that weight times the cross-entropy of every entry to the flipped code,
+    action x taught as x / (|X| - 1), and drops the soft gradient of J: the encoder then
+    moves by the flips alone. (The soft gradient passes sqrt at near-zero kernel products,
+    and Adam's steps are of full size however small J is: from a good warm start either
+    drifts the whole code.)"""
     spec, X = encoder.spec, T.shape[1]
     if messages is not None:
         message, states = message[:messages], states[:messages]
@@ -217,9 +223,10 @@ def encoder_objective(
         z = round_codebooks(encoder, message, feedback, tau)  # (N, V, S, steps)
         s0 = states[:, tau * spec.steps_per_round]
         U = quantize(z.detach(), X)
-        hard = pair_kernels(transition_kernels(F.one_hot(U, X).to(z.dtype), T))
-        soft = pair_kernels(transition_kernels(soft_actions(z, X, gamma), T))
-        K = hard + soft - soft.detach()  # the value of the hard code, the soft gradient
+        K = pair_kernels(transition_kernels(F.one_hot(U, X).to(z.dtype), T))
+        if anchor == 0:  # the value of the hard code, the soft gradient
+            soft = pair_kernels(transition_kernels(soft_actions(z, X, gamma), T))
+            K = K + soft - soft.detach()
         round_J = union_bound(forward_messages(K, s0)[-1].sum(-1), h).mean()
         loss, J = loss + round_J, J + round_J.detach()
         if mode == "search":
@@ -228,4 +235,7 @@ def encoder_objective(
             ce = F.binary_cross_entropy_with_logits(z, target, reduction="none")
             flip = (ce * (better != U)).flatten(1).sum(1)  # over the changed entries
             loss = loss + flip_weight * (drop.to(z.dtype) * flip).mean()
+            if anchor > 0:
+                kept = better.to(z.dtype) / (X - 1)
+                loss = loss + anchor * F.binary_cross_entropy_with_logits(z, kept)
     return loss / spec.rounds, J / spec.rounds

@@ -13,7 +13,8 @@ code C[tau, v, s, t] -- the action of value v of block tau in state s at step t 
   with the lowest union-Bhattacharyya bound (coder/bound.py) averaged over start states.
 
 The fit is a cross-entropy on the encoder's own rollouts (so it sees the feedback it will
-see), with its own Adam and generator; training then goes on from the fitted encoder.
+see), with its own generator, stepped by the encoder's training optimizer; training then goes
+on from the fitted encoder and the optimizer's state.
 """
 
 from __future__ import annotations
@@ -70,15 +71,21 @@ def fit_to_code(
     code: torch.Tensor,
     steps: int,
     batch: int,
-    lr: float,
     seed: int,
+    opt: torch.optim.Optimizer,
+    lr: float,
 ) -> float:
     """Fit ``encoder`` to the round code (l, 2^mu, S, n_round) in every state row; returns the
     fraction of a fresh batch's codeword entries (all states) that quantize to the code's
     action. Action x is taught as sigmoid(z) -> x / (|X| - 1), inside the quantizer's bin of
-    x (0 and 1 for binary actions)."""
+    x (0 and 1 for binary actions). ``opt`` steps the encoder: the training's own optimizer,
+    so training goes on with the fit's moments (a fresh Adam's first steps have the full
+    size lr on every weight, which from a fitted code at lr 3e-4 flipped 3% of its entries a
+    step). The fit runs at rate ``lr``; the optimizer's own rates are restored after it."""
     spec, gen = encoder.spec, torch.Generator().manual_seed(seed)
-    opt = torch.optim.Adam(encoder.parameters(), lr=lr)
+    rates = [group["lr"] for group in opt.param_groups]
+    for group in opt.param_groups:
+        group["lr"] = lr
     rounds, X = list(range(spec.rounds)), channel.n_actions
 
     def batch_of_targets():
@@ -95,6 +102,8 @@ def fit_to_code(
         opt.zero_grad()
         loss.backward()
         opt.step()
+    for group, rate in zip(opt.param_groups, rates, strict=True):
+        group["lr"] = rate
     message, feedback, target = batch_of_targets()
     with torch.no_grad():
         U = quantize(belief_map(encoder.beliefs(message, feedback, rounds)), X)

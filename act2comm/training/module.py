@@ -64,10 +64,12 @@ LATER_KEYS = {  # added later: what the checkpoints from before them ran
     "decoder_steps": 2,
     "search_weight": 1.0,
     "search_messages": None,
+    "search_anchor": 0.0,
     "encoder_iterations": None,
     "encoder_init": None,
     "init_steps": 300,
     "init_draws": 16,
+    "init_lr": None,
 }
 REWARD_SLACK = 0.02  # a validation meets reward level V if its reward is >= V - this
 CONTROL_ON = ("codeword", "played")
@@ -291,7 +293,7 @@ class Act2CommModule(L.LightningModule):
                 self.encoder, self.T, message, main.feedback, main.states, mode,
                 self.cfg["bound_gamma"], int(self.cfg["search_flips"]),
                 float(self.cfg["search_weight"]), self.r, self._lam(),
-                self.cfg["search_messages"],
+                self.cfg["search_messages"], float(self.cfg["search_anchor"]),
             )  # fmt: skip
         L_cont = self._control_loss(Z, main.states)
         self._step(opt_encoder, L_com + self._lam() * L_cont, "encoder")  # L_all
@@ -338,9 +340,11 @@ class Act2CommModule(L.LightningModule):
             T = self.T.double().cpu()
             target = self.target.double().cpu()
             code = random_round_code(self.spec, target, T, int(self.cfg["init_draws"]), seed)
+        adam = self.optimizers()[1].optimizer.inner  # the encoder's (inside Lookahead)
         agreement = fit_to_code(
             self.encoder, self.channel, code, int(self.cfg["init_steps"]),
-            int(config["data"]["batch_size"]), float(self.cfg["lr_encoder"]), seed + 20_000,
+            int(config["data"]["batch_size"]), seed + 20_000, adam,
+            float(self.cfg["init_lr"] or self.cfg["lr_encoder"]),
         )  # fmt: skip
         rank_zero_info(f"encoder_init={init}: {agreement:.4%} of the codeword entries agree")
 

@@ -1,15 +1,11 @@
 # @package _global_
-# Catch the Ball, p = 0, R = 1/5, the capacity-reward policy at V = 1.5 as the target.
+# The trade-off recipe (experiment/tradeoff.yaml) at catch_ball, p = 0.0, R = 1/5, V = 1.5; the
+# paper's literal settings: +experiment=paper/ball_p0.
 defaults:
+  - tradeoff
   - override /env: catch_ball
 env:
   p: 0.0
 code:
   rate: 1/5
-  target: capacity
   min_reward: 1.5
-model:
-  lam: 20.0
-data:
-  batch_size: 4096
-iterations: 20000

@@ -1,15 +1,11 @@
 # @package _global_
-# Catch the Ball, p = 0.2, R = 1/4, the capacity-reward policy at V = 0.8 as the target.
+# The trade-off recipe (experiment/tradeoff.yaml) at catch_ball, p = 0.2, R = 1/4, V = 0.8; the
+# paper's literal settings: +experiment=paper/ball_p02.
 defaults:
+  - tradeoff
   - override /env: catch_ball
 env:
   p: 0.2
 code:
   rate: 1/4
-  target: capacity
   min_reward: 0.8
-model:
-  lam: 20.0
-data:
-  batch_size: 4096
-iterations: 20000

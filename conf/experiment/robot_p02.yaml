@@ -1,13 +1,11 @@
 # @package _global_
-# Erratic Robot, p = 0.2, R = 1/5, the capacity-reward policy at V = 0.45 as the target.
+# The trade-off recipe (experiment/tradeoff.yaml) at erratic_robot, p = 0.2, R = 1/5, V = 0.45; the
+# paper's literal settings: +experiment=paper/robot_p02.
 defaults:
+  - tradeoff
   - override /env: erratic_robot
+env:
+  p: 0.2
 code:
   rate: 1/5
-  target: capacity
   min_reward: 0.45
-model:
-  lam: 20.0
-data:
-  batch_size: 4096
-iterations: 20000

@@ -1,27 +1,31 @@
 # @package _global_
 # The rate-reward trade-off recipe: python train.py +experiment=tradeoff env=NAME [env.p=P]
 #   code.rate=R code.min_reward=V
-# The encoder is first fitted to a round code drawn from pi*_V (model.encoder_init=
-# random_code: the best of init_draws by the union bound), then trains by greedy flips on the rounds' union-Bhattacharyya bound that also weigh
-# the round's exact expected reward by lambda (model.encoder_loss=search, coder/bound.py);
-# lambda follows the reward by dual ascent (model.lam_update=dual), and the control loss
-# reads the actions actually played (model.control_on=played). The target is pi*_V of
-# Theorem 2 at the requested level.
+# 1. The encoder is fitted to a round code drawn from pi*_V of Theorem 2 (the target at
+#    the level V), the best of init_draws by the union-Bhattacharyya bound
+#    (model.encoder_init=random_code): it earns V in expectation by construction.
+# 2. Training goes on from there: the decoder learns the code, and the encoder moves by
+#    greedy flips of the bound that also weigh the round's exact expected reward by lambda
+#    (model.encoder_loss=search, coder/bound.py), held at the flipped code by an anchoring
+#    cross-entropy (model.search_anchor) at a small rate (lr_encoder 3e-5: at 3e-4 and above
+#    the shared network's steps drifted the fitted code by percents of its entries a step).
+#    lambda follows the reward by dual ascent on the actions played.
 code:
   target: capacity
 model:
   encoder_init: random_code
+  init_lr: 3.0e-3
   encoder_loss: search
-  search_messages: 32
-  bound_gamma: 20.0
+  search_messages: 16
+  search_anchor: 1.0
   decoder_steps: 4
   control_on: played
-  lam: 1.0
+  lam: 0.1
   lam_update: dual
   dual_lr: 0.5
-  lr_encoder: 3.0e-3
+  lr_encoder: 3.0e-5
   lr_decoder: 3.0e-3
 data:
   batch_size: 256
-iterations: 600
-val_every: 100
+iterations: 400
+val_every: 50

@@ -1,11 +1,7 @@
 # @package _global_
-# Lucky Wheel, pure communication, k = 12, mu = 3, R = 1/5 (the paper's setting otherwise).
+# The Lucky Wheel at lambda = 0, R = 1/5, with make train's budget (experiment/wheel.yaml);
+# the paper's literal settings: +experiment=paper/wheel_r15.
 defaults:
-  - override /env: lucky_wheel
+  - wheel
 code:
   rate: 1/5
-model:
-  lam: 0.0
-data:
-  batch_size: 4096
-iterations: 20000

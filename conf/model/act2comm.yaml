@@ -25,6 +25,8 @@ search_flips: 1       # search: greedy flips per codebook and iteration
 search_weight: 1.0    # search: weight of the flip term (times the drop of the bound it promises)
 search_messages: null # bound, search: score the code on this many of the batch's messages (null: all;
                       # the cost grows with messages x 4^mu x steps x |S|^2)
+search_anchor: 0.0    # search: weight of a cross-entropy holding every entry at the flipped code
+                      # (ours; keeps a warm-started code while its flipped entries move)
 decoder_steps: 2      # decoder steps per iteration (the paper: 2)
 encoder_iterations: null  # set: critic and encoder train only this many iterations, then the
                       # decoder alone (our addition)
@@ -34,6 +36,7 @@ encoder_init: null    # null (the paper: random) | simplex: first fit the encode
                       # round code drawn from the target policy (pi*_V for target=capacity)
 init_steps: 300       # encoder_init: the fit's Adam steps (batch data.batch_size, rate lr_encoder)
 init_draws: 16        # random_code: codes drawn; the one of lowest union bound is fitted
+init_lr: null         # encoder_init: the fit's learning rate (null: lr_encoder)
 s_in: 20              # critic inner steps per iteration
 sigma_w2: 0.1         # variance of the critic's neighbour noise
 lr_encoder: 1.0e-3

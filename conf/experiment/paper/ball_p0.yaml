@@ -1,0 +1,17 @@
+# @package _global_
+# The paper's literal settings (batch 4096, 20000 iterations: days on 2 CPU cores, a GPU
+# job; the zoo's rows shrink the budget). The fast recipe: +experiment=ball_p0.
+# Catch the Ball, p = 0, R = 1/5, the capacity-reward policy at V = 1.5 as the target.
+defaults:
+  - override /env: catch_ball
+env:
+  p: 0.0
+code:
+  rate: 1/5
+  target: capacity
+  min_reward: 1.5
+model:
+  lam: 20.0
+data:
+  batch_size: 4096
+iterations: 20000
