@@ -81,11 +81,16 @@ REWARD_TOL = 0.02  # a trade-off point counts as reached within this much of its
 def kind(config: dict) -> str:
     """``learned`` (the encoder trained), ``fixed_code`` (a designed code played, only the
     decoder learned: ``encoder_iterations=0`` after an ``encoder_init``) or
-    ``paper_critic`` (the paper's recipe: the critic from a random start)."""
+    ``paper_critic`` (the paper's recipe as written: the critic from a random start, the
+    control loss on the codeword, a fixed lambda)."""
     model = config.get("model", {})
     if model.get("encoder_init") and model.get("encoder_iterations") == 0:
         return "fixed_code"
-    if model.get("encoder_loss", "critic") == "critic" and not model.get("encoder_init"):
+    as_written = {
+        "encoder_loss": "critic", "encoder_init": None, "control_on": "codeword",
+        "lam_update": "none",
+    }  # fmt: skip
+    if all(model.get(key, value) == value for key, value in as_written.items()):
         return "paper_critic"
     return "learned"
 
@@ -98,7 +103,8 @@ def zoo_index(items: list[dict]) -> list[dict]:
         config = report["config"]
         level = report["min_reward"] if (report.get("lam") or 0) > 0 else None
         wall = train.get("wall_seconds_last_session")
-        checkpoint = report.get("checkpoint", {}).get("path") or str(e["folder"] / "last.ckpt")
+        path = Path(report.get("checkpoint", {}).get("path") or e["folder"] / "last.ckpt")
+        checkpoint = str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path)
         out.append(
             {
                 "name": e["row"] if e["seed"] == 0 else f"{e['row']}_s{e['seed']}",

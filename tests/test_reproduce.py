@@ -41,7 +41,7 @@ def test_a_row_is_trained_evaluated_and_tabulated(tmp_path):
     (entry,) = json.loads((out / "zoo.json").read_text())
     assert entry["name"] == "tiny" and entry["kind"] == "paper_critic"
     assert entry["env"] == "lucky_wheel" and entry["p"] == 0.2 and entry["min_reward"] is None
-    assert entry["checkpoint"] == str(folder / "best.ckpt") and entry["encoder_init"] is None
+    assert entry["checkpoint"].endswith("tiny/best.ckpt") and entry["encoder_init"] is None
     assert entry["ber"] == neural["ber"] and entry["n_messages"] == 300
     assert entry["iterations"] == 2 and entry["wall_minutes"] >= 0
     assert (out / "figures" / "lucky_wheel_p0.2_tradeoff.png").exists()
