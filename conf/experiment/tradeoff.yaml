@@ -15,6 +15,7 @@ code:
 model:
   encoder_init: random_code
   init_lr: 3.0e-3
+  init_steps: 1000     # at 300 the robot's 5-action fit reached 96.7% and missed V by 0.03
   encoder_loss: search
   search_messages: 16
   search_anchor: 1.0
