@@ -62,6 +62,7 @@ TRAIN_KEYS = {
     "trainer.enable_progress_bar": (_BOOL, None, None),
     "trainer.threads?": (_INT, 1, None),
 }
+REWARD_SLACK = 0.02  # a reward level V counts as met by a reward >= V - this (zoo, best.ckpt)
 POSITIVE = {  # > rather than >= their low bound
     "model.init_lr",
     "model.gamma",

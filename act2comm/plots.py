@@ -10,6 +10,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from act2comm.config import REWARD_SLACK  # noqa: E402
 from act2comm.theory import CapacityPoint  # noqa: E402
 
 
@@ -72,7 +73,6 @@ MARKERS = {
 }
 BER_FLOOR = 1e-6
 TARGET_BERS = (1e-2, 1e-3, 1e-4)
-REWARD_SLACK = 0.02  # a point is "at reward V" when it reaches V - 0.02 (SPEC 3)
 
 
 def points(report: dict) -> list[dict]:

@@ -14,6 +14,7 @@ import argparse
 import json
 from pathlib import Path
 
+from act2comm.config import REWARD_SLACK
 from act2comm.reproduce import ROOT, ROWS, load_rows, row_dir_name
 
 
@@ -73,9 +74,6 @@ def entries(zoo: Path, rows: dict[str, dict], pm: dict[tuple, dict] | None = Non
                 }
             )
     return out
-
-
-REWARD_TOL = 0.02  # a trade-off point counts as reached within this much of its level
 
 
 def kind(config: dict) -> str:
@@ -154,12 +152,12 @@ def table(items: list[dict]) -> str:
 
 
 def _target(report: dict) -> str:
-    """The reward level asked for, and whether the evaluation reached it within REWARD_TOL."""
+    """The reward level asked for, and whether the evaluation reached it within REWARD_SLACK."""
     level = report.get("min_reward")
     if level is None:
         return "—"
     short = level - report["reward"]
-    return f"{level:g}, met" if short <= REWARD_TOL else f"{level:g}, short by {short:.2f}"
+    return f"{level:g}, met" if short <= REWARD_SLACK else f"{level:g}, short by {short:.2f}"
 
 
 def spread(items: list[dict]) -> str:

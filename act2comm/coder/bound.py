@@ -210,9 +210,8 @@ def encoder_objective(
     batch are scored (the cost is linear in them). ``anchor`` > 0 (ours, for a warm-started
     encoder) adds that weight times the cross-entropy of every entry to the flipped code,
     action x taught as x / (|X| - 1), and drops the soft gradient of J: the encoder then
-    moves by the flips alone. (The soft gradient passes sqrt at near-zero kernel products,
-    and Adam's steps are of full size however small J is: from a good warm start either
-    drifts the whole code.)"""
+    moves by the flips alone. (From a fitted robot code, 15 steps of the soft gradient alone
+    took its reward from 0.42 to 0.25: docs/tradeoff.md.)"""
     spec, X = encoder.spec, T.shape[1]
     if messages is not None:
         message, states = message[:messages], states[:messages]

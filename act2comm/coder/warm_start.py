@@ -79,9 +79,8 @@ def fit_to_code(
     fraction of a fresh batch's codeword entries (all states) that quantize to the code's
     action. Action x is taught as sigmoid(z) -> x / (|X| - 1), inside the quantizer's bin of
     x (0 and 1 for binary actions). ``opt`` steps the encoder: the training's own optimizer,
-    so training goes on with the fit's moments (a fresh Adam's first steps have the full
-    size lr on every weight, which from a fitted code at lr 3e-4 flipped 3% of its entries a
-    step). The fit runs at rate ``lr``; the optimizer's own rates are restored after it."""
+    so training goes on with the fit's moments rather than a fresh Adam's. The fit runs at
+    rate ``lr``; the optimizer's own rates are restored after it."""
     spec, gen = encoder.spec, torch.Generator().manual_seed(seed)
     rates = [group["lr"] for group in opt.param_groups]
     for group in opt.param_groups:

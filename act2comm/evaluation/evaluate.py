@@ -30,7 +30,7 @@ from act2comm.coder.quantizer import hard_frequencies, played_counts, played_mse
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import labels_to_bits, message_blocks, transmit
 from act2comm.coder.target import target_policy
-from act2comm.config import TRAIN_KEYS, check_keys, same
+from act2comm.config import REWARD_SLACK, TRAIN_KEYS, check_keys, same
 from act2comm.envs import env_from_config
 from act2comm.errors import Act2CommError, ConfigError
 from act2comm.evaluation.map_decoder import (
@@ -44,7 +44,7 @@ from act2comm.evaluation.map_decoder import (
 from act2comm.evaluation.stats import ber_interval, clopper_pearson, mean_interval
 from act2comm.theory import capacity, solve_optimum
 from act2comm.training.checkpoint import read_checkpoint
-from act2comm.training.module import REWARD_SLACK, Act2CommModule
+from act2comm.training.module import Act2CommModule
 
 DECODERS = ("neural", "ml", "ml_bitwise")
 MODES = ("continuous", "reset")

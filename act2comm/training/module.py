@@ -46,6 +46,7 @@ from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import block_labels, labels_to_bits, message_blocks, transmit
 from act2comm.coder.target import target_policy
 from act2comm.coder.warm_start import fit_to_code, random_round_code, simplex_code
+from act2comm.config import REWARD_SLACK
 from act2comm.envs import env_from_config
 from act2comm.errors import Act2CommError, ConfigError
 from act2comm.training.lookahead import Lookahead
@@ -71,7 +72,6 @@ LATER_KEYS = {  # added later: what the checkpoints from before them ran
     "init_draws": 16,
     "init_lr": None,
 }
-REWARD_SLACK = 0.02  # a validation meets reward level V if its reward is >= V - this
 CONTROL_ON = ("codeword", "played")
 LAM_UPDATES = ("none", "dual")
 ENCODER_LOSSES = ("critic", "bound", "search")
