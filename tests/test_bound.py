@@ -259,3 +259,62 @@ def test_encoder_loss_config():
     for key, bad in bad_values:
         with pytest.raises(ConfigError, match=key):
             check_model_config({**base, key: bad})
+
+
+def _expanded_chain_reward(code, mdp):
+    """The long-run reward per step of the round code (V, S, n) played back to back with
+    uniform values, from the Markov chain on (value, step, state) and its Cesaro limit from
+    (any value, step 0, s_0): independent of coder/bound.py's recursions."""
+    from act2comm.mdp import cesaro_limit
+
+    V, S, n = code.shape
+    index = lambda v, t, s: (v * n + t) * S + s  # noqa: E731
+    P, gain = torch.zeros(V * n * S, V * n * S, dtype=torch.float64), torch.zeros(V * n * S)
+    for v, t, s in itertools.product(range(V), range(n), range(S)):
+        x = int(code[v, s, t])
+        gain[index(v, t, s)] = float(mdp.r[s, x])
+        for s2 in range(S):
+            if t + 1 < n:
+                P[index(v, t, s), index(v, t + 1, s2)] = float(mdp.T[s, x, s2])
+            else:
+                for w in range(V):
+                    P[index(v, t, s), index(w, 0, s2)] = float(mdp.T[s, x, s2]) / V
+    start = index(0, 0, mdp.initial_state)
+    return float(torch.as_tensor(cesaro_limit(P.numpy(), start)) @ gain.double())
+
+
+def test_a_round_codes_long_run_reward_is_that_of_its_chain_over_value_step_and_state():
+    from act2comm.coder.warm_start import code_value, round_start
+
+    mdp = make_env("catch_ball", p=0.2)
+    T, r = _T(mdp), torch.tensor(mdp.r)
+    gen = torch.Generator().manual_seed(3)
+    code = torch.randint(0, 3, (2, mdp.n_states, 3), generator=gen)
+    J, reward = code_value(code, T, r, mdp.initial_state)
+    assert reward == pytest.approx(_expanded_chain_reward(code, mdp), abs=1e-9)
+    w = round_start(code, T, mdp.initial_state)
+    assert float(w.sum()) == pytest.approx(1.0) and (w >= 0).all()
+    h = bit_fractions(1).double()
+    per_start = hard_bound(code.expand(mdp.n_states, -1, -1, -1), T, torch.arange(27), h)
+    assert J == pytest.approx(float(w @ per_start), rel=1e-9)  # J is linear in the start
+
+
+def test_the_searched_round_code_meets_its_level_below_the_bound_of_its_draw():
+    from act2comm.coder.target import target_policy
+    from act2comm.coder.warm_start import code_value, search_from_draws, searched_round_code
+
+    mdp, spec = make_env("lucky_wheel"), CodeSpec.create(12, 3, "1/5")
+    T, r, s0 = _T(mdp), torch.tensor(mdp.r), mdp.initial_state
+    pi = torch.tensor(target_policy(mdp, "capacity", 2.0))
+    drawn = search_from_draws(spec, pi, T, r, 2.0, 4, 0, s0, 5)  # no flips: the draw
+    searched = search_from_draws(spec, pi, T, r, 2.0, 4, 3000, s0, 5)
+    (J0, _), (J1, reward) = code_value(drawn, T, r, s0), code_value(searched, T, r, s0)
+    assert reward >= 2.0 and J1 < 0.8 * J0
+    assert reward == pytest.approx(_expanded_chain_reward(searched, mdp), abs=1e-9)
+    free = code_value(search_from_draws(spec, pi, T, r, -float("inf"), 4, 3000, s0, 5), T, r, s0)
+    assert free[0] < J1 and free[1] < 2.0  # without the level the search spends the reward
+    best = searched_round_code(spec, pi, T, r, 2.0, 4, 3000, 3, s0, 4)
+    assert best.shape == (4, 8, 3, 15) and (best == best[0]).all()
+    singles = [code_value(search_from_draws(spec, pi, T, r, 2.0, 4, 3000, s0, 4 + i), T, r, s0)
+               for i in range(3)]  # fmt: skip
+    assert code_value(best[0], T, r, s0)[0] == pytest.approx(min(J for J, _ in singles))

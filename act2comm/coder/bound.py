@@ -74,11 +74,18 @@ def pair_kernels(P: torch.Tensor) -> torch.Tensor:
     return (P[:, :, None] * P[:, None]).clamp_min(1e-30).sqrt()
 
 
+def start_rows(s0: torch.Tensor, S: int, dtype: torch.dtype) -> torch.Tensor:
+    """The round's start: state indices (N,) as one-hot rows, or distributions (N, S) as given.
+    B(v, w) and the round's reward are linear in the start distribution, so one row weighted
+    by a distribution over start states gives their average over those states."""
+    return F.one_hot(s0, S).to(dtype) if s0.dtype == torch.long else s0.to(dtype)
+
+
 def forward_messages(K: torch.Tensor, s0: torch.Tensor) -> list[torch.Tensor]:
-    """alpha_0 = e_{s0}, alpha_{t+1}(s') = sum_s alpha_t(s) K_t(s, s'): n + 1 tensors (N, V, V, S);
-    B(v, w) = sum_s alpha_n(s)."""
+    """alpha_0 = e_{s0} (or the start distribution s0), alpha_{t+1}(s') = sum_s alpha_t(s)
+    K_t(s, s'): n + 1 tensors (N, V, V, S); B(v, w) = sum_s alpha_n(s)."""
     N, V, _, n, S, _ = K.shape
-    alpha = [F.one_hot(s0, S).to(K.dtype)[:, None, None].expand(N, V, V, S)]
+    alpha = [start_rows(s0, S, K.dtype)[:, None, None].expand(N, V, V, S)]
     for t in range(n):
         alpha.append(torch.einsum("nvws,nvwsy->nvwy", alpha[-1], K[:, :, :, t]))
     return alpha
@@ -139,7 +146,7 @@ def reward_gains(U: torch.Tensor, T: torch.Tensor, r: torch.Tensor, s0: torch.Te
     N, V, S, n = U.shape
     P = transition_kernels(F.one_hot(U, T.shape[1]).to(T.dtype), T)  # (N, V, n, S, S)
     played = r[torch.arange(S)[:, None], U]  # (N, V, S, n): r(s, u_v(s, t))
-    p = [F.one_hot(s0, S).to(T.dtype)[:, None].expand(N, V, S)]
+    p = [start_rows(s0, S, T.dtype)[:, None].expand(N, V, S)]
     for t in range(n - 1):
         p.append(torch.einsum("nvs,nvsy->nvy", p[-1], P[:, :, t]))
     G = [torch.zeros(N, V, S, dtype=T.dtype)]  # G_n
@@ -149,7 +156,7 @@ def reward_gains(U: torch.Tensor, T: torch.Tensor, r: torch.Tensor, s0: torch.Te
     ahead = torch.einsum("sxy,nvyt->nvstx", T, G_next)  # sum_s' T(s, x, s') G_{t+1}(s')
     here = torch.einsum("nvtsy,nvyt->nvst", P, G_next)[..., None]
     change = r[None, None, :, None, :] - played[..., None] + ahead - here
-    mean = G[0][torch.arange(N), :, s0].mean(1) / n
+    mean = torch.einsum("ns,nvs->n", p[0][:, 0], G[0]) / (n * V)
     return mean, p_t[..., None] * change / (n * V)
 
 

@@ -10,7 +10,10 @@ code C[tau, v, s, t] -- the action of value v of block tau in state s at step t 
   cycled), the exhaustive optimum on the wheel's BEC(0.2) rounds at mu / R = 6 and 9;
 * ``random_code``: entries drawn independently from the target policy pi(.|s) (pi*_V for
   ``code.target=capacity``), so the code earns V in expectation; of ``draws`` codes the one
-  with the lowest union-Bhattacharyya bound (coder/bound.py) averaged over start states.
+  with the lowest union-Bhattacharyya bound (coder/bound.py) averaged over start states;
+* ``random_code`` with ``model.init_search`` > 0: one round code for every round, drawn so,
+  then improved by greedy entry flips on its exact bound and long-run reward
+  (:func:`searched_round_code`).
 
 The fit is a cross-entropy on the encoder's own rollouts (so it sees the feedback it will
 see), with its own generator, stepped by the encoder's training optimizer; training then goes
@@ -23,11 +26,18 @@ import torch
 import torch.nn.functional as F
 
 from act2comm.channel import EASChannel
-from act2comm.coder.bound import bit_fractions, hard_bound
+from act2comm.coder.bound import (
+    bit_fractions,
+    flip_gains,
+    hard_bound,
+    reward_gains,
+    transition_kernels,
+)
 from act2comm.coder.encoder import Encoder, belief_map
 from act2comm.coder.quantizer import quantize
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import all_values, block_labels, message_blocks, transmit
+from act2comm.mdp import cesaro_limit
 from act2comm.theory.erasure_codes import simplex_generator
 
 
@@ -54,6 +64,110 @@ def random_round_code(
         J = sum(float(hard_bound(c.expand(S, -1, -1, -1), T, starts, h).mean()) for c in code)
         if J < best_J:
             best, best_J = code, J
+    return best
+
+
+def round_start(code: torch.Tensor, T: torch.Tensor, initial_state: int) -> torch.Tensor:
+    """The long-run distribution of a round's start state when the round code (V, S, n) is
+    played back to back from ``initial_state`` with uniform values: the Cesaro limit of the
+    round-to-round chain mean_v prod_t P_v(t), (S,) float64."""
+    P = transition_kernels(F.one_hot(code, T.shape[1]).to(T.dtype)[None], T)[0]  # (V, n, S, S)
+    M = P[:, 0]
+    for t in range(1, P.shape[1]):
+        M = M @ P[:, t]
+    return torch.as_tensor(cesaro_limit(M.mean(0).numpy(), initial_state))
+
+
+def code_value(code: torch.Tensor, T: torch.Tensor, r: torch.Tensor, initial_state: int):
+    """(J, reward per step) of the round code (V, S, n) played back to back: the union bound
+    and the exact long-run reward, both from the round-start distribution of
+    :func:`round_start` (they are linear in it, coder/bound.py)."""
+    w = round_start(code, T, initial_state)[None]
+    h = bit_fractions(_mu(code)).to(T.dtype)
+    return float(hard_bound(code[None], T, w, h)), float(reward_gains(code[None], T, r, w)[0])
+
+
+def _mu(code: torch.Tensor) -> int:
+    return code.shape[0].bit_length() - 1
+
+
+def searched_round_code(
+    spec: CodeSpec,
+    policy: torch.Tensor,
+    T: torch.Tensor,
+    r: torch.Tensor,
+    level: float | None,
+    draws: int,
+    flips: int,
+    restarts: int,
+    initial_state: int,
+    seed: int,
+) -> torch.Tensor:
+    """One round code for every round (ours): the lowest J met that meets the reward ``level``
+    (J alone for None) of ``restarts`` independent searches (:func:`search_from_draws`, seeds
+    seed, seed + 1, ...); the local optima differ widely (on the Lucky Wheel at V = 2, R =
+    1/5, 24 searches ended between J = 0.034 and 0.23). Returns (l, V, S, n)."""
+    floor = -float("inf") if level is None else level
+    found = []
+    for i in range(restarts):
+        code = search_from_draws(spec, policy, T, r, floor, draws, flips, initial_state, seed + i)
+        J, reward = code_value(code, T, r, initial_state)
+        found.append((reward < floor, J, i, code))
+    return min(found)[3][None].expand(spec.rounds, -1, -1, -1).clone()
+
+
+def search_from_draws(
+    spec: CodeSpec,
+    policy: torch.Tensor,
+    T: torch.Tensor,
+    r: torch.Tensor,
+    floor: float,
+    draws: int,
+    flips: int,
+    initial_state: int,
+    seed: int,
+    patience: int = 50,
+) -> torch.Tensor:
+    """Of ``draws`` round codes (V, S, n) with entries ~ policy(.|s), the one of lowest J +
+    10 (shortfall of the long-run reward below ``floor``); then up to ``flips`` greedy
+    single-entry changes, each the one that lowers J most among those that keep the reward at
+    or above ``floor`` (while it is below: the one that raises it at the least cost in J), J
+    and the reward changes exact at the current round-start distribution (coder/bound.py).
+    Stops after ``patience`` flips without a new best (the start distribution moves with the
+    code, so the greedy path can cycle); returns the best code met that meets ``floor``, else
+    the draw."""
+    gen = torch.Generator().manual_seed(seed)
+    (S, X), V, n = policy.shape, spec.n_symbols, spec.steps_per_round
+    h = bit_fractions(spec.mu).to(T.dtype)
+    rows = policy.to(torch.float64)[None, :, None].expand(V, S, n, X).reshape(-1, X)
+
+    def key(code):
+        J, reward = code_value(code, T, r, initial_state)
+        return J + 10.0 * max(0.0, floor - reward), J, reward
+
+    drawn = [torch.multinomial(rows, 1, generator=gen).reshape(V, S, n) for _ in range(draws)]
+    _, J, reward, code = min((key(c) + (c,) for c in drawn), key=lambda d: d[0])
+    best, best_J, stale = code, J if reward >= floor else float("inf"), 0
+    for _ in range(flips):
+        w = round_start(code, T, initial_state)[None]
+        dJ = flip_gains(code[None], T, w, h)[0]  # (V, S, n, X)
+        reward, dR = reward_gains(code[None], T, r, w)
+        reward, dR = float(reward), dR[0]
+        if reward >= floor:
+            score = torch.where(reward + dR >= floor, dJ, torch.inf)
+        else:
+            score = torch.where(dR > 1e-12, dJ / dR, torch.inf)
+        gain, where = score.flatten().min(0)
+        if not torch.isfinite(gain) or (reward >= floor and gain >= -1e-12):
+            break
+        code = code.flatten().index_put((where // X,), where % X).reshape(V, S, n)
+        J, reward = code_value(code, T, r, initial_state)
+        if reward >= floor and J < best_J - 1e-12:
+            best, best_J, stale = code, J, 0
+        else:
+            stale += 1
+            if stale >= patience:
+                break
     return best
 
 

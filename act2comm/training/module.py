@@ -45,7 +45,12 @@ from act2comm.coder.quantizer import (
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import block_labels, labels_to_bits, message_blocks, transmit
 from act2comm.coder.target import target_policy
-from act2comm.coder.warm_start import fit_to_code, random_round_code, simplex_code
+from act2comm.coder.warm_start import (
+    fit_to_code,
+    random_round_code,
+    searched_round_code,
+    simplex_code,
+)
 from act2comm.config import REWARD_SLACK
 from act2comm.envs import env_from_config
 from act2comm.errors import Act2CommError, ConfigError
@@ -70,6 +75,8 @@ LATER_KEYS = {  # added later: what the checkpoints from before them ran
     "encoder_init": None,
     "init_steps": 300,
     "init_draws": 16,
+    "init_search": 0,
+    "init_restarts": 1,
     "init_lr": None,
 }
 CONTROL_ON = ("codeword", "played")
@@ -336,6 +343,14 @@ class Act2CommModule(L.LightningModule):
         config, seed = self.hparams.config, int(self.hparams.config["seed"])
         if init == "simplex":
             code = simplex_code(self.spec, self.mdp.n_states)
+        elif self.cfg["init_search"]:  # one round code, drawn, then searched on the table
+            T, r = torch.tensor(self.mdp.T), torch.tensor(self.mdp.r)
+            code = searched_round_code(
+                self.spec, self.target.double().cpu(), T, r,
+                config["code"].get("min_reward"), int(self.cfg["init_draws"]),
+                int(self.cfg["init_search"]), int(self.cfg["init_restarts"]),
+                self.mdp.initial_state, seed,
+            )  # fmt: skip
         else:  # drawn from the target policy, the best of init_draws by the union bound
             T = self.T.double().cpu()
             target = self.target.double().cpu()

@@ -15,7 +15,7 @@ import numpy as np
 import torch
 from hydra import compose, initialize_config_dir
 from lightning.fabric.utilities.exceptions import MisconfigurationException
-from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.pytorch.callbacks import EarlyStopping, ModelCheckpoint
 from lightning.pytorch.loggers import TensorBoardLogger
 from omegaconf import DictConfig, OmegaConf
 
@@ -214,11 +214,21 @@ def make_trainer(config: dict, out: Path, done: int) -> L.Trainer:
                 MessageFigure(),
                 WallTimeEstimate(),
             ]
+            + stop_when_reached(config["callbacks"].get("stop_below"))
             + ([IterationProgressBar()] if progress_bar else []),
         )
     except (MisconfigurationException, ValueError, TypeError) as e:
         first = str(e).strip().splitlines()[0]
         raise ConfigError(f"trainer: {first}") from None
+
+
+def stop_when_reached(level: float | None) -> list:
+    """``callbacks.stop_below`` (ours): end training at the first validation whose
+    ``val/select`` is below it (e.g. 1e-9: no bit error on the validation messages at a met
+    reward level); null: run every iteration."""
+    if level is None:
+        return []
+    return [EarlyStopping("val/select", mode="min", patience=10**9, stopping_threshold=level)]
 
 
 def hparams(config: dict) -> dict:

@@ -1,9 +1,10 @@
 # @package _global_
 # The rate-reward trade-off recipe: python train.py +experiment=tradeoff env=NAME [env.p=P]
 #   code.rate=R code.min_reward=V
-# 1. The encoder is fitted to a round code drawn from pi*_V of Theorem 2 (the target at
-#    the level V), the best of init_draws by the union-Bhattacharyya bound
-#    (model.encoder_init=random_code): it earns V in expectation by construction.
+# 1. The encoder is fitted to one round code for every round (model.encoder_init=random_code,
+#    init_search): of init_draws codes drawn from pi*_V of Theorem 2 (the target at the
+#    level V) the best by the union-Bhattacharyya bound, then improved by greedy entry flips
+#    of that bound that keep the code's exact long-run reward at V or above.
 # 2. Training goes on from there: the decoder learns the code, and the encoder moves by
 #    greedy flips of the bound that also weigh the round's exact expected reward by lambda
 #    (model.encoder_loss=search, coder/bound.py), held at the flipped code by an anchoring
@@ -15,9 +16,12 @@ code:
 model:
   encoder_init: random_code
   init_lr: 3.0e-3
+  init_draws: 8
+  init_search: 3000    # flips at most; each search stops after 50 without a better code
+  init_restarts: 8     # searches; their local optima differ widely
   init_steps: 1000     # at 300 the robot's 5-action fit reached 96.7% and missed V by 0.03
   encoder_loss: search
-  search_messages: 16
+  search_messages: 4
   search_anchor: 1.0
   decoder_steps: 4
   control_on: played
@@ -28,5 +32,7 @@ model:
   lr_decoder: 3.0e-3
 data:
   batch_size: 256
+callbacks:
+  stop_below: 1.0e-9   # stop at the first validation without a bit error (reward met)
 iterations: 400
 val_every: 50

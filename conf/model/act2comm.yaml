@@ -36,6 +36,11 @@ encoder_init: null    # null (the paper: random) | simplex: first fit the encode
                       # round code drawn from the target policy (pi*_V for target=capacity)
 init_steps: 300       # encoder_init: the fit's Adam steps (batch data.batch_size, rate lr_encoder)
 init_draws: 16        # random_code: codes drawn; the one of lowest union bound is fitted
+init_search: 0        # random_code: > 0 fits one round code for every round, improved first by
+                      # up to this many greedy flips of its exact bound and long-run reward
+                      # (ours, coder/warm_start.py: searched_round_code)
+init_restarts: 1      # init_search: independent searches, each from its best of init_draws;
+                      # the lowest bound that meets the level is fitted
 init_lr: null         # encoder_init: the fit's learning rate (null: lr_encoder)
 s_in: 20              # critic inner steps per iteration
 sigma_w2: 0.1         # variance of the critic's neighbour noise
