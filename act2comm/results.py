@@ -93,6 +93,14 @@ def kind(config: dict) -> str:
     return "learned"
 
 
+def fitted_to(model: dict) -> str | None:
+    """What the encoder was first fitted to: null (a random start), ``simplex``,
+    ``random_code`` (drawn from the target policy) or ``searched_code`` (drawn, then
+    searched on its union bound and long-run reward: ``model.init_search`` > 0)."""
+    init = model.get("encoder_init")
+    return "searched_code" if init == "random_code" and model.get("init_search") else init
+
+
 def zoo_index(items: list[dict]) -> list[dict]:
     """``results/zoo.json``: the zoo, one machine-readable entry per evaluated checkpoint."""
     out = []
@@ -112,7 +120,7 @@ def zoo_index(items: list[dict]) -> list[dict]:
                 "rate": report["rate"],
                 "min_reward": level,
                 "kind": kind(config),
-                "encoder_init": config.get("model", {}).get("encoder_init"),
+                "encoder_init": fitted_to(config.get("model", {})),
                 "checkpoint": checkpoint,
                 "ber": report["ber"],
                 "ber_ci95": report["ber_ci95"],
