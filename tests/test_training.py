@@ -406,3 +406,20 @@ def test_best_ckpt_is_the_lowest_validation_ber_among_those_that_meet_the_reward
     )
     assert last["checkpoint"]["validation"]["iteration"] == 8
     assert last["checkpoint"]["chosen_by"].startswith("the weights the checkpoint holds")
+
+
+def test_a_searched_code_run_stops_at_the_first_validation_below_stop_below(tmp_path):
+    """encoder_init=random_code with init_search fits the searched round code; with
+    callbacks.stop_below above every possible val/select (1 + BER < 2) the run ends at its
+    first validation."""
+    out = finish(train(
+        *SMALL, "code.target=capacity", "code.min_reward=1.5", "code.rate=1/5",
+        "model.encoder_init=random_code", "model.init_search=40", "model.init_restarts=2",
+        "model.init_draws=2", "model.init_steps=5", "model.encoder_loss=search",
+        "model.search_anchor=1", "model.search_messages=2", "callbacks.stop_below=2.0",
+        "iterations=8", "val_every=2", f"hydra.run.dir={tmp_path}",
+    ))  # fmt: skip
+    assert "iterations = 2" in out
+    assert len(tensorboard_scalars(tmp_path)["val/select"]) == 1
+    last = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=True)
+    assert int(last["state_dict"]["iteration"]) == 2
