@@ -62,10 +62,19 @@ PAPER_POINTS = [
     ("erratic_robot", 0.23, 1 / 3, 0.0),
     ("erratic_robot", 0.12, 1 / 2, 0.0),
 ]
-MARKERS = {
+MARKERS = {  # act2comm points carry their kind where the caller names it (results.kind)
     "act2comm-neural": "o",
     "act2comm-ml": "s",
     "act2comm-ml_bitwise": "D",
+    "act2comm learned-neural": "o",
+    "act2comm learned-ml": "s",
+    "act2comm learned-ml_bitwise": "D",
+    "act2comm fixed_code-neural": "p",
+    "act2comm fixed_code-ml": "<",
+    "act2comm fixed_code-ml_bitwise": ">",
+    "act2comm paper_critic-neural": "h",
+    "act2comm paper_critic-ml": "8",
+    "act2comm paper_critic-ml_bitwise": "d",
     "random_code-ml": "^",
     "random_code-ml_bitwise": "P",
     "posterior_matching-ml": "*",
@@ -76,14 +85,16 @@ TARGET_BERS = (1e-2, 1e-3, 1e-4)
 
 
 def points(report: dict) -> list[dict]:
-    """One point per decoder of an evaluation report: its scheme label, rate, reward, the
-    BER to draw with its 95% upper end, and whether it is only a bound (no error seen)."""
+    """One point per decoder of an evaluation report: its scheme label (with the report's
+    ``kind`` where it has one), rate, reward, the BER to draw with its 95% upper end, and
+    whether it is only a bound (no error seen)."""
     out = []
+    scheme = " ".join(filter(None, (report["scheme"], report.get("kind"))))
     for rule, r in report.get("decoders", {report["decoder"]: report}).items():
         bound = r["ber"] == 0
         out.append(
             {
-                "label": f"{report['scheme']}-{rule}",
+                "label": f"{scheme}-{rule}",
                 "rate": report["rate"],
                 "reward": report["reward"],
                 "min_reward": report.get("min_reward"),
@@ -106,10 +117,11 @@ def _level_name(level: float | None) -> str:
     return "V: any" if level is None else f"V >= {level:g}"
 
 
-def _legend(fig, colors: dict[str, str]) -> None:
+def _legend(fig, colors: dict[str, str], labels: set[str]) -> None:
     handles = [
         plt.Line2D([], [], marker=m, ls="none", color="gray", label=name)
         for name, m in MARKERS.items()
+        if name in labels
     ]
     handles += [
         plt.Line2D(
@@ -179,7 +191,7 @@ def plot_evaluations(reports: list[dict], mdp, out_dir: str | Path) -> list[Path
         ax.grid(alpha=0.3)
     for ax in (axes[0], axes[2]):
         ax.set_yscale("log")
-    _legend(fig, colors)
+    _legend(fig, colors, {p["label"] for p in pts})
     fig.suptitle(mdp.name)
     fig.tight_layout(rect=(0, 0.12, 1, 1))
     path = out / f"{slug(mdp.name)}_tradeoff.png"

@@ -290,6 +290,9 @@ def write(zoo: Path, out: Path, rows: dict[str, dict]) -> Path:
     figures = out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     reports = [r for e in items for r in (e["neural"], e["map"], e["random"]) if r]
+    for r in reports:  # the figures label each act2comm point by its kind
+        if r["scheme"] == "act2comm":
+            r["kind"] = kind(r["config"])
     reports += list(pm.values())
     pictures = plot_by_env(reports, figures)
     for old in figures.glob("learning_curves*.png"):  # points may have left the zoo

@@ -315,6 +315,20 @@ def test_plots_from_a_folder_of_evaluations(tmp_path, capsys):
     assert exit_.value.code == 2 and capsys.readouterr().err.startswith("error: no evaluation")
 
 
+def test_an_act2comm_point_is_labelled_by_its_kind():
+    from act2comm.plots import MARKERS, points
+
+    report = {
+        "scheme": "act2comm", "kind": "learned", "decoder": "neural", "ber": 0.01,
+        "ber_ci95": [0.009, 0.011], "rate": 0.25, "reward": 0.8, "min_reward": 0.8,
+        "capacity_bits_at_reward": 0.6,
+    }  # fmt: skip
+    [point] = points(report)
+    assert point["label"] == "act2comm learned-neural" and point["label"] in MARKERS
+    assert MARKERS[point["label"]] != MARKERS["act2comm paper_critic-neural"]
+    assert points({**report, "kind": None})[0]["label"] == "act2comm-neural"
+
+
 def test_requested_settings_name_what_the_command_line_set():
     from act2comm.evaluation.evaluate import check_requested, requested_settings
 
