@@ -345,9 +345,11 @@ class Act2CommModule(L.LightningModule):
             code = simplex_code(self.spec, self.mdp.n_states)
         elif self.cfg["init_search"]:  # one round code, drawn, then searched on the table
             T, r = torch.tensor(self.mdp.T), torch.tensor(self.mdp.r)
+            level = config["code"].get("min_reward")
+            if level is not None:  # aim above V: the fit and the flips may lose a little
+                level = float(level) + REWARD_SLACK / 2
             code = searched_round_code(
-                self.spec, self.target.double().cpu(), T, r,
-                config["code"].get("min_reward"), int(self.cfg["init_draws"]),
+                self.spec, self.target.double().cpu(), T, r, level, int(self.cfg["init_draws"]),
                 int(self.cfg["init_search"]), int(self.cfg["init_restarts"]),
                 self.mdp.initial_state, seed,
             )  # fmt: skip

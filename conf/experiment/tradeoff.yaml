@@ -4,7 +4,7 @@
 # 1. The encoder is fitted to one round code for every round (model.encoder_init=random_code,
 #    init_search): of init_draws codes drawn from pi*_V of Theorem 2 (the target at the
 #    level V) the best by the union-Bhattacharyya bound, then improved by greedy entry flips
-#    of that bound that keep the code's exact long-run reward at V or above.
+#    of that bound that keep the code's exact long-run reward at V + 0.01 or above.
 # 2. Training goes on from there: the decoder learns the code, and the encoder moves by
 #    greedy flips of the bound that also weigh the round's exact expected reward by lambda
 #    (model.encoder_loss=search, coder/bound.py), held at the flipped code by an anchoring
