@@ -12,6 +12,7 @@ Cesaro limit of the chain started in ``s_0``, computed from the chain's closed c
 from __future__ import annotations
 
 import json
+import math
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -145,6 +146,21 @@ class TabularMDP:
     def average_reward(self, policy: np.ndarray) -> float:
         """Long-run average reward G_pi = sum_{s,x} w_pi(s,x) r(s,x) (eq. (2-2), App. B)."""
         return float((self.occupation_measure(policy) * self.r).sum())
+
+    def burn_in_messages(self, policy: np.ndarray, n: int, tol: float = 1e-3) -> int:
+        """Messages of n steps a slot sends before it is counted, so that what is counted is
+        the long-run regime: enough steps that the lazy chain (I + P_pi) / 2 of the policy,
+        started in s_0, is within ``tol`` in total variation of its long-run distribution (the
+        lazy chain mixes for periodic chains too, and no faster than P_pi itself), and at
+        least one message."""
+        policy = np.asarray(policy, dtype=float)  # a checkpoint keeps pi in float32
+        policy = policy / policy.sum(axis=1, keepdims=True)
+        P = self.chain(policy)
+        lazy, rho = 0.5 * (P + np.eye(len(P))), self.state_distribution(policy)
+        x, steps = np.eye(len(P))[self.initial_state], 0
+        while 0.5 * np.abs(x - rho).sum() > tol and steps < 100 * len(P) * n:
+            x, steps = x @ lazy, steps + 1
+        return max(1, math.ceil(steps / n))
 
     # --- structure ------------------------------------------------------------------------
 

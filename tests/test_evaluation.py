@@ -390,9 +390,8 @@ def test_target_errors_stops_at_the_error_count_or_the_message_limit():
 def test_burn_in_takes_a_checkpoint_s_float32_policy():
     """A checkpoint keeps pi in float32, whose rows sum to 1 only within 3e-8."""
     from act2comm.envs import make_env
-    from act2comm.evaluation.evaluate import burn_in_messages
     from act2comm.theory import capacity
 
     mdp = make_env("erratic_robot")
     pi = capacity(mdp, 0.45).policy
-    assert burn_in_messages(mdp, pi.astype(np.float32), 24) == burn_in_messages(mdp, pi, 24) == 2
+    assert mdp.burn_in_messages(pi.astype(np.float32), 24) == mdp.burn_in_messages(pi, 24) == 2

@@ -423,3 +423,22 @@ def test_a_searched_code_run_stops_at_the_first_validation_below_stop_below(tmp_
     assert len(tensorboard_scalars(tmp_path)["val/select"]) == 1
     last = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=True)
     assert int(last["state_dict"]["iteration"]) == 2
+
+
+def test_validation_slots_send_the_evaluator_s_burn_in_before_they_count():
+    """Validation, like the evaluator, counts the long-run regime: its slots first send
+    the burn-in messages of the target policy, so they no longer all start in s_0."""
+    from types import SimpleNamespace
+
+    from act2comm.training.module import Act2CommModule
+    from act2comm.training.run import compose_config
+
+    config = compose_config(
+        "env=erratic_robot", "code.target=capacity", "code.min_reward=0.45", "code.rate=1/2"
+    )
+    module = Act2CommModule(config)
+    module._trainer = SimpleNamespace(datamodule=SimpleNamespace(val_batch_size=256))
+    assert module._val_burn_in == module.mdp.burn_in_messages(module.target.numpy(), 24) == 2
+    module.on_validation_epoch_start()
+    assert module._val_slots.shape == (256,)
+    assert (module._val_slots != module.mdp.initial_state).float().mean() > 0.2

@@ -160,21 +160,6 @@ def _map_gain(errors: dict[str, np.ndarray], k: int) -> dict:
     return gain
 
 
-def burn_in_messages(mdp, policy: np.ndarray, n: int, tol: float = 1e-3) -> int:
-    """Messages a slot sends before it is counted, so that what is counted is the long-run
-    regime: enough steps that the lazy chain (I + P_pi) / 2 of the target policy, started in
-    s_0, is within ``tol`` in total variation of its long-run distribution (the lazy chain
-    mixes for periodic chains too, and no faster than P_pi itself), and at least one message."""
-    policy = np.asarray(policy, dtype=float)  # a checkpoint keeps pi in float32
-    policy = policy / policy.sum(axis=1, keepdims=True)
-    P = mdp.chain(policy)
-    lazy, rho = 0.5 * (P + np.eye(len(P))), mdp.state_distribution(policy)
-    x, steps = np.eye(len(P))[mdp.initial_state], 0
-    while 0.5 * np.abs(x - rho).sum() > tol and steps < 100 * len(P) * n:
-        x, steps = x @ lazy, steps + 1
-    return max(1, math.ceil(steps / n))
-
-
 class _Sampler:
     """How many messages go out: ``n_messages`` (rounded up to whole batches), or with
     ``target_errors`` until that many bit errors (or message errors, ``unit="block"``) of the
@@ -216,7 +201,7 @@ def evaluate(
 
     Continuous operation: ``slots`` = min(batch_size, messages) independent slots start in
     s_0; each first sends ``burn_in`` messages that are not counted (default
-    :func:`burn_in_messages`), then its counted messages back to back, so reward, BER and
+    :meth:`TabularMDP.burn_in_messages`), then its counted messages back to back, so reward, BER and
     C(V) are those of the long-run regime whatever the message count. ``mode="reset"``
     starts every message in s_0 (no burn-in). ``progress``: a bar with messages/s, the BER
     so far and the ETA (None: when stderr is a terminal).
@@ -238,7 +223,7 @@ def evaluate(
     if mode == "reset":
         burn_in = 0
     elif burn_in is None:
-        burn_in = burn_in_messages(mdp, scheme.target, spec.n)
+        burn_in = mdp.burn_in_messages(scheme.target, spec.n)
     gen = torch.Generator().manual_seed(seed)
     initial = torch.full((batch,), mdp.initial_state, dtype=torch.long)
     slots = initial

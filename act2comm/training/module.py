@@ -184,6 +184,7 @@ class Act2CommModule(L.LightningModule):
         self.validation: dict = {}  # its numbers, saved with every checkpoint
         self.lam_now = float(model["lam"])  # lambda before the warm-up ramp; moves if dual
         self.reward_goal = self.mdp.average_reward(pi)  # V(pi): what lam_update=dual aims at
+        self._val_burn_in = self.mdp.burn_in_messages(pi, self.spec.n)  # per validation slot
         S, X = self.mdp.n_states, self.mdp.n_actions
         features = StateFeatures(model["state_repr"], S, X, self.mdp.state_vectors)
         d, heads = model["d"], model["heads"]
@@ -434,11 +435,18 @@ class Act2CommModule(L.LightningModule):
     # --- validation: a fixed message set, hard rollouts -----------------------------------
 
     def on_validation_epoch_start(self) -> None:
-        data = self.trainer.datamodule
-        self._val_slots = torch.full(
-            (data.val_batch_size,), self.mdp.initial_state, dtype=torch.long
-        )
+        """Validation slots start in s_0 and, like the evaluator's, first send burn-in
+        messages that are not counted, so the validation reward is the long-run one (without
+        them a wheel code read 1.49-1.55 in validation and 1.467 in evaluation)."""
+        B = self.trainer.datamodule.val_batch_size
+        self._val_slots = torch.full((B,), self.mdp.initial_state, dtype=torch.long)
         self._val_gen = torch.Generator().manual_seed(int(self.hparams.config["seed"]) + 1)
+        for _ in range(self._val_burn_in):  # sent, not counted
+            bits = torch.randint(0, 2, (B, self.spec.k), generator=self._val_gen)
+            blocks = message_blocks(bits, self.spec)
+            self._val_slots = transmit(
+                self.encoder, self.channel, blocks, self._val_slots, self._val_gen
+            ).states[:, -1]
         self._val_reward, self._val_mse, self._val_freq = [], [], []
 
     def validation_step(self, bits: torch.Tensor, batch_idx: int) -> None:
