@@ -9,7 +9,7 @@ TORCH ?= torch==2.13.0
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: install train test lint docker-check bench reproduce results mutants clean
+.PHONY: install train test lint docker-check bench reproduce results baselines mutants clean
 
 install: $(STAMP)
 
@@ -53,6 +53,11 @@ reproduce: $(STAMP)
 
 results: $(STAMP)
 	$(PY) -m act2comm.results
+
+# The random code and posterior matching over each setting's reward range, R = 1/2 ... 1/5
+# (conf/baselines/*.yaml; no training): results/baselines/, drawn by `make results`.
+baselines: $(STAMP)
+	for b in wheel ball_p0 ball_p02 robot_p02; do $(PY) evaluate.py -m +baselines=$$b || exit 1; done
 
 # Mutation testing of the core maths (pyproject's [tool.mutmut]; not in CI): each mutant of
 # the channel, quantizer, statistics, MAP decoders and capacity code must fail a test.

@@ -46,7 +46,7 @@ def plot_capacity_curve(
 
 # --- evaluation results: the paper's three views ------------------------------------------
 
-# SPEC 3: the paper's published trade-off points (k = 12), (env prefix, reward, rate, BER);
+# The paper's published trade-off points (k = 12), (env prefix, reward, rate, BER);
 # BER 0 means "zero error" and is drawn at the figure's floor.
 PAPER_POINTS = [
     ("lucky_wheel", 1.5, 1 / 3, 4.5e-2),
@@ -62,91 +62,116 @@ PAPER_POINTS = [
     ("erratic_robot", 0.23, 1 / 3, 0.0),
     ("erratic_robot", 0.12, 1 / 2, 0.0),
 ]
-MARKERS = {  # act2comm points carry their kind where the caller names it (results.kind)
-    "act2comm-neural": "o",
-    "act2comm-ml": "s",
-    "act2comm-ml_bitwise": "D",
-    "act2comm learned-neural": "o",
-    "act2comm learned-ml": "s",
-    "act2comm learned-ml_bitwise": "D",
-    "act2comm fixed_code-neural": "p",
-    "act2comm fixed_code-ml": "<",
-    "act2comm fixed_code-ml_bitwise": ">",
-    "act2comm paper_critic-neural": "h",
-    "act2comm paper_critic-ml": "8",
-    "act2comm paper_critic-ml_bitwise": "d",
-    "random_code-ml": "^",
-    "random_code-ml_bitwise": "P",
-    "posterior_matching-ml": "*",
-    "posterior_matching-ml_bitwise": "X",
+MARKERS = {  # one per scheme; an act2comm point carries its kind where the caller names it
+    "act2comm learned": "o",
+    "act2comm fixed_code": "s",
+    "act2comm paper_critic": "D",
+    "act2comm": "o",
+    "random_code": "^",
+    "posterior_matching": "*",
 }
+CURVE_STYLE = {"random_code": "--", "posterior_matching": ":"}  # lines over the reward range
+HEADLINE = {"act2comm": "neural"}  # the decoder drawn; the baselines: bitwise MAP (min BER)
+RATES = {1 / 2: "C0", 1 / 3: "C1", 1 / 4: "C2", 1 / 5: "C3"}
+TARGET_COLORS = {1e-2: "C4", 1e-3: "C5", 1e-4: "C6"}  # view 2's target BERs
 BER_FLOOR = 1e-6
-TARGET_BERS = (1e-2, 1e-3, 1e-4)
 
 
-def points(report: dict) -> list[dict]:
-    """One point per decoder of an evaluation report: its scheme label (with the report's
-    ``kind`` where it has one), rate, reward, the BER to draw with its 95% upper end, and
-    whether it is only a bound (no error seen)."""
-    out = []
-    scheme = " ".join(filter(None, (report["scheme"], report.get("kind"))))
-    for rule, r in report.get("decoders", {report["decoder"]: report}).items():
-        bound = r["ber"] == 0
-        out.append(
-            {
-                "label": f"{scheme}-{rule}",
-                "rate": report["rate"],
-                "reward": report["reward"],
-                "min_reward": report.get("min_reward"),
-                "capacity": report["capacity_bits_at_reward"],
-                "ber": max(r["ber_ci95"][1] if bound else r["ber"], BER_FLOOR),
-                "ber_hi": r["ber_ci95"][1],
-                "bound": bound,
-            }
-        )
-    return out
+def point(report: dict) -> dict | None:
+    """The point an evaluation report draws, or None where it lacks the decoder drawn for its
+    scheme (the neural decoder for act2comm, else the bitwise MAP where it was run): its
+    label (scheme and kind), rate, reward, the reward level asked for, the BER to draw with
+    its 95% upper end, and whether that is only a bound (no error seen)."""
+    decoders = report.get("decoders", {report["decoder"]: report})
+    rule = HEADLINE.get(report["scheme"], "ml_bitwise")
+    if rule not in decoders:
+        if report["scheme"] in HEADLINE:
+            return None
+        rule = report["decoder"]
+    r, bound = decoders[rule], decoders[rule]["ber"] == 0
+    return {
+        "label": " ".join(filter(None, (report["scheme"], report.get("kind")))),
+        "scheme": report["scheme"],
+        "rate": report["rate"],
+        "reward": report["reward"],
+        "min_reward": report.get("min_reward"),
+        "ber": max(r["ber_ci95"][1] if bound else r["ber"], BER_FLOOR),
+        "ber_hi": r["ber_ci95"][1],
+        "bound": bound,
+    }
+
+
+def rate_color(rate: float) -> str:
+    return next((c for r, c in RATES.items() if abs(r - rate) < 1e-9), "C7")
 
 
 def _draw(ax, x: float, y: float, p: dict, color: str) -> None:
-    """Marker by scheme; a hollow downward triangle for a zero-error bound."""
-    marker = "v" if p["bound"] else MARKERS.get(p["label"], "o")
-    ax.plot(x, y, marker=marker, ls="none", color=color, ms=7, mfc="none" if p["bound"] else color)
+    """Marker by scheme; hollow where the BER is a zero-error bound."""
+    ax.plot(x, y, marker=MARKERS.get(p["label"], "o"), ls="none", color=color, ms=7,
+            mfc="none" if p["bound"] else color)  # fmt: skip
 
 
-def _level_name(level: float | None) -> str:
-    return "V: any" if level is None else f"V >= {level:g}"
+def _curves(ax, pts: list[dict]) -> None:
+    """View 1: a baseline's points at one rate joined over the reward levels."""
+    groups: dict[tuple, list[dict]] = {}
+    for p in pts:
+        if p["scheme"] in CURVE_STYLE and p["min_reward"] is not None:
+            groups.setdefault((p["scheme"], p["rate"]), []).append(p)
+    for (scheme, rate), group in groups.items():
+        group.sort(key=lambda p: p["reward"])
+        ax.plot([p["reward"] for p in group], [p["ber"] for p in group],
+                ls=CURVE_STYLE[scheme], color=rate_color(rate), lw=1)  # fmt: skip
 
 
-def _legend(fig, colors: dict[str, str], labels: set[str]) -> None:
+def _envelope(ax, pts: list[dict], target: float) -> None:
+    """View 2: per scheme, the best reward reached at each rate with BER <= target (the
+    upper end of its interval)."""
+    best: dict[str, dict[float, dict]] = {}
+    for p in pts:
+        if p["ber_hi"] <= target:
+            at = best.setdefault(p["label"], {})
+            if p["rate"] not in at or p["reward"] > at[p["rate"]]["reward"]:
+                at[p["rate"]] = p
+    for label, at in best.items():
+        rates = sorted(at)
+        ax.plot(rates, [at[r]["reward"] for r in rates], color=TARGET_COLORS[target], lw=1,
+                ls=CURVE_STYLE.get(label, "-"))  # fmt: skip
+        for r in rates:
+            _draw(ax, r, at[r]["reward"], at[r], TARGET_COLORS[target])
+
+
+def _legend(fig, ax_handles: list, labels: set[str]) -> None:
+    """The schemes under the figure; each view's colours in its own axes."""
     handles = [
-        plt.Line2D([], [], marker=m, ls="none", color="gray", label=name)
+        plt.Line2D([], [], marker=m, ls=CURVE_STYLE.get(name, "none"), color="gray", label=name)
         for name, m in MARKERS.items()
         if name in labels
     ]
     handles += [
-        plt.Line2D(
-            [], [], marker="v", ls="none", mfc="none", color="gray", label="no error: 95% bound"
-        ),
-        plt.Line2D([], [], marker="x", ls="none", color="k", label="paper (SPEC 3)"),
+        plt.Line2D([], [], marker="o", ls="none", mfc="none", color="gray",
+                   label="hollow: no error seen, 95% upper end"),  # fmt: skip
+        plt.Line2D([], [], marker="x", ls="none", color="k", label="the paper"),
         plt.Line2D([], [], color="k", lw=1.2, label="C(V): no rate beyond"),
     ]
-    handles += [plt.Line2D([], [], color=c, lw=4, label=name) for name, c in colors.items()]
-    fig.legend(handles=handles, loc="lower center", ncol=7, fontsize=8)
+    fig.legend(handles=handles, loc="lower center", ncol=5, fontsize=9)
+    for ax, entries in ax_handles:
+        ax.legend(handles=[plt.Line2D([], [], color=c, lw=3, label=n) for n, c in entries],
+                  fontsize=8, loc="best")  # fmt: skip
 
 
 def plot_evaluations(reports: list[dict], mdp, out_dir: str | Path) -> list[Path]:
-    """For one environment, the paper's three views (Sec. 6), each point one scheme and
-    decoder, with C(V) as the limit and the paper's points (SPEC 3) for reference:
+    """For one environment, the paper's three views (Sec. 6), each point one scheme (marker)
+    with its headline decoder (:func:`point`), with C(V) as the limit and the paper's points:
 
-    1. BER vs reward, colour by rate;
-    2. reward vs rate at target BERs: at each target, the points whose BER interval lies
-       below it, against the curve (C(V), V), beyond which no rate is reachable;
+    1. BER vs reward, colour by rate; a baseline's levels at one rate joined by a line;
+    2. reward vs rate at target BERs: per scheme and target, the best reward reached at each
+       rate with the BER's upper end below the target, against the curve (C(V), V), beyond
+       which no rate is reachable;
     3. BER vs rate at target rewards: per reward level V asked for (``min_reward``; an
        unconstrained run counts as "any"), the points that reached V - 0.02, with C(V)
        marked.
 
-    Zero-error points sit at their interval's upper end, drawn as hollow downward triangles:
-    they are bounds."""
+    Zero-error points sit at their interval's upper end, drawn hollow: they are bounds."""
     from act2comm.study import slug
     from act2comm.theory import capacity, capacity_curve
 
@@ -154,27 +179,23 @@ def plot_evaluations(reports: list[dict], mdp, out_dir: str | Path) -> list[Path
     out.mkdir(parents=True, exist_ok=True)
     curve = capacity_curve(mdp, 40)
     paper = [p for p in PAPER_POINTS if mdp.name.startswith(p[0])]
-    pts = [p for r in reports for p in points(r)]
-    fig, axes = plt.subplots(1, 3, figsize=(16, 4.6), dpi=110)
-    colors: dict[str, str] = {}
-
-    def color(name: str) -> str:
-        return colors.setdefault(name, f"C{len(colors)}")
-
+    pts = [p for r in reports if (p := point(r))]
+    fig, axes = plt.subplots(1, 3, figsize=(16, 5.2), dpi=110)
     for p in pts:  # view 1
-        _draw(axes[0], p["reward"], p["ber"], p, color(f"R = {p['rate']:.3g}"))
-    for target in TARGET_BERS:  # view 2
-        for p in pts:
-            if p["ber_hi"] <= target:
-                _draw(axes[1], p["rate"], p["reward"], p, color(f"BER <= {target:g}"))
+        _draw(axes[0], p["reward"], p["ber"], p, rate_color(p["rate"]))
+    _curves(axes[0], pts)
+    for target in TARGET_COLORS:  # view 2
+        _envelope(axes[1], pts, target)
     axes[1].plot([c.capacity_bits for c in curve], [c.min_reward for c in curve], "k-", lw=1.2)
+    levels = sorted({p["min_reward"] for p in pts}, key=lambda v: -1e9 if v is None else v)
+    shade = {v: plt.cm.viridis(i / max(1, len(levels) - 1)) for i, v in enumerate(levels)}
     for p in pts:  # view 3: grouped by the reward level asked for, if reached
         level = p["min_reward"]
         if level is None or p["reward"] >= level - REWARD_SLACK:
-            _draw(axes[2], p["rate"], p["ber"], p, color(_level_name(level)))
-    for level in {p["min_reward"] for p in pts}:
+            _draw(axes[2], p["rate"], p["ber"], p, shade[level])
+    for level in levels:
         c_bits = curve[0].capacity_bits if level is None else capacity(mdp, level).capacity_bits
-        axes[2].axvline(c_bits, color=color(_level_name(level)), ls=":", lw=1)
+        axes[2].axvline(c_bits, color=shade[level], ls=":", lw=1)
     for _, v, rate, ber in paper:
         axes[0].plot(v, max(ber, BER_FLOOR), "kx", ms=8)
         axes[1].plot(rate, v, "kx", ms=8)
@@ -191,13 +212,22 @@ def plot_evaluations(reports: list[dict], mdp, out_dir: str | Path) -> list[Path
         ax.grid(alpha=0.3)
     for ax in (axes[0], axes[2]):
         ax.set_yscale("log")
-    _legend(fig, colors, {p["label"] for p in pts})
+    rates = sorted({p["rate"] for p in pts}, reverse=True)
+    _legend(fig, [
+        (axes[0], [(f"R = {r:.3g}", rate_color(r)) for r in rates]),
+        (axes[1], [(f"BER <= {t:g}", c) for t, c in TARGET_COLORS.items()]),
+        (axes[2], [(_level_name(v), shade[v]) for v in levels]),
+    ], {p["label"] for p in pts})  # fmt: skip
     fig.suptitle(mdp.name)
-    fig.tight_layout(rect=(0, 0.12, 1, 1))
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
     path = out / f"{slug(mdp.name)}_tradeoff.png"
     fig.savefig(path)
     plt.close(fig)
     return [path]
+
+
+def _level_name(level: float | None) -> str:
+    return "V: any" if level is None else f"V >= {level:g}"
 
 
 def plot_by_env(reports: list[dict], out_dir: str | Path) -> list[Path]:

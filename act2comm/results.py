@@ -51,6 +51,11 @@ def posterior_matching(folder: Path) -> dict[tuple, dict]:
     return {_key(r): r for r in reports if r.get("scheme") == "posterior_matching"}
 
 
+def baselines(folder: Path) -> list[dict]:
+    """The baselines over the reward range (``make baselines``: ``results/baselines/*/N/``)."""
+    return [r for path in sorted(folder.rglob("evaluation.json")) if (r := _read(path))]
+
+
 def entries(zoo: Path, rows: dict[str, dict], pm: dict[tuple, dict] | None = None) -> list[dict]:
     """One entry per zoo folder that holds a row's evaluation."""
     out = []
@@ -194,7 +199,7 @@ def spread(items: list[dict]) -> str:
 
 
 def _paper_ber(report: dict) -> str:
-    """The paper's BER at this env, reward level and rate (SPEC 3), if it has one."""
+    """The paper's BER at this env, reward level and rate (its trade-off table), if it has one."""
     from act2comm.plots import PAPER_POINTS
 
     level = report.get("min_reward")
@@ -289,11 +294,11 @@ def write(zoo: Path, out: Path, rows: dict[str, dict]) -> Path:
     items = entries(zoo, rows, pm)
     figures = out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
-    reports = [r for e in items for r in (e["neural"], e["map"], e["random"]) if r]
+    reports = [r for e in items for r in (e["neural"], e["random"]) if r]
     for r in reports:  # the figures label each act2comm point by its kind
         if r["scheme"] == "act2comm":
             r["kind"] = kind(r["config"])
-    reports += list(pm.values())
+    reports += list(pm.values()) + baselines(out / "baselines")
     pictures = plot_by_env(reports, figures)
     for old in figures.glob("learning_curves*.png"):  # points may have left the zoo
         old.unlink()

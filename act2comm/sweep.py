@@ -2,7 +2,7 @@
 
 ``python train.py -m hydra/launcher=joblib +experiment=wheel model.lam=0,2 code.rate=1/2,1/3``
 leaves one job folder per setting under ``multirun/DATE/TIME/N``. This evaluates each job's
-``checkpoints/last.ckpt`` (``evaluation.json`` beside it), prints one line per job with the
+``checkpoints/best.ckpt`` (``last.ckpt`` where a job has none; ``evaluation.json`` beside it), prints one line per job with the
 overrides that define it, and draws the trade-off views of every environment in the sweep
 (``DIR/ENV_tradeoff.png``, see :mod:`act2comm.plots`).
 """
@@ -38,9 +38,10 @@ def collect(sweep_dir: Path, n_messages: int, batch_size: int, decoder: str, see
 
     reports, broken = [], []
     for job in jobs(sweep_dir):
+        best = job / "checkpoints" / "best.ckpt"
         try:
             report = run_checkpoint(
-                str(job / "checkpoints" / "last.ckpt"),
+                str(best if best.is_file() else job / "checkpoints" / "last.ckpt"),
                 n_messages,
                 batch_size,
                 seed,

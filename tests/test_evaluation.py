@@ -315,18 +315,22 @@ def test_plots_from_a_folder_of_evaluations(tmp_path, capsys):
     assert exit_.value.code == 2 and capsys.readouterr().err.startswith("error: no evaluation")
 
 
-def test_an_act2comm_point_is_labelled_by_its_kind():
-    from act2comm.plots import MARKERS, points
+def test_a_point_is_labelled_by_its_scheme_and_kind_and_draws_its_headline_decoder():
+    from act2comm.plots import MARKERS, point
 
     report = {
         "scheme": "act2comm", "kind": "learned", "decoder": "neural", "ber": 0.01,
         "ber_ci95": [0.009, 0.011], "rate": 0.25, "reward": 0.8, "min_reward": 0.8,
-        "capacity_bits_at_reward": 0.6,
     }  # fmt: skip
-    [point] = points(report)
-    assert point["label"] == "act2comm learned-neural" and point["label"] in MARKERS
-    assert MARKERS[point["label"]] != MARKERS["act2comm paper_critic-neural"]
-    assert points({**report, "kind": None})[0]["label"] == "act2comm-neural"
+    drawn = point(report)
+    assert drawn["label"] == "act2comm learned" and drawn["label"] in MARKERS
+    assert MARKERS[drawn["label"]] != MARKERS["act2comm paper_critic"]
+    assert point({**report, "kind": None})["label"] == "act2comm"
+    zero = {"ber": 0.0, "ber_ci95": [0.0, 3e-4]}
+    ml = {**report, "decoder": "ml_bitwise", "decoders": {"ml_bitwise": zero}}
+    assert point(ml) is None  # an act2comm point is its neural decoder's
+    baseline = {**ml, "scheme": "random_code", "kind": None}
+    assert point(baseline)["ber"] == 3e-4 and point(baseline)["bound"]  # the upper end
 
 
 def test_requested_settings_name_what_the_command_line_set():

@@ -25,6 +25,7 @@ def test_a_joblib_sweep_goes_to_its_tradeoff_figure(tmp_path, capsys):
     reports = [json.loads((sweep / str(n) / "evaluation.json").read_text()) for n in range(4)]
     points = {(r["lam"], r["rate"]) for r in reports}
     assert points == {(0.0, 0.5), (0.0, 1 / 3), (2.0, 0.5), (2.0, 1 / 3)}
+    assert {r["checkpoint"]["chosen_by"].split(":")[0] for r in reports} == {"best.ckpt"}
     assert {r["seed"] for r in reports} == {0} and {r["config"]["seed"] for r in reports} == {0}
     assert (sweep / "lucky_wheel_p0.2_tradeoff.png").stat().st_size > 20_000
     assert "model.lam=2 code.rate=1/3" in capsys.readouterr().out
