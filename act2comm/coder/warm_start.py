@@ -83,7 +83,11 @@ def code_value(code: torch.Tensor, T: torch.Tensor, r: torch.Tensor, initial_sta
     and the exact long-run reward, both from the round-start distribution of
     :func:`round_start` (they are linear in it, coder/bound.py)."""
     w = round_start(code, T, initial_state)[None]
-    h = bit_fractions(_mu(code)).to(T.dtype)
+    return _value_at(code, T, r, w, bit_fractions(_mu(code)).to(T.dtype))
+
+
+def _value_at(code, T, r, w, h) -> tuple[float, float]:
+    """(J, reward per step) of the round code from the round-start distribution w (1, S)."""
     return float(hard_bound(code[None], T, w, h)), float(reward_gains(code[None], T, r, w)[0])
 
 
@@ -148,8 +152,8 @@ def search_from_draws(
     drawn = [torch.multinomial(rows, 1, generator=gen).reshape(V, S, n) for _ in range(draws)]
     _, J, reward, code = min((key(c) + (c,) for c in drawn), key=lambda d: d[0])
     best, best_J, stale = code, J if reward >= floor else float("inf"), 0
+    w = round_start(code, T, initial_state)[None]
     for _ in range(flips):
-        w = round_start(code, T, initial_state)[None]
         dJ = flip_gains(code[None], T, w, h)[0]  # (V, S, n, X)
         reward, dR = reward_gains(code[None], T, r, w)
         reward, dR = float(reward), dR[0]
@@ -161,7 +165,8 @@ def search_from_draws(
         if not torch.isfinite(gain) or (reward >= floor and gain >= -1e-12):
             break
         code = code.flatten().index_put((where // X,), where % X).reshape(V, S, n)
-        J, reward = code_value(code, T, r, initial_state)
+        w = round_start(code, T, initial_state)[None]
+        J, reward = _value_at(code, T, r, w, h)
         if reward >= floor and J < best_J - 1e-12:
             best, best_J, stale = code, J, 0
         else:
