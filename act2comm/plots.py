@@ -148,8 +148,15 @@ def _legend(fig, ax_handles: list, labels: set[str]) -> None:
         if name in labels
     ]
     handles += [
-        plt.Line2D([], [], marker="o", ls="none", mfc="none", color="gray",
-                   label="hollow: no error seen, 95% upper end"),  # fmt: skip
+        plt.Line2D(
+            [],
+            [],
+            marker="o",
+            ls="none",
+            mfc="none",
+            color="gray",
+            label="hollow: no error seen, 95% upper end",
+        ),  # fmt: skip
         plt.Line2D([], [], marker="x", ls="none", color="k", label="the paper"),
         plt.Line2D([], [], color="k", lw=1.2, label="C(V): no rate beyond"),
     ]

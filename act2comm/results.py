@@ -51,9 +51,11 @@ def posterior_matching(folder: Path) -> dict[tuple, dict]:
     return {_key(r): r for r in reports if r.get("scheme") == "posterior_matching"}
 
 
-def baselines(folder: Path) -> list[dict]:
-    """The baselines over the reward range (``make baselines``: ``results/baselines/*/N/``)."""
-    return [r for path in sorted(folder.rglob("evaluation.json")) if (r := _read(path))]
+def grid_reports(folder: Path) -> list[dict]:
+    """Evaluations beside the zoo: the baselines over the reward range (``make baselines``,
+    ``results/baselines/*/N/evaluation.json``) and the swept checkpoints
+    (``python -m act2comm.sweep DIR --copy-to results/sweeps/NAME``)."""
+    return [r for path in sorted(folder.rglob("*.json")) if (r := _read(path))]
 
 
 def entries(zoo: Path, rows: dict[str, dict], pm: dict[tuple, dict] | None = None) -> list[dict]:
@@ -298,7 +300,10 @@ def write(zoo: Path, out: Path, rows: dict[str, dict]) -> Path:
     for r in reports:  # the figures label each act2comm point by its kind
         if r["scheme"] == "act2comm":
             r["kind"] = kind(r["config"])
-    reports += list(pm.values()) + baselines(out / "baselines")
+    swept = grid_reports(out / "sweeps")
+    for r in swept:
+        r["kind"] = kind(r["config"])
+    reports += list(pm.values()) + grid_reports(out / "baselines") + swept
     pictures = plot_by_env(reports, figures)
     for old in figures.glob("learning_curves*.png"):  # points may have left the zoo
         old.unlink()

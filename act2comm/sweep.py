@@ -2,9 +2,9 @@
 
 ``python train.py -m hydra/launcher=joblib +experiment=wheel model.lam=0,2 code.rate=1/2,1/3``
 leaves one job folder per setting under ``multirun/DATE/TIME/N``. This evaluates each job's
-``checkpoints/best.ckpt`` (``last.ckpt`` where a job has none; ``evaluation.json`` beside it), prints one line per job with the
-overrides that define it, and draws the trade-off views of every environment in the sweep
-(``DIR/ENV_tradeoff.png``, see :mod:`act2comm.plots`).
+``checkpoints/best.ckpt`` (``last.ckpt`` where a job has none; ``evaluation.json`` beside
+it), prints one line per job with the overrides that define it, and draws the trade-off
+views of every environment in the sweep (``DIR/ENV_tradeoff.png``, see :mod:`act2comm.plots`).
 """
 
 from __future__ import annotations
@@ -31,9 +31,14 @@ def overrides(job: Path) -> list[str]:
     return load_yaml(path.read_text(), str(path)) if path.is_file() else []
 
 
-def collect(sweep_dir: Path, n_messages: int, batch_size: int, decoder: str, seed: int):
+def collect(
+    sweep_dir: Path, n_messages: int, batch_size: int, decoder: str, seed: int,
+    copy_to: Path | None = None,
+):  # fmt: skip
     """Evaluate every job; a job that cannot be evaluated (a corrupt checkpoint, say) is
-    reported and skipped. Returns the reports and the broken jobs' folders."""
+    reported and skipped. ``copy_to``: each report also goes to ``copy_to/JOB.json`` (e.g.
+    ``results/sweeps/NAME``, which ``python -m act2comm.results`` draws). Returns the reports
+    and the broken jobs' folders."""
     from act2comm.evaluation.evaluate import run_checkpoint
 
     reports, broken = [], []
@@ -53,7 +58,9 @@ def collect(sweep_dir: Path, n_messages: int, batch_size: int, decoder: str, see
             broken.append(job)
             continue
         report["overrides"] = overrides(job)
-        write_atomic(job / "evaluation.json", json.dumps(report, indent=1) + "\n")
+        for path in [job / "evaluation.json"] + ([copy_to / f"{job.name}.json"] if copy_to else []):
+            path.parent.mkdir(parents=True, exist_ok=True)
+            write_atomic(path, json.dumps(report, indent=1) + "\n")
         lo, hi = report["ber_ci95"]
         point = f"reward {report['reward']:.4f}  R {report['rate']:.3g}"
         print(f"{job.name:>4}  BER {report['ber']:.3e} [{lo:.2e}, {hi:.2e}]  {point}  ", end="")
@@ -71,10 +78,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.add_argument("--batch-size", type=int, default=4096)
         parser.add_argument("--decoder", default="neural")
         parser.add_argument("--seed", type=int, default=0)
+        parser.add_argument("--copy-to", type=Path, help="also write each report to DIR/JOB.json")
         args = parser.parse_args(argv)
         sweep_dir = Path(args.dir)
         reports, broken = collect(
-            sweep_dir, args.n_messages, args.batch_size, args.decoder, args.seed
+            sweep_dir, args.n_messages, args.batch_size, args.decoder, args.seed, args.copy_to
         )
         from act2comm.plots import plot_by_env
 

@@ -21,8 +21,11 @@ def test_a_joblib_sweep_goes_to_its_tradeoff_figure(tmp_path, capsys):
         timeout=600,
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert collect([str(sweep), "--n-messages", "200", "--batch-size", "200"]) == 0
+    copies = tmp_path / "copies"
+    argv = [str(sweep), "--n-messages", "200", "--batch-size", "200", "--copy-to", str(copies)]
+    assert collect(argv) == 0
     reports = [json.loads((sweep / str(n) / "evaluation.json").read_text()) for n in range(4)]
+    assert [json.loads((copies / f"{n}.json").read_text()) for n in range(4)] == reports
     points = {(r["lam"], r["rate"]) for r in reports}
     assert points == {(0.0, 0.5), (0.0, 1 / 3), (2.0, 0.5), (2.0, 1 / 3)}
     assert {r["checkpoint"]["chosen_by"].split(":")[0] for r in reports} == {"best.ckpt"}
