@@ -48,10 +48,10 @@ def tensorboard_scalars(run_dir: Path) -> dict:
     return {t: [(e.step, e.value) for e in acc.Scalars(t)] for t in acc.Tags()["scalars"]}
 
 
-def assert_same_run(a: Path, b: Path, curves: bool = True) -> None:
+def assert_same_run(a: Path, b: Path, curves: bool = True, ignore: tuple = ()) -> None:
     """Two run folders end in the same state: every tensor of the checkpoint (weights,
     optimizers with Lookahead's slow weights, slots, generators), the loops' counters, and
-    the logged curves."""
+    the logged curves; dict keys in ``ignore`` are not compared."""
     x = torch.load(a / "checkpoints" / "last.ckpt", weights_only=True)
     y = torch.load(b / "checkpoints" / "last.ckpt", weights_only=True)
 
@@ -59,8 +59,8 @@ def assert_same_run(a: Path, b: Path, curves: bool = True) -> None:
         if torch.is_tensor(u):
             assert torch.equal(u, v), where
         elif isinstance(u, dict):
-            assert u.keys() == v.keys(), where
-            for key in u:
+            assert u.keys() - set(ignore) == v.keys() - set(ignore), where
+            for key in u.keys() - set(ignore):
                 same(u[key], v[key], f"{where}.{key}")
         elif isinstance(u, list | tuple):
             assert len(u) == len(v), where
@@ -125,6 +125,31 @@ def test_a_finished_run_extended_to_more_iterations_is_the_longer_run(tmp_path):
     finish(train(f"ckpt_path={tmp_path / 'ext' / 'checkpoints' / 'last.ckpt'}", "iterations=8"))
     finish(whole)
     assert_same_run(tmp_path / "whole", tmp_path / "ext")
+
+
+def test_a_finished_run_given_a_decoder_only_tail_is_the_run_with_that_limit(tmp_path):
+    """model.encoder_iterations may be set on resume where it does not reach into the
+    iterations already run; one that does is refused."""
+    tail = ["model.encoder_iterations=4", "iterations=8"]
+    whole = train(*SMALL, *tail, "val_every=4", f"hydra.run.dir={tmp_path / 'whole'}")
+    short = train(*SMALL, "iterations=4", "val_every=4", f"hydra.run.dir={tmp_path / 'ext'}")
+    finish(short)
+    last = f"ckpt_path={tmp_path / 'ext' / 'checkpoints' / 'last.ckpt'}"
+    early = train(last, "model.encoder_iterations=3", "iterations=8")
+    assert early.wait(timeout=300) == 2 and "contradicts" in early.stderr.read()
+    finish(train(last, *tail))
+    finish(whole)
+    # initial_lr: the key LambdaLR adds to a param group when built, which the optimizer
+    # state of a run first built without schedulers does not hold; the rates ("lr") match
+    assert_same_run(tmp_path / "whole", tmp_path / "ext", curves=False, ignore=("initial_lr",))
+    # the curves the decoder-only phase logs (Lightning repeats a step metric's last value
+    # in the steps that do not log it, so the encoder's curves differ after the resume)
+    whole_tb, ext_tb = (
+        tensorboard_scalars(tmp_path / "whole"),
+        tensorboard_scalars(tmp_path / "ext"),
+    )
+    for tag in ("train/decoder_loss", "train/ber", "train/reward", "val/ber", "val/reward"):
+        assert whole_tb[tag] == ext_tb[tag] and len(whole_tb[tag]) in (2, 8), tag
 
 
 def test_sigterm_stops_after_the_iteration_saves_and_resumes_exactly(tmp_path):

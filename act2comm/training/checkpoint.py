@@ -71,18 +71,26 @@ def run_folder(ckpt_path: str | Path) -> Path:
     return path.parent.parent if path.parent.name == "checkpoints" else path.parent
 
 
-def resumed_config(stored: dict, composed: dict, default: dict) -> dict:
+def _same_past(key: str, have, asked, done: int) -> bool:
+    """``model.encoder_iterations`` may change on resume where the iterations run so far are
+    those of both settings: neither limit (null: none) lies before the checkpoint's
+    iteration, so a finished run gains a decoder-only tail as the longer run would have."""
+    limits = (have, asked)
+    return key == "model.encoder_iterations" and all(v is None or int(v) >= done for v in limits)
+
+
+def resumed_config(stored: dict, composed: dict, default: dict, done: int = 0) -> dict:
     """The stored config with the resumable settings of the command line.
 
     ``composed`` is the command line's config and ``default`` the config with no overrides:
-    a setting the command line changed (they differ there) must either be resumable or agree
-    with the stored value, else the resume is refused rather than silently training another
-    run."""
+    a setting the command line changed (they differ there) must either be resumable (at the
+    checkpoint's iteration ``done``) or agree with the stored value, else the resume is
+    refused rather than silently training another run."""
     have, asked, base = flatten(stored), flatten(composed), flatten(default)
     changed = sorted(k for k in asked.keys() | base.keys() if not same(asked.get(k), base.get(k)))
     config = copy.deepcopy(stored)
     for key in changed:
-        if key in RESUMABLE:
+        if key in RESUMABLE or _same_past(key, have.get(key), asked.get(key), done):
             set_key(config, key, asked.get(key))
         elif not same(asked.get(key), have.get(key)):
             raise ConfigError(

@@ -127,7 +127,8 @@ def train(
     if config.get("ckpt_path"):
         resume = read_checkpoint(config["ckpt_path"])
         defaults = plain_config(default) if default is not None else config
-        config = resumed_config(stored_config(resume), config, defaults)
+        done = int(resume["state_dict"]["iteration"])
+        config = resumed_config(stored_config(resume), config, defaults, done)
     check_keys(config, TRAIN_KEYS)
     done = int(resume["state_dict"]["iteration"]) if resume else 0
     if done > int(config["iterations"]):
