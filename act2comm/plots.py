@@ -70,7 +70,7 @@ MARKERS = {  # one per scheme; an act2comm point carries its kind where the call
     "random_code": "^",
     "posterior_matching": "*",
 }
-CURVE_STYLE = {"random_code": "--", "posterior_matching": ":"}  # lines over the reward range
+CURVE_STYLE = {"random_code": "--", "posterior_matching": ":", "act2comm learned": "-"}
 HEADLINE = {"act2comm": "neural"}  # the decoder drawn; the baselines: bitwise MAP (min BER)
 RATES = {1 / 2: "C0", 1 / 3: "C1", 1 / 4: "C2", 1 / 5: "C3"}
 TARGET_COLORS = {1e-2: "C4", 1e-3: "C5", 1e-4: "C6"}  # view 2's target BERs
@@ -98,6 +98,7 @@ def point(report: dict) -> dict | None:
         "ber": max(r["ber_ci95"][1] if bound else r["ber"], BER_FLOOR),
         "ber_hi": r["ber_ci95"][1],
         "bound": bound,
+        "curve": bool(report.get("curve")),  # one of a grid over the reward levels
     }
 
 
@@ -112,15 +113,16 @@ def _draw(ax, x: float, y: float, p: dict, color: str) -> None:
 
 
 def _curves(ax, pts: list[dict]) -> None:
-    """View 1: a baseline's points at one rate joined over the reward levels."""
+    """View 1: the points of a grid over the reward levels (``curve``) joined per scheme
+    and rate, through measured BERs only (a zero-error bound stays a hollow marker)."""
     groups: dict[tuple, list[dict]] = {}
     for p in pts:
-        if p["scheme"] in CURVE_STYLE and p["min_reward"] is not None:
-            groups.setdefault((p["scheme"], p["rate"]), []).append(p)
-    for (scheme, rate), group in groups.items():
+        if p["curve"] and not p["bound"]:
+            groups.setdefault((p["label"], p["rate"]), []).append(p)
+    for (label, rate), group in groups.items():
         group.sort(key=lambda p: p["reward"])
         ax.plot([p["reward"] for p in group], [p["ber"] for p in group],
-                ls=CURVE_STYLE[scheme], color=rate_color(rate), lw=1)  # fmt: skip
+                ls=CURVE_STYLE.get(label, "-"), color=rate_color(rate), lw=1)  # fmt: skip
 
 
 def _envelope(ax, pts: list[dict], target: float) -> None:
@@ -170,7 +172,7 @@ def plot_evaluations(reports: list[dict], mdp, out_dir: str | Path) -> list[Path
     """For one environment, the paper's three views (Sec. 6), each point one scheme (marker)
     with its headline decoder (:func:`point`), with C(V) as the limit and the paper's points:
 
-    1. BER vs reward, colour by rate; a baseline's levels at one rate joined by a line;
+    1. BER vs reward, colour by rate; a grid's levels (``curve`` reports) joined by a line;
     2. reward vs rate at target BERs: per scheme and target, the best reward reached at each
        rate with the BER's upper end below the target, against the curve (C(V), V), beyond
        which no rate is reachable;

@@ -52,10 +52,10 @@ def posterior_matching(folder: Path) -> dict[tuple, dict]:
 
 
 def grid_reports(folder: Path) -> list[dict]:
-    """Evaluations beside the zoo: the baselines over the reward range (``make baselines``,
-    ``results/baselines/*/N/evaluation.json``) and the swept checkpoints
+    """Evaluations over a grid of reward levels, drawn as curves: the baselines (``make
+    baselines``, ``results/baselines/*/N/evaluation.json``) and the swept checkpoints
     (``python -m act2comm.sweep DIR --copy-to results/sweeps/NAME``)."""
-    return [r for path in sorted(folder.rglob("*.json")) if (r := _read(path))]
+    return [{**r, "curve": True} for path in sorted(folder.rglob("*.json")) if (r := _read(path))]
 
 
 def entries(zoo: Path, rows: dict[str, dict], pm: dict[tuple, dict] | None = None) -> list[dict]:
