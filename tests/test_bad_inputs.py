@@ -179,7 +179,7 @@ def outcomes(tmp_path_factory):
         capture_output=True,
         text=True,
         cwd=ROOT,
-        timeout=900,
+        timeout=2400,  # a net, not a timing: a loaded 2-core machine took more than 900 s
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     results = json.loads(proc.stdout)
