@@ -463,7 +463,7 @@ def test_validation_slots_send_the_evaluator_s_burn_in_before_they_count():
     )
     module = Act2CommModule(config)
     module._trainer = SimpleNamespace(datamodule=SimpleNamespace(val_batch_size=256))
-    assert module._val_burn_in == module.mdp.burn_in_messages(module.target.numpy(), 24) == 2
+    assert module._val_burn_in() == module.mdp.burn_in_messages(module.target.numpy(), 24) == 2
     module.on_validation_epoch_start()
     assert module._val_slots.shape == (256,)
     assert (module._val_slots != module.mdp.initial_state).float().mean() > 0.2

@@ -184,7 +184,6 @@ class Act2CommModule(L.LightningModule):
         self.validation: dict = {}  # its numbers, saved with every checkpoint
         self.lam_now = float(model["lam"])  # lambda before the warm-up ramp; moves if dual
         self.reward_goal = self.mdp.average_reward(pi)  # V(pi): what lam_update=dual aims at
-        self._val_burn_in = self.mdp.burn_in_messages(pi, self.spec.n)  # per validation slot
         S, X = self.mdp.n_states, self.mdp.n_actions
         features = StateFeatures(model["state_repr"], S, X, self.mdp.state_vectors)
         d, heads = model["d"], model["heads"]
@@ -441,13 +440,20 @@ class Act2CommModule(L.LightningModule):
         B = self.trainer.datamodule.val_batch_size
         self._val_slots = torch.full((B,), self.mdp.initial_state, dtype=torch.long)
         self._val_gen = torch.Generator().manual_seed(int(self.hparams.config["seed"]) + 1)
-        for _ in range(self._val_burn_in):  # sent, not counted
+        for _ in range(self._val_burn_in()):  # sent, not counted
             bits = torch.randint(0, 2, (B, self.spec.k), generator=self._val_gen)
             blocks = message_blocks(bits, self.spec)
             self._val_slots = transmit(
                 self.encoder, self.channel, blocks, self._val_slots, self._val_gen
             ).states[:, -1]
         self._val_reward, self._val_mse, self._val_freq = [], [], []
+
+    def _val_burn_in(self) -> int:
+        """The evaluator's burn-in per slot, computed at the first validation (not when the
+        module is built: for a long block on a slowly mixing chain it takes a while)."""
+        if not hasattr(self, "_burn_in"):
+            self._burn_in = self.mdp.burn_in_messages(self.target.cpu().numpy(), self.spec.n)
+        return self._burn_in
 
     def validation_step(self, bits: torch.Tensor, batch_idx: int) -> None:
         slots = self._val_slots[: bits.shape[0]]
