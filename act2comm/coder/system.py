@@ -84,3 +84,13 @@ def transmit(
         torch.cat(action_parts, 1),
         feedback,
     )
+
+
+def burn_in(send, slots: torch.Tensor, k: int, count: int, gen: torch.Generator) -> torch.Tensor:
+    """Where ``slots`` stand after each sends ``count`` messages of k random bits that are not
+    counted; ``send(bits, slots, gen)`` returns a Transmission (the evaluator's and the
+    validation's warm-up to the long-run regime)."""
+    for _ in range(count):
+        bits = torch.randint(0, 2, (slots.shape[0], k), generator=gen)
+        slots = send(bits, slots, gen).states[:, -1]
+    return slots

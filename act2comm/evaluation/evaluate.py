@@ -28,6 +28,7 @@ from act2comm.baselines.random_code import RandomCode
 from act2comm.coder.encoder import belief_map
 from act2comm.coder.quantizer import hard_frequencies, played_counts, played_mse, quantize
 from act2comm.coder.spec import CodeSpec
+from act2comm.coder.system import burn_in as burn_in_slots
 from act2comm.coder.system import labels_to_bits, message_blocks, transmit
 from act2comm.coder.target import target_policy
 from act2comm.config import REWARD_SLACK, TRAIN_KEYS, check_keys, same
@@ -226,10 +227,7 @@ def evaluate(
         burn_in = mdp.burn_in_messages(scheme.target, spec.n)
     gen = torch.Generator().manual_seed(seed)
     initial = torch.full((batch,), mdp.initial_state, dtype=torch.long)
-    slots = initial
-    for _ in range(burn_in):  # sent, not counted
-        bits = torch.randint(0, 2, (batch, spec.k), generator=gen)
-        slots = scheme.transmit(bits, slots, gen).states[:, -1]
+    slots = burn_in_slots(scheme.transmit, initial, spec.k, burn_in, gen)  # sent, not counted
     errors = {d: [] for d in decoders}
     slot_reward, freq = torch.zeros(batch), torch.zeros(mdp.n_states, mdp.n_actions)
     played, visits = torch.zeros(mdp.n_states, mdp.n_actions), torch.zeros(mdp.n_states)

@@ -43,7 +43,13 @@ from act2comm.coder.quantizer import (
     soft_frequencies,
 )
 from act2comm.coder.spec import CodeSpec
-from act2comm.coder.system import block_labels, labels_to_bits, message_blocks, transmit
+from act2comm.coder.system import (
+    block_labels,
+    burn_in,
+    labels_to_bits,
+    message_blocks,
+    transmit,
+)
 from act2comm.coder.target import target_policy
 from act2comm.coder.warm_start import (
     fit_to_code,
@@ -440,13 +446,13 @@ class Act2CommModule(L.LightningModule):
         B = self.trainer.datamodule.val_batch_size
         self._val_slots = torch.full((B,), self.mdp.initial_state, dtype=torch.long)
         self._val_gen = torch.Generator().manual_seed(int(self.hparams.config["seed"]) + 1)
-        for _ in range(self._val_burn_in()):  # sent, not counted
-            bits = torch.randint(0, 2, (B, self.spec.k), generator=self._val_gen)
-            blocks = message_blocks(bits, self.spec)
-            self._val_slots = transmit(
-                self.encoder, self.channel, blocks, self._val_slots, self._val_gen
-            ).states[:, -1]
+        self._val_slots = burn_in(
+            self._send, self._val_slots, self.spec.k, self._val_burn_in(), self._val_gen
+        )  # sent, not counted
         self._val_reward, self._val_mse, self._val_freq = [], [], []
+
+    def _send(self, bits: torch.Tensor, slots: torch.Tensor, gen: torch.Generator):
+        return transmit(self.encoder, self.channel, message_blocks(bits, self.spec), slots, gen)
 
     def _val_burn_in(self) -> int:
         """The evaluator's burn-in per slot, computed at the first validation (not when the
