@@ -68,7 +68,8 @@ def test_flip_gains_are_the_exact_changes_of_the_bound(env):
     T, S, X = _T(mdp), mdp.n_states, mdp.n_actions
     U = torch.randint(0, X, (2, 4, S, 3))
     s0, h = torch.randint(0, S, (2,)), bit_fractions(2).double()
-    gains, J = flip_gains(U, T, s0, h), hard_bound(U, T, s0, h)
+    J, gains = flip_gains(U, T, s0, h)
+    assert torch.equal(J, hard_bound(U, T, s0, h))
     for n, v, s, t, x in itertools.product(range(2), range(4), range(S), range(3), range(X)):
         changed = U.clone()
         changed[n, v, s, t] = x

@@ -113,8 +113,8 @@ def hard_bound(U: torch.Tensor, T: torch.Tensor, s0: torch.Tensor, h: torch.Tens
 
 
 def flip_gains(U: torch.Tensor, T: torch.Tensor, s0: torch.Tensor, h: torch.Tensor):
-    """The exact change of J when one entry u_v(s, t) of U (N, V, S, n) becomes action x:
-    (N, V, S, n, X), zero for the entry's own action.
+    """J of U (N, V, S, n) and its exact change when one entry u_v(s, t) becomes action x:
+    ((N,), (N, V, S, n, X)), zero for the entry's own action.
 
     B(v, w) is linear in each row s of K_t (a path is in one state at t), so the change of
     that row changes it by alpha_t(s) (K'_t(s, .) - K_t(s, .)) beta_{t+1}; J counts the pair
@@ -132,7 +132,7 @@ def flip_gains(U: torch.Tensor, T: torch.Tensor, s0: torch.Tensor, h: torch.Tens
     dB = A[..., None] * (new - old)  # (N, V, W, n, S, X)
     V = U.shape[1]
     dJ = 2.0 / V * torch.einsum("nvwtsx,vw->nvtsx", dB, h)
-    return dJ.permute(0, 1, 3, 2, 4)  # (N, V, S, n, X)
+    return union_bound(alpha[-1].sum(-1), h), dJ.permute(0, 1, 3, 2, 4)  # (N, V, S, n, X)
 
 
 def reward_gains(U: torch.Tensor, T: torch.Tensor, r: torch.Tensor, s0: torch.Tensor):
@@ -176,7 +176,7 @@ def greedy_flips(
     U, drop = U.clone(), torch.zeros(U.shape[0], dtype=T.dtype)
     rows = torch.arange(U.shape[0])
     for _ in range(flips):
-        gains = flip_gains(U, T, s0, h)
+        gains = flip_gains(U, T, s0, h)[1]
         if reward_weight > 0:
             gains = gains - reward_weight * reward_gains(U, T, r, s0)[1]
         best, where = gains.flatten(1).min(dim=1)

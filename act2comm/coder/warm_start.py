@@ -82,12 +82,7 @@ def code_value(code: torch.Tensor, T: torch.Tensor, r: torch.Tensor, initial_sta
     """(J, reward per step) of the round code (V, S, n) played back to back: the union bound
     and the exact long-run reward, both from the round-start distribution of
     :func:`round_start` (they are linear in it, coder/bound.py)."""
-    w = round_start(code, T, initial_state)[None]
-    return _value_at(code, T, r, w, bit_fractions(_mu(code)).to(T.dtype))
-
-
-def _value_at(code, T, r, w, h) -> tuple[float, float]:
-    """(J, reward per step) of the round code from the round-start distribution w (1, S)."""
+    w, h = round_start(code, T, initial_state)[None], bit_fractions(_mu(code)).to(T.dtype)
     return float(hard_bound(code[None], T, w, h)), float(reward_gains(code[None], T, r, w)[0])
 
 
@@ -150,13 +145,21 @@ def search_from_draws(
         return J + 10.0 * max(0.0, floor - reward), J, reward
 
     drawn = [torch.multinomial(rows, 1, generator=gen).reshape(V, S, n) for _ in range(draws)]
-    _, J, reward, code = min((key(c) + (c,) for c in drawn), key=lambda d: d[0])
-    best, best_J, stale = code, J if reward >= floor else float("inf"), 0
-    w = round_start(code, T, initial_state)[None]
-    for _ in range(flips):
-        dJ = flip_gains(code[None], T, w, h)[0]  # (V, S, n, X)
+    code = min((key(c) + (c,) for c in drawn), key=lambda d: d[0])[-1]
+    best, best_J, stale = code, float("inf"), 0
+    for done in range(flips + 1):
+        w = round_start(code, T, initial_state)[None]
+        J, dJ = flip_gains(code[None], T, w, h)  # the code's J and its changes (V, S, n, X)
         reward, dR = reward_gains(code[None], T, r, w)
-        reward, dR = float(reward), dR[0]
+        (J, reward), dJ, dR = (float(J), float(reward)), dJ[0], dR[0]
+        if reward >= floor and J < best_J - 1e-12:
+            best, best_J, stale = code, J, 0
+        elif done > 0:
+            stale += 1
+            if stale >= patience:
+                break
+        if done == flips:
+            break
         if reward >= floor:
             score = torch.where(reward + dR >= floor, dJ, torch.inf)
         else:
@@ -165,14 +168,6 @@ def search_from_draws(
         if not torch.isfinite(gain) or (reward >= floor and gain >= -1e-12):
             break
         code = code.flatten().index_put((where // X,), where % X).reshape(V, S, n)
-        w = round_start(code, T, initial_state)[None]
-        J, reward = _value_at(code, T, r, w, h)
-        if reward >= floor and J < best_J - 1e-12:
-            best, best_J, stale = code, J, 0
-        else:
-            stale += 1
-            if stale >= patience:
-                break
     return best
 
 
