@@ -436,18 +436,25 @@ def test_best_ckpt_is_the_lowest_validation_ber_among_those_that_meet_the_reward
 def test_a_searched_code_run_stops_at_the_first_validation_below_stop_below(tmp_path):
     """encoder_init=random_code with init_search fits the searched round code; with
     callbacks.stop_below above every possible val/select (1 + BER < 2) the run ends at its
-    first validation."""
-    out = finish(train(
+    first validation. The expected wall time is printed after iterations 3-5 and again after
+    that validation, counting the minutes the search and fit took."""
+    proc = train(
         *SMALL, "code.target=capacity", "code.min_reward=1.5", "code.rate=1/5",
         "model.encoder_init=random_code", "model.init_search=40", "model.init_restarts=2",
         "model.init_draws=2", "model.init_steps=5", "model.encoder_loss=search",
         "model.search_anchor=1", "model.search_messages=2", "callbacks.stop_below=2.0",
-        "iterations=8", "val_every=2", f"hydra.run.dir={tmp_path}",
-    ))  # fmt: skip
-    assert "iterations = 2" in out
+        "iterations=12", "val_every=6", f"hydra.run.dir={tmp_path}",
+    )  # fmt: skip
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    assert "iterations = 6" in out
+    estimates = [line for line in (out + err).splitlines() if "expected wall time" in line]
+    assert len(estimates) == 2, out + err
+    assert "7 iterations at" in estimates[0] and "rate of iterations 3-5" in estimates[0]
+    assert "6 iterations at" in estimates[1] and "rate of iterations 3-6" in estimates[1]
     assert len(tensorboard_scalars(tmp_path)["val/select"]) == 1
     last = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=True)
-    assert int(last["state_dict"]["iteration"]) == 2
+    assert int(last["state_dict"]["iteration"]) == 6
 
 
 def test_validation_slots_send_the_evaluator_s_burn_in_before_they_count():

@@ -33,26 +33,40 @@ class IterationProgressBar(TQDMProgressBar):
 
 
 class WallTimeEstimate(L.Callback):
-    """Prints the run's expected wall time at its start, from the rate of its first
-    ``probe`` iterations (of this process: a resumed run counts from where it resumed), and
-    again after its first validation, with the validations still due at that one's cost."""
+    """Prints the run's expected wall time at its start, from the rate of ``probe``
+    iterations after the first ``warmup`` (of this process: a resumed run counts from where
+    it resumed; the first iterations ran 3-4x slower than the rest on catch_ball), and
+    again after its first validation, with the validations still due at that one's cost;
+    both with the time already spent since the fit started (a warm start's code search and
+    fit run before the first iteration)."""
 
-    def __init__(self, probe: int = 3):
-        self.probe, self._seen, self._clock = probe, 0, 0.0
+    def __init__(self, probe: int = 3, warmup: int = 2):
+        self.probe, self.warmup, self._seen, self._clock = probe, warmup, 0, 0.0
+        self._fit_started, self._rated = 0.0, ""
         self._per_iteration: float | None = None
         self._validation_started: float | None = None
+
+    def on_fit_start(self, trainer: L.Trainer, module) -> None:
+        self._fit_started = time.monotonic()  # the callbacks' hook runs before the module's
 
     def on_train_start(self, trainer: L.Trainer, module) -> None:
         self._seen, self._clock, self._per_iteration = 0, time.monotonic(), None
 
     def on_train_batch_end(self, trainer: L.Trainer, module, outputs, batch, batch_idx) -> None:
         self._seen += 1
-        if self._seen == self.probe:
+        if self._seen == self.warmup:
+            self._clock = time.monotonic()
+        if self._seen == self.warmup + self.probe:
             self._per_iteration = (time.monotonic() - self._clock) / self.probe
+            self._rated = f"iterations {self.warmup + 1}-{self._seen}"
             self._report(module, 0.0, "validations not counted yet")
 
     def on_validation_start(self, trainer: L.Trainer, module) -> None:
         self._validation_started = time.monotonic()
+        if self._per_iteration is not None:  # the rate of every iteration since the warm-up
+            done = self._seen - self.warmup
+            self._per_iteration = (self._validation_started - self._clock) / done
+            self._rated = f"iterations {self.warmup + 1}-{self._seen}"
 
     def on_validation_end(self, trainer: L.Trainer, module) -> None:
         if self._per_iteration is None or self._validation_started is None:
@@ -66,9 +80,11 @@ class WallTimeEstimate(L.Callback):
     def _report(self, module, extra: float, what: str) -> None:
         left = int(module.hparams.config["iterations"]) - int(module.iteration)
         minutes = (self._per_iteration * left + extra) / 60
+        spent = (time.monotonic() - self._fit_started) / 60
         rank_zero_info(
-            f"expected wall time: {minutes:.1f} min more ({left} iterations at "
-            f"{self._per_iteration:.2f} s, the rate of the first {self.probe}; {what})"
+            f"expected wall time: {minutes:.1f} min more, {spent + minutes:.1f} min in all "
+            f"({spent:.1f} min spent; {left} iterations at {self._per_iteration:.2f} s, the "
+            f"rate of {self._rated}; {what})"
         )
 
 

@@ -354,6 +354,11 @@ class Act2CommModule(L.LightningModule):
             level = config["code"].get("min_reward")
             if level is not None:  # aim above V: the fit and the flips may lose a little
                 level = float(level) + REWARD_SLACK / 2
+            rank_zero_info(
+                f"encoder_init={init}: searching one round code ({self.cfg['init_restarts']} "
+                f"searches of at most {self.cfg['init_search']} flips), then fitting the "
+                f"encoder to it ({self.cfg['init_steps']} steps)"
+            )
             code = searched_round_code(
                 self.spec, self.target.double().cpu(), T, r, level, int(self.cfg["init_draws"]),
                 int(self.cfg["init_search"]), int(self.cfg["init_restarts"]),
