@@ -43,6 +43,7 @@ TRAIN_KEYS = {
     "model.search_anchor": (_FLOAT, 0.0, None),
     "model.decoder_steps": (_INT, 1, None),
     "model.encoder_iterations?": (_INT, 0, None),
+    "model.tail_optimizer": (_STR, None, None),
     "model.init_steps": (_INT, 1, None),
     "model.init_draws": (_INT, 1, None),
     "model.init_search": (_INT, 0, None),

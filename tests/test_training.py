@@ -128,9 +128,10 @@ def test_a_finished_run_extended_to_more_iterations_is_the_longer_run(tmp_path):
 
 
 def test_a_finished_run_given_a_decoder_only_tail_is_the_run_with_that_limit(tmp_path):
-    """model.encoder_iterations may be set on resume where it does not reach into the
-    iterations already run; one that does is refused."""
-    tail = ["model.encoder_iterations=4", "iterations=8"]
+    """model.encoder_iterations (and tail_optimizer) may be set on resume where it does not
+    reach into the iterations already run; one that does is refused. tail_optimizer=fresh:
+    the decoder's optimizer counts only the tail's steps."""
+    tail = ["model.encoder_iterations=4", "model.tail_optimizer=fresh", "iterations=8"]
     whole = train(*SMALL, *tail, "val_every=4", f"hydra.run.dir={tmp_path / 'whole'}")
     short = train(*SMALL, "iterations=4", "val_every=4", f"hydra.run.dir={tmp_path / 'ext'}")
     finish(short)
@@ -142,6 +143,9 @@ def test_a_finished_run_given_a_decoder_only_tail_is_the_run_with_that_limit(tmp
     # initial_lr: the key LambdaLR adds to a param group when built, which the optimizer
     # state of a run first built without schedulers does not hold; the rates ("lr") match
     assert_same_run(tmp_path / "whole", tmp_path / "ext", curves=False, ignore=("initial_lr",))
+    ckpt = torch.load(tmp_path / "whole" / "checkpoints" / "last.ckpt", weights_only=True)
+    decoder = ckpt["optimizer_states"][2]  # 4 tail iterations of 2 decoder steps
+    assert decoder["inner_steps"] == 8 and len(decoder["inner"]["state"]) > 0
     # the curves the decoder-only phase logs (Lightning repeats a step metric's last value
     # in the steps that do not log it, so the encoder's curves differ after the resume)
     whole_tb, ext_tb = (

@@ -71,12 +71,16 @@ def run_folder(ckpt_path: str | Path) -> Path:
     return path.parent.parent if path.parent.name == "checkpoints" else path.parent
 
 
-def _same_past(key: str, have, asked, done: int) -> bool:
-    """``model.encoder_iterations`` may change on resume where the iterations run so far are
-    those of both settings: neither limit (null: none) lies before the checkpoint's
-    iteration, so a finished run gains a decoder-only tail as the longer run would have."""
-    limits = (have, asked)
-    return key == "model.encoder_iterations" and all(v is None or int(v) >= done for v in limits)
+TAIL_KEYS = ("model.encoder_iterations", "model.tail_optimizer")
+
+
+def _same_past(key: str, have: dict, asked: dict, done: int) -> bool:
+    """The decoder-only tail's settings (``TAIL_KEYS``) may change on resume where the
+    iterations run so far are those of both settings: neither ``model.encoder_iterations``
+    (null: none) lies before the checkpoint's iteration, so a finished run gains a tail as
+    the longer run would have."""
+    limits = (have.get("model.encoder_iterations"), asked.get("model.encoder_iterations"))
+    return key in TAIL_KEYS and all(v is None or int(v) >= done for v in limits)
 
 
 def resumed_config(stored: dict, composed: dict, default: dict, done: int = 0) -> dict:
@@ -90,7 +94,7 @@ def resumed_config(stored: dict, composed: dict, default: dict, done: int = 0) -
     changed = sorted(k for k in asked.keys() | base.keys() if not same(asked.get(k), base.get(k)))
     config = copy.deepcopy(stored)
     for key in changed:
-        if key in RESUMABLE or _same_past(key, have.get(key), asked.get(key), done):
+        if key in RESUMABLE or _same_past(key, have, asked, done):
             set_key(config, key, asked.get(key))
         elif not same(asked.get(key), have.get(key)):
             raise ConfigError(

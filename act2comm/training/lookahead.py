@@ -41,6 +41,12 @@ class Lookahead(torch.optim.Optimizer):
                 fast.copy_(slow)
         return loss
 
+    def reset(self) -> None:
+        """Forget the inner optimizer's state and the slow weights: the next step is a fresh
+        optimizer's first (at the rates the param groups hold)."""
+        self.inner.state.clear()
+        self.slow, self.inner_steps = None, 0
+
     def zero_grad(self, set_to_none: bool = True) -> None:
         self.inner.zero_grad(set_to_none=set_to_none)
 

@@ -84,7 +84,9 @@ LATER_KEYS = {  # added later: what the checkpoints from before them ran
     "init_search": 0,
     "init_restarts": 1,
     "init_lr": None,
+    "tail_optimizer": "resumed",
 }
+TAIL_OPTIMIZERS = ("resumed", "fresh")
 CONTROL_ON = ("codeword", "played")
 LAM_UPDATES = ("none", "dual")
 ENCODER_LOSSES = ("critic", "bound", "search")
@@ -137,6 +139,11 @@ def check_model_config(model: dict) -> None:
     if model["encoder_iterations"] is not None and int(model["encoder_iterations"]) < 0:
         raise ConfigError(
             f"model.encoder_iterations must be >= 0 or null, got {model['encoder_iterations']}"
+        )
+    if model["tail_optimizer"] not in TAIL_OPTIMIZERS:
+        raise ConfigError(
+            f"model.tail_optimizer must be one of {TAIL_OPTIMIZERS}, "
+            f"got {model['tail_optimizer']!r}"
         )
     if int(model["decoder_steps"]) < 1:
         raise ConfigError(f"model.decoder_steps must be >= 1, got {model['decoder_steps']}")
@@ -251,6 +258,8 @@ class Act2CommModule(L.LightningModule):
         main = transmit(self.encoder, self.channel, message, s0, gen)
 
         logged = self._encoder_phase(opt_critic, opt_encoder, message, labels, main, s0, gen)
+        if self._tail_starts() and self.cfg["tail_optimizer"] == "fresh":
+            opt_decoder.optimizer.reset()  # ours: the decoder polishes the fixed code afresh
 
         for _ in range(int(self.cfg["decoder_steps"])):  # App. D: two per encoder step
             sent = transmit(self.encoder, self.channel, message, s0, gen)
@@ -317,6 +326,11 @@ class Act2CommModule(L.LightningModule):
         """Which of the critic, encoder and decoder optimizers step this iteration."""
         encoder = not self._decoder_only()
         return encoder and self.cfg["encoder_loss"] == "critic", encoder, True
+
+    def _tail_starts(self) -> bool:
+        """This is the first decoder-only iteration."""
+        limit = self.cfg["encoder_iterations"]
+        return limit is not None and int(self.iteration) == int(limit)
 
     def _decoder_only(self) -> bool:
         """Past ``encoder_iterations``: the decoder trains alone."""

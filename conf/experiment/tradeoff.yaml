@@ -11,6 +11,10 @@
 #    cross-entropy (model.search_anchor) at a small rate (lr_encoder 3e-5: at 3e-4 and above
 #    the shared network's steps drifted the fitted code by percents of its entries a step).
 #    lambda follows the reward by dual ascent on the actions played.
+# 3. After encoder_iterations the code is fixed and the decoder trains alone with a fresh
+#    optimizer (model.tail_optimizer=fresh) at a cosine-decayed rate: on Catch the Ball p = 0,
+#    V = 1.5, R = 1/5 that tail took the neural BER from 3.3e-4 to 1.3e-5 (102400 messages),
+#    where 200 decoder-only iterations with the optimizer's training state left it at 2.9e-4.
 code:
   target: capacity
 model:
@@ -30,9 +34,11 @@ model:
   dual_lr: 0.5
   lr_encoder: 3.0e-5
   lr_decoder: 3.0e-3
+  encoder_iterations: 400
+  tail_optimizer: fresh
 data:
   batch_size: 256
 callbacks:
   stop_below: 1.0e-9   # stop at the first validation without a bit error (reward met)
-iterations: 400
+iterations: 600      # 400 with the encoder, then 200 of the decoder alone
 val_every: 50

@@ -30,6 +30,8 @@ search_anchor: 0.0    # search: weight of a cross-entropy holding every entry at
 decoder_steps: 2      # decoder steps per iteration (the paper: 2)
 encoder_iterations: null  # set: critic and encoder train only this many iterations, then the
                       # decoder alone (our addition)
+tail_optimizer: resumed  # the decoder-only phase goes on with the decoder's optimizer state |
+                      # fresh: Adam's moments and the Lookahead slow weights start anew there
 encoder_init: null    # null (the paper: random) | simplex: first fit the encoder to the linear
                       # code of the cycled nonzero mu-bit columns in every state (ours,
                       # act2comm/coder/warm_start.py; binary actions only) | random_code: to a
