@@ -478,3 +478,32 @@ def test_validation_slots_send_the_evaluator_s_burn_in_before_they_count():
     module.on_validation_epoch_start()
     assert module._val_slots.shape == (256,)
     assert (module._val_slots != module.mdp.initial_state).float().mean() > 0.2
+
+
+def test_a_moved_run_folder_keeps_its_best_score(tmp_path):
+    """Lightning drops the best score when the checkpoint's dirpath is not this run's (and
+    then overwrites best.ckpt with the next validation, however bad); BestCheckpoint keeps
+    it where the folder holds best.ckpt, and says so where it does not."""
+    from act2comm.training.callbacks import BestCheckpoint
+
+    moved = tmp_path / "moved" / "checkpoints"
+    moved.mkdir(parents=True)
+    saved = {
+        "dirpath": str(tmp_path / "old" / "checkpoints"),
+        "best_model_score": torch.tensor(0.0185),
+        "best_model_path": str(tmp_path / "old" / "checkpoints" / "best.ckpt"),
+        "kth_best_model_path": str(tmp_path / "old" / "checkpoints" / "best.ckpt"),
+        "kth_value": torch.tensor(0.0185),
+        "best_k_models": {str(tmp_path / "old" / "checkpoints" / "best.ckpt"): 0.0185},
+        "last_model_path": str(tmp_path / "old" / "checkpoints" / "last.ckpt"),
+    }
+    gone = BestCheckpoint(dirpath=moved, filename="best", monitor="val/select", save_last=True)
+    with pytest.warns(UserWarning, match="counts only the validations from this resume on"):
+        gone.load_state_dict(saved)
+    assert gone.best_model_score is None and gone.best_model_path == ""
+    (moved / "best.ckpt").write_bytes(b"")
+    kept = BestCheckpoint(dirpath=moved, filename="best", monitor="val/select", save_last=True)
+    kept.load_state_dict(saved)
+    assert float(kept.best_model_score) == pytest.approx(0.0185)
+    assert kept.best_model_path == str(moved / "best.ckpt")
+    assert kept.last_model_path == str(moved / "last.ckpt")

@@ -8,8 +8,8 @@ import time
 from pathlib import Path
 
 import lightning as L
-from lightning.pytorch.callbacks import TQDMProgressBar
-from lightning.pytorch.utilities import rank_zero_info
+from lightning.pytorch.callbacks import ModelCheckpoint, TQDMProgressBar
+from lightning.pytorch.utilities import rank_zero_info, rank_zero_warn
 
 
 class IterationProgressBar(TQDMProgressBar):
@@ -86,6 +86,37 @@ class WallTimeEstimate(L.Callback):
             f"({spent:.1f} min spent; {left} iterations at {self._per_iteration:.2f} s, the "
             f"rate of {self._rated}; {what})"
         )
+
+
+class BestCheckpoint(ModelCheckpoint):
+    """``best.ckpt`` that survives a moved run folder. Lightning forgets the best score when
+    the checkpoint's dirpath differs from this run's, and the next validation, however bad,
+    then overwrites ``best.ckpt``. Here, if this run's folder holds ``best.ckpt`` (the folder
+    was moved or copied whole), the best score is kept and points at it; if it does not,
+    the run says that its ``best.ckpt`` counts only the validations from the resume on."""
+
+    def load_state_dict(self, state_dict: dict) -> None:
+        saved, here = state_dict.get("dirpath", self.dirpath), self.dirpath
+        best = Path(here) / f"{self.filename}{self.FILE_EXTENSION}"
+        last = str(Path(here) / f"{self.CHECKPOINT_NAME_LAST}{self.FILE_EXTENSION}")
+        if saved != here and best.is_file() and state_dict.get("best_model_score") is not None:
+            score, path = state_dict["best_model_score"], str(best)
+            state_dict = {
+                **state_dict,
+                "dirpath": here,
+                "best_model_path": path,
+                "kth_best_model_path": path,
+                "best_k_models": {path: score},
+                "last_model_path": last,  # overwritten, not versioned as last-v1.ckpt
+            }
+        elif saved != here:
+            rank_zero_warn(
+                f"{best} is not here (the checkpoint's run was in {saved}): best.ckpt counts "
+                "only the validations from this resume on"
+            )
+            self.best_model_path, self.last_model_path = "", last
+            return
+        super().load_state_dict(state_dict)
 
 
 class RunStopped(Exception):

@@ -15,7 +15,7 @@ import numpy as np
 import torch
 from hydra import compose, initialize_config_dir
 from lightning.fabric.utilities.exceptions import MisconfigurationException
-from lightning.pytorch.callbacks import EarlyStopping, ModelCheckpoint
+from lightning.pytorch.callbacks import EarlyStopping
 from lightning.pytorch.loggers import TensorBoardLogger
 from omegaconf import DictConfig, OmegaConf
 
@@ -23,6 +23,7 @@ from act2comm.app import threads_for
 from act2comm.config import TRAIN_KEYS, check_keys
 from act2comm.errors import ConfigError
 from act2comm.training.callbacks import (
+    BestCheckpoint,
     IterationProgressBar,
     MessageFigure,
     PolicyFigure,
@@ -207,7 +208,7 @@ def make_trainer(config: dict, out: Path, done: int) -> L.Trainer:
             num_sanity_val_steps=0,
             logger=logger,
             callbacks=[
-                ModelCheckpoint(
+                BestCheckpoint(
                     dirpath=checkpoints, filename="best", **config["callbacks"]["checkpoint"]
                 ),
                 RunCheckpoint(checkpoints / "last.ckpt", config.get("checkpoint_minutes")),
