@@ -4,6 +4,7 @@ unique run folders, outputs checked before work and written atomically."""
 from __future__ import annotations
 
 import functools
+import logging
 import os
 import sys
 import warnings
@@ -22,6 +23,25 @@ _task_started = False
 
 def _warn_line(message, category, filename, lineno, file=None, line=None):
     print(f"warning: {message}", file=sys.stderr)
+
+
+class _LightningNoise(logging.Filter):
+    """Drops Lightning's advert for its cloud logger and its "`Trainer.fit` stopped:
+    `max_steps=N` reached" (N counts optimizer steps, several per iteration; the run's own
+    "done: iterations = ..." line says where it ended)."""
+
+    NOISE = ("💡 Tip:", "`Trainer.fit` stopped: `max_steps=")
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not str(record.msg).startswith(self.NOISE)
+
+
+def quiet_lightning() -> None:
+    """Install :class:`_LightningNoise` where Lightning's rank-zero messages are logged."""
+    for name in ("lightning.pytorch.utilities.rank_zero", "lightning.fabric.utilities.rank_zero"):
+        logger = logging.getLogger(name)
+        if not any(isinstance(f, _LightningNoise) for f in logger.filters):
+            logger.addFilter(_LightningNoise())
 
 
 def exit_on_error(fn):

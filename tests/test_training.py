@@ -197,6 +197,7 @@ def test_short_training_on_the_noiseless_ball_learns(tmp_path):
     assert proc.returncode == 0, err
     ber = float(out.split("val/ber = ")[1].split(",")[0])
     assert ber < 0.2, out
+    assert "Tip:" not in out + err and "max_steps=" not in out + err  # Lightning's noise
     assert list((tmp_path / "tb").rglob("events.out.tfevents.*"))  # TensorBoard scalars
 
 

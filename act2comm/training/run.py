@@ -19,7 +19,7 @@ from lightning.pytorch.callbacks import EarlyStopping
 from lightning.pytorch.loggers import TensorBoardLogger
 from omegaconf import DictConfig, OmegaConf
 
-from act2comm.app import threads_for
+from act2comm.app import quiet_lightning, threads_for
 from act2comm.config import TRAIN_KEYS, check_keys
 from act2comm.errors import ConfigError
 from act2comm.training.callbacks import (
@@ -124,6 +124,7 @@ def train(
     changed, and those must be resumable (:data:`~act2comm.training.checkpoint.RESUMABLE`).
     ``jobs``: the jobs a sweep runs at once, sharing the cores when ``trainer.threads`` is
     null."""
+    quiet_lightning()
     config, resume = plain_config(cfg), None
     if config.get("ckpt_path"):
         resume = read_checkpoint(config["ckpt_path"])
