@@ -108,6 +108,12 @@ def fitted_to(model: dict) -> str | None:
     return "searched_code" if init == "random_code" and model.get("init_search") else init
 
 
+def train_wall(train: dict) -> float | None:
+    """A row's training wall seconds: ``wall_seconds`` (all its sessions, where a row was
+    resumed) or the one session's."""
+    return train.get("wall_seconds", train.get("wall_seconds_last_session"))
+
+
 def zoo_index(items: list[dict]) -> list[dict]:
     """``results/zoo.json``: the zoo, one machine-readable entry per evaluated checkpoint."""
     out = []
@@ -115,7 +121,7 @@ def zoo_index(items: list[dict]) -> list[dict]:
         report, train = e["neural"], e["train"]
         config = report["config"]
         level = report["min_reward"] if (report.get("lam") or 0) > 0 else None
-        wall = train.get("wall_seconds_last_session")
+        wall = train_wall(train)
         path = Path(report.get("checkpoint", {}).get("path") or e["folder"] / "last.ckpt")
         checkpoint = str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path)
         out.append(
@@ -153,7 +159,7 @@ def table(items: list[dict]) -> str:
         n, t = e["neural"], e["train"]
         lo, hi = n["reward_ci95"]
         paper = e["spec"]["paper"]
-        wall = t.get("wall_seconds_last_session")
+        wall = train_wall(t)
         lines.append(
             f"| {e['row']} | {e['seed']} | {'—' if paper is None else f'{paper:g}'} | "
             f"{_ber(n)} | {_ber(e['map'], 'ml_bitwise')} | "

@@ -1,5 +1,6 @@
 """Training end to end: it learns, it is reproducible, and a killed run resumes."""
 
+import shutil
 import signal
 import subprocess
 import sys
@@ -71,6 +72,10 @@ def assert_same_run(a: Path, b: Path, curves: bool = True, ignore: tuple = ()) -
 
     for key in ("state_dict", "optimizer_states", "MessageDataModule", "lam_now", "global_step"):
         same(x[key], y[key], key)
+    files = [sorted(p.name for p in (r / "checkpoints").iterdir()) for r in (a, b)]
+    assert files[0] == files[1] == ["best.ckpt", "last.ckpt"], files  # no best-v1.ckpt
+    best = [torch.load(r / "checkpoints" / "best.ckpt", weights_only=True) for r in (a, b)]
+    assert best[0]["validation"] == best[1]["validation"]  # the same validation chose it
     same(x["loops"]["fit_loop"]["epoch_loop.batch_progress"],
          y["loops"]["fit_loop"]["epoch_loop.batch_progress"], "batch_progress")  # fmt: skip
     if curves:
@@ -119,9 +124,12 @@ def test_a_killed_run_resumed_from_its_checkpoint_alone_ends_bit_identical(tmp_p
 
 
 def test_a_finished_run_extended_to_more_iterations_is_the_longer_run(tmp_path):
-    whole = train(*SMALL, "iterations=8", "val_every=4", f"hydra.run.dir={tmp_path / 'whole'}")
-    short = train(*SMALL, "iterations=4", "val_every=4", f"hydra.run.dir={tmp_path / 'ext'}")
+    """... also after its folder was moved: best.ckpt still counts the validations run
+    before the move (Lightning's ModelCheckpoint forgets them when the dirpath changed)."""
+    whole = train(*SMALL, "iterations=8", "val_every=2", f"hydra.run.dir={tmp_path / 'whole'}")
+    short = train(*SMALL, "iterations=4", "val_every=2", f"hydra.run.dir={tmp_path / 'short'}")
     finish(short)
+    shutil.move(tmp_path / "short", tmp_path / "ext")
     finish(train(f"ckpt_path={tmp_path / 'ext' / 'checkpoints' / 'last.ckpt'}", "iterations=8"))
     finish(whole)
     assert_same_run(tmp_path / "whole", tmp_path / "ext")

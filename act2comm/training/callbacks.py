@@ -93,30 +93,45 @@ class BestCheckpoint(ModelCheckpoint):
     the checkpoint's dirpath differs from this run's, and the next validation, however bad,
     then overwrites ``best.ckpt``. Here, if this run's folder holds ``best.ckpt`` (the folder
     was moved or copied whole), the best score is kept and points at it; if it does not,
-    the run says that its ``best.ckpt`` counts only the validations from the resume on."""
+    the run says that its ``best.ckpt`` counts only the validations from the resume on.
+    Its state key is ModelCheckpoint's, so older checkpoints resume into it."""
+
+    @property
+    def state_key(self) -> str:
+        """ModelCheckpoint's key, so checkpoints of either class resume into the other."""
+        return "ModelCheckpoint" + super().state_key.removeprefix(type(self).__qualname__)
+
+    def _file(self, name: str) -> Path:
+        return Path(self.dirpath) / f"{name}{self.FILE_EXTENSION}"
+
+    def setup(self, trainer: L.Trainer, pl_module, stage: str) -> None:
+        super().setup(trainer, pl_module, stage)
+        # last.ckpt is this run's (RunCheckpoint writes it too, between validations): it is
+        # overwritten, never versioned as last-v1.ckpt beside it
+        self.last_model_path = str(self._file(self.CHECKPOINT_NAME_LAST))
 
     def load_state_dict(self, state_dict: dict) -> None:
         saved, here = state_dict.get("dirpath", self.dirpath), self.dirpath
-        best = Path(here) / f"{self.filename}{self.FILE_EXTENSION}"
-        last = str(Path(here) / f"{self.CHECKPOINT_NAME_LAST}{self.FILE_EXTENSION}")
-        if saved != here and best.is_file() and state_dict.get("best_model_score") is not None:
-            score, path = state_dict["best_model_score"], str(best)
-            state_dict = {
-                **state_dict,
-                "dirpath": here,
-                "best_model_path": path,
-                "kth_best_model_path": path,
-                "best_k_models": {path: score},
-                "last_model_path": last,  # overwritten, not versioned as last-v1.ckpt
-            }
-        elif saved != here:
+        best = self._file(self.filename)
+        kept = best.is_file() and state_dict.get("best_model_score") is not None
+        if saved != here and not kept:
             rank_zero_warn(
                 f"{best} is not here (the checkpoint's run was in {saved}): best.ckpt counts "
                 "only the validations from this resume on"
             )
-            self.best_model_path, self.last_model_path = "", last
-            return
-        super().load_state_dict(state_dict)
+            self.best_model_path = ""
+        else:
+            if saved != here:  # the folder moved whole: its best.ckpt and score stand
+                path = str(best)
+                state_dict = {
+                    **state_dict,
+                    "dirpath": here,
+                    "best_model_path": path,
+                    "kth_best_model_path": path,
+                    "best_k_models": {path: state_dict["best_model_score"]},
+                }
+            super().load_state_dict(state_dict)
+        self.last_model_path = str(self._file(self.CHECKPOINT_NAME_LAST))  # as in setup
 
 
 class RunStopped(Exception):
