@@ -9,7 +9,7 @@ TORCH ?= torch==2.13.0
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: install train test lint docker-check bench reproduce results baselines mutants clean
+.PHONY: install train capacity test lint docker-check bench reproduce results baselines mutants clean
 
 install: $(STAMP)
 
@@ -20,11 +20,15 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 # The main job: the capacity study C(V) of every environment of the paper (written to
-# results/capacity/*.png and *.json), then Act2Comm on the Lucky Wheel at R = 1/3 (a few
-# minutes on 2 cores; its run folder is under outputs/).
+# outputs/capacity/*.png and *.json), then Act2Comm on the Lucky Wheel at R = 1/3 (a few
+# minutes on 2 cores; its run folder is under outputs/). The work tree stays as it was:
+# `make capacity` rewrites the committed study in results/capacity/.
 train: $(STAMP)
-	$(PY) -m act2comm.cli study --out results/capacity
+	$(PY) -m act2comm.cli study --out outputs/capacity
 	$(PY) train.py +experiment=wheel
+
+capacity: $(STAMP)
+	$(PY) -m act2comm.cli study --out results/capacity
 
 test: $(STAMP)
 	$(PY) -m pytest
