@@ -1,4 +1,4 @@
-"""The paper's three MDPs, exactly as SPEC 1, behind one registry.
+"""The paper's three MDPs, exactly as App. E of the paper, behind one registry.
 
 ``make_env("catch_ball", p=0.2)`` builds a :class:`TabularMDP`; ``make_env("file",
 path="my_mdp.npz")`` loads a user's MDP. New environments register with
@@ -58,7 +58,7 @@ def from_file(path: str) -> TabularMDP:
 
 @register("lucky_wheel")
 def lucky_wheel(p: float = 0.2) -> TabularMDP:
-    """Lucky Wheel (SPEC 1): regions 0 -> 1 -> 2 -> 0 clockwise with rewards [5, -5, 0].
+    """Lucky Wheel (App. E): regions 0 -> 1 -> 2 -> 0 clockwise with rewards [5, -5, 0].
 
     Action 0 turns clockwise, 1 anti-clockwise; with probability p the pointer stays.
     The reward is that of the region the pointer is in, whatever the action.
@@ -83,7 +83,7 @@ def lucky_wheel(p: float = 0.2) -> TabularMDP:
 
 @register("catch_ball")
 def catch_ball(p: float = 0.2, reward: float = 5.0) -> TabularMDP:
-    """Catch the Ball (SPEC 1): 3x3 grid, state (board b, ball row y, ball column c).
+    """Catch the Ball (App. E): 3x3 grid, state (board b, ball row y, ball column c).
 
     Index ``9b + 3y + c``; actions 0 = left, 1 = stay, 2 = right. A move succeeds with
     probability 1 - p, else the board stays; a move off the grid always fails. The ball
@@ -153,7 +153,7 @@ ROBOT_GOODS = (3, 3)
 
 @register("erratic_robot")
 def erratic_robot(p: float = 0.2) -> TabularMDP:
-    """Erratic Robot (SPEC 1): 4x4 grid, state ``4 row + col``, start (0, 0).
+    """Erratic Robot (App. E): 4x4 grid, state ``4 row + col``, start (0, 0).
 
     Actions 0 = left, 1 = right, 2 = up, 3 = down, 4 = stay. A move goes one cell and,
     with probability p, one more in the same direction; the border stops it. Reward by

@@ -5,7 +5,7 @@ transition kernel, ``r[s, x]`` the reward, ``s_0`` the initial state. A stationa
 ``pi`` is an ``(S, X)`` row-stochastic matrix, ``pi[s, x] = pi(x|s)``.
 
 The paper assumes every deterministic policy is unichain; two of its own environments are
-not (SPEC 2b). Nothing here assumes it: a policy's long-run state distribution is the
+not. Nothing here assumes it: a policy's long-run state distribution is the
 Cesaro limit of the chain started in ``s_0``, computed from the chain's closed classes.
 """
 
@@ -176,7 +176,7 @@ class TabularMDP:
         return reached
 
     def is_communicating(self) -> bool:
-        """Every state reachable from every other under some policy (SPEC 2b)."""
+        """Every state reachable from every other under some policy."""
         n_scc, _ = connected_components(self.T.max(axis=1) > 0, directed=True, connection="strong")
         return n_scc == 1
 

@@ -43,7 +43,7 @@ def learning_curve(tb_dir: Path) -> list[dict]:
     """Validation BER per iteration and wall seconds of training since the first validation.
 
     A resumed run writes a new event file; the time between its predecessor's last point and
-    its own first (the pause, often a whole session) is not counted: it is replaced by the
+    its own first (the pause, often hours) is not counted: it is replaced by the
     new segment's own first spacing."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 

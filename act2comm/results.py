@@ -109,8 +109,8 @@ def fitted_to(model: dict) -> str | None:
 
 
 def train_wall(train: dict) -> float | None:
-    """A row's training wall seconds: ``wall_seconds`` (all its sessions, where a row was
-    resumed) or the one session's."""
+    """A row's training wall seconds: ``wall_seconds`` (all its runs, where a row was
+    resumed) or its one run's."""
     return train.get("wall_seconds", train.get("wall_seconds_last_session"))
 
 

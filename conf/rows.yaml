@@ -1,5 +1,5 @@
 # The rows of results/README.md: how each is trained and evaluated, and the paper's number
-# (SPEC 3). `make reproduce ROW=name [SEED=n]` (python -m act2comm.reproduce) re-runs one:
+# (the paper's reported BERs). `make reproduce ROW=name [SEED=n]` (python -m act2comm.reproduce) re-runs one:
 #   train:   overrides of `python train.py` that define the point
 #   budget:  overrides that size the training for 2 CPU cores (appended to train)
 #   map:     also evaluate with decoder=ml (exact MAP) on map_messages messages
@@ -155,7 +155,7 @@ rows:
     paper: 2.84e-5
     budget: *search
     messages: 200000
-  # --- trade-off points (SPEC 3, second table): target pi*_V, lambda = 20
+  # --- trade-off points (the paper's trade-off figures): target pi*_V, lambda = 20
   wheel_v15_r13:
     what: Lucky Wheel, V = 1.5, R = 1/3
     train: [+experiment=wheel, code.target=capacity, code.min_reward=1.5, model.lam=20]

@@ -1,4 +1,4 @@
-"""The random-coding baseline (SPEC 4): decision rules drawn i.i.d. per (t, s) from a target
+"""The random-coding baseline: decision rules drawn i.i.d. per (t, s) from a target
 policy pi, decoded by exact MAP over all 2^k codewords (block or bitwise MAP).
 
 With pi = pi*_V of Theorem 2 the long-run reward is V by construction; this is the classical

@@ -3,7 +3,7 @@
 The states of each coding round form one input row; a linear layer, positional encoding and
 L_r transformer layers give D_{L_r}, and a linear head the logits of each block.
 
-Input (SPEC 2): by default each step contributes its transition (s_t, s_{t+1}) -- the
+Input: by default each step contributes its transition (s_t, s_{t+1}) -- the
 receiver sees the whole sequence s_0 ... s_n, s_0 being where the last message ended. This
 departs from the paper's literal states-only input, kept as ``decoder_input="states"``.
 """

@@ -30,7 +30,7 @@ class PositionalEncoding(nn.Module):
 
 
 def transformer(d: int, layers: int, heads: int) -> nn.TransformerEncoder:
-    """L transformer layers of width d, feed-forward 4d (SPEC 2b: torch's default 2048 would
+    """L transformer layers of width d, feed-forward 4d (torch's default 2048 would
     make the decoder ten times the paper's size), no dropout."""
     layer = nn.TransformerEncoderLayer(
         d, heads, dim_feedforward=4 * d, dropout=0.0, batch_first=True

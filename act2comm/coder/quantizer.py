@@ -34,7 +34,7 @@ def soft_frequencies(Z: torch.Tensor, n_actions: int, gamma: float) -> torch.Ten
     """The differentiable estimate f_hat(x|s) of f_U(x|s), (B, S, n) -> (B, S, X):
     f_hat(x|s) = (Gamma(x) - Gamma(x+1)) e^T / n (Gamma as in :func:`soft_actions`).
 
-    Corrected form (SPEC 2b): the paper prints Gamma(x-1) - Gamma(x) over kR, off by one in x
+    Corrected form: the paper prints Gamma(x-1) - Gamma(x) over kR, off by one in x
     and with kR for the row length n = k/R.
     """
     return soft_actions(Z, n_actions, gamma).mean(dim=2)  # eq. for f_hat, Sec. 5 (4), corrected

@@ -1,4 +1,4 @@
-"""The communication problem's sizes (SPEC 2): k bits in n = k/R steps, l = k/mu rounds."""
+"""The communication problem's sizes: k bits in n = k/R steps, l = k/mu rounds."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Exact MAP decoding over the EAS channel (SPEC 2b: block MAP minimises BLER, bitwise MAP
+"""Exact MAP decoding over the EAS channel (block MAP minimises BLER, bitwise MAP
 minimises BER), both from one per-message posterior under a uniform prior.
 
 * :class:`CodebookDecoder` -- codes whose codeword U_m does not depend on the channel output:

@@ -1,4 +1,4 @@
-"""Confidence intervals for BER, BLER and reward (SPEC 2b "Statistics").
+"""Confidence intervals for BER, BLER and reward.
 
 Bit errors cluster within a message, so messages are the independent units: BLER gets the
 exact Clopper-Pearson interval; BER's interval is a bootstrap over messages (resampling the

@@ -1,7 +1,7 @@
 """The average-reward optimum V* as a linear program over occupation measures (Sec. 4).
 
 ``max_{w in W} sum_{s,x} w(s,x) r(s,x)``; for a communicating MDP its value is the optimal
-long-run average reward from every state (SPEC 2b), and a deterministic optimal policy
+long-run average reward from every state, and a deterministic optimal policy
 plays, in each occupied state, an action that the optimal w uses, and in each unoccupied
 state an action that moves toward the occupied states.
 """

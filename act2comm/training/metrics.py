@@ -1,4 +1,4 @@
-"""BER and BLER as torchmetrics ``Metric``s (SPEC 2): messages are the units of a batch."""
+"""BER and BLER as torchmetrics ``Metric``s: messages are the units of a batch."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """The Act2Comm LightningModule: Algorithm 1 (App. D), one iteration per training batch.
 
-Each iteration, all rollouts start from the same slot states (continuous operation, SPEC 2):
+Each iteration, all rollouts start from the same slot states (continuous operation):
 
 1. the main rollout: encode the messages round by round, quantize, play through the channel;
 2. the critic's ``s_in`` inner steps, on neighbours Z_k = Z + W_k, W_k ~ N(0, sigma_w^2),
@@ -13,8 +13,8 @@ Each iteration, all rollouts start from the same slot states (continuous operati
    encoder;
 
 then the slots advance to the end states of the last decoder rollout. Lightning's
-``global_step`` counts optimizer steps, s_in + 3 per iteration in the paper's setting (SPEC 2b,
-:func:`optimizer_steps`); budgets and
+``global_step`` counts optimizer steps, s_in + 3 per iteration in the paper's setting
+(:func:`optimizer_steps`); budgets and
 TensorBoard's x-axis are iterations.
 """
 
@@ -94,7 +94,7 @@ ENCODER_INITS = (None, "simplex", "random_code")
 
 
 def optimizer_steps(model: dict, iterations: int) -> int:
-    """Lightning steps in ``iterations`` Act2Comm iterations (SPEC 2b): per iteration s_in
+    """Lightning steps in ``iterations`` Act2Comm iterations: per iteration s_in
     critic steps (none without the critic), one encoder step and the decoder steps (two in
     the paper); after ``encoder_iterations`` (ours) the decoder steps alone."""
     model = {**LATER_KEYS, **model}

@@ -1,4 +1,4 @@
-# The communication problem (SPEC 2): k bits in n = k / R steps, blocks of mu bits.
+# The communication problem: k bits in n = k / R steps, blocks of mu bits.
 k: 12
 mu: 3
 rate: 1/3          # a fraction or a decimal; n = k / R must be an integer

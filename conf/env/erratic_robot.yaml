@@ -1,3 +1,3 @@
-# Erratic Robot (SPEC 1): 4x4 grid with bombs and goods; a move overshoots with probability p.
+# Erratic Robot (App. E): 4x4 grid with bombs and goods; a move overshoots with probability p.
 name: erratic_robot
 p: 0.2

@@ -1,4 +1,4 @@
-# Networks (SPEC 2b sizes) and training weights (SPEC 3).
+# Networks (the paper's App. E sizes) and training weights.
 d: 32
 encoder_layers: 2     # L_t
 decoder_layers: 4     # L_r
