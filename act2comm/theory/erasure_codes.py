@@ -69,7 +69,7 @@ def best_linear_code(n: int, k: int, erasure: float) -> tuple[np.ndarray, float]
 
 
 def main() -> None:
-    paper = {"1/2": 1.16e-2, "1/3": 1.06e-3, "1/5": 2.84e-5}  # the paper's reported BERs, k = 12, mu = 3
+    paper = {"1/2": 1.16e-2, "1/3": 1.06e-3, "1/5": 2.84e-5}  # the paper's BERs, k = 12, mu = 3
     rows = [
         (r, f"best linear ({n}, 3)", best_linear_code(n, 3, 0.2)[1])
         for r, n in (("1/2", 6), ("1/3", 9))
