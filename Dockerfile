@@ -1,6 +1,6 @@
 # CPU image of act2comm for checkpoint evaluation and the theory CLI.
 #   docker build -t act2comm .
-#   docker run --rm -v "$PWD/checkpoints:/ckpt" act2comm python evaluate.py ckpt_path=/ckpt/...
+#   docker run --rm -v "$PWD/checkpoints:/ckpt" act2comm act2comm-evaluate ckpt_path=/ckpt/...
 #   docker run --rm act2comm act2comm capacity --env erratic_robot --curve 20
 # The base is pinned by version; pin it by digest too where your registry allows.
 FROM python:3.11.7-slim-bookworm
@@ -26,11 +26,10 @@ RUN mkdir act2comm && touch act2comm/__init__.py \
     && pip uninstall --yes act2comm \
     && rm -rf act2comm build
 
-# The code: no training artefacts, checkpoints or results are baked in (.dockerignore).
+# The code, its Hydra configs inside (act2comm/conf): act2comm-train and act2comm-evaluate run
+# from any folder. No training artefacts, checkpoints or results are baked in (.dockerignore).
 COPY act2comm ./act2comm
-COPY conf ./conf
-COPY train.py evaluate.py ./
-RUN pip install --no-deps . && mkdir outputs && chown 1000 outputs
+RUN pip install --no-deps . && rm -rf act2comm build && mkdir outputs && chown 1000 outputs
 
 USER 1000
 CMD ["act2comm", "--help"]

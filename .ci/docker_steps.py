@@ -6,9 +6,10 @@ ARG, ENV, WORKDIR, COPY and RUN are executed in order in a scratch root: WORKDIR
 paths land under it, sources come from the build context filtered by .dockerignore, RUN lines
 run in bash with a fresh virtual environment's ``bin`` first on PATH (standing in for the
 image's Python; system commands -- users, ownership, apt -- are shown, not run). CMD then
-runs as a smoke test, followed by the theory CLI and a random-code evaluation as the image
-would run them. FROM and USER are checked for form only. Not verified: the base image
-itself, file ownership and the non-root user at run time.
+runs as a smoke test, followed, from a folder outside the build, by the theory CLI, a
+random-code evaluation, two training iterations and the evaluation of that run and of a zoo
+checkpoint, as the image would run them. FROM and USER are checked for form only. Not
+verified: the base image itself, file ownership and the non-root user at run time.
 """
 
 from __future__ import annotations
@@ -124,22 +125,23 @@ def main() -> int:
             cmd = json.loads(arg)
         elif word != "USER":
             sys.exit(f"error: unsupported instruction {word}")
+    elsewhere = scratch / "elsewhere"  # the installed package alone: no source tree here
+    elsewhere.mkdir()
+    zoo = ROOT / "checkpoints" / "wheel_r13" / "last.ckpt"  # mounted, as in the image
     smoke = [
         cmd,
         ["act2comm", "capacity", "--env", "erratic_robot", "--min-reward", "0.45"],
-        [
-            "python",
-            "evaluate.py",
-            "scheme=random_code",
-            "code.k=6",
-            "n_messages=200",
-            "batch_size=200",
-            "hydra.run.dir=outputs/smoke",
-        ],
-    ]
+        ["act2comm-evaluate", "scheme=random_code", "code.k=6", "n_messages=200",
+         "batch_size=200", "hydra.run.dir=smoke/random"],
+        ["act2comm-train", "+experiment=wheel", "iterations=2", "val_every=2",
+         "data.batch_size=64", "trainer.threads=1", "hydra.run.dir=smoke/run"],
+        ["act2comm-evaluate", "ckpt_path=smoke/run/checkpoints/last.ckpt", "n_messages=64",
+         "hydra.run.dir=smoke/eval"],
+        ["act2comm-evaluate", f"ckpt_path={zoo}", "n_messages=512", "hydra.run.dir=smoke/zoo"],
+    ]  # fmt: skip
     for command in smoke:
         print(f"--- smoke: {' '.join(command)}", flush=True)
-        subprocess.run(command, cwd=workdir, env=env, check=True)
+        subprocess.run(command, cwd=elsewhere, env=env, check=True)
     if not args.keep:
         shutil.rmtree(scratch)
     print("docker steps: ok")

@@ -9,8 +9,9 @@ Markov Decision Processes" (ICLR 2025). Where each part of the paper lives:
 * ``act2comm.channel`` -- the extended action-state (EAS) channel, batched in torch (Sec. 5)
 * ``act2comm.coder``   -- encoder, quantizer, decoder, critic, f_hat (Sec. 5, App. D-E)
 * ``act2comm.training`` -- Algorithm 1 as a LightningModule, the data, Lookahead, metrics
-* ``act2comm.evaluation`` -- checkpoint evaluation, intervals, exact MAP decoding
-* ``act2comm.baselines`` -- the random-coding baseline
+* ``act2comm.schemes`` -- the trained coder, the random code and posterior matching as
+  schemes, exact MAP decoding
+* ``act2comm.evaluation`` -- the evaluation loop, intervals, reports
 * ``act2comm.plugin``  -- Transmitter and Receiver, step by step
 * ``act2comm.cli``     -- ``act2comm capacity`` and ``act2comm study``
 """
@@ -25,8 +26,8 @@ __version__ = "0.1.0"
 _LAZY = {  # the plug-in API and its schemes load torch only when asked for
     "Transmitter": "act2comm.plugin",
     "Receiver": "act2comm.plugin",
-    "NeuralScheme": "act2comm.evaluation.evaluate",
-    "RandomCode": "act2comm.baselines.random_code",
+    "NeuralScheme": "act2comm.schemes.neural",
+    "RandomCode": "act2comm.schemes.random_code",
 }
 
 

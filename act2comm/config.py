@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import math
 from fractions import Fraction
+from pathlib import Path
 
 import yaml
 
 from act2comm.errors import Act2CommError, ConfigError
+
+CONF_DIR = Path(__file__).resolve().parent / "conf"  # Hydra's configs, shipped in the package
 
 # key: (kind, low, high) with kind int | float | bool | str | any; None bounds are open;
 # a key ending in "?" may be null. Ranges are inclusive.
@@ -34,6 +37,7 @@ TRAIN_KEYS = {
     "model.feedback": (_BOOL, None, None),
     "model.lam": (_FLOAT, 0.0, None),
     "model.dual_lr": (_FLOAT, 0.0, None),
+    "model.lam_min": (_FLOAT, 0.0, None),
     "model.lam_warmup": (_INT, 0, None),
     "model.gamma": (_FLOAT, 0.0, None),
     "model.bound_gamma": (_FLOAT, 0.0, None),
@@ -191,3 +195,93 @@ def load_yaml(text: str, what: str):
     except yaml.YAMLError as e:
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise Act2CommError(f"{what}: cannot parse YAML ({first})") from None
+
+
+# --- model.*: the keys added later, and the checks on their values ---------------------
+
+LATER_KEYS = {  # added later: what the checkpoints from before them ran
+    "lr_schedule": "constant",
+    "lr_min_ratio": 0.05,
+    "lam_warmup": 0,
+    "control_on": "codeword",
+    "lam_update": "none",
+    "dual_lr": 0.5,
+    "lam_min": 1e-3,
+    "encoder_loss": "critic",
+    "bound_gamma": 5.0,
+    "search_flips": 1,
+    "decoder_steps": 2,
+    "search_weight": 1.0,
+    "search_messages": None,
+    "search_anchor": 0.0,
+    "encoder_iterations": None,
+    "encoder_init": None,
+    "init_steps": 300,
+    "init_draws": 16,
+    "init_search": 0,
+    "init_restarts": 1,
+    "init_lr": None,
+    "tail_optimizer": "resumed",
+}
+TAIL_OPTIMIZERS = ("resumed", "fresh")
+CONTROL_ON = ("codeword", "played")
+LAM_UPDATES = ("none", "dual")
+ENCODER_LOSSES = ("critic", "bound", "search")
+ENCODER_INITS = (None, "simplex", "random_code")
+
+
+def check_model_config(model: dict) -> None:
+    """The project's own checks on ``model.*`` (before any training); keys it lacks take
+    their ``LATER_KEYS`` defaults."""
+    model = {**LATER_KEYS, **model}
+    if model["lam"] < 0:
+        raise ConfigError(f"model.lam must be >= 0, got {model['lam']}")
+    if int(model["lam_warmup"]) < 0:
+        raise ConfigError(f"model.lam_warmup must be >= 0, got {model['lam_warmup']}")
+    choices = {
+        "control_on": CONTROL_ON,
+        "lam_update": LAM_UPDATES,
+        "encoder_loss": ENCODER_LOSSES,
+        "tail_optimizer": TAIL_OPTIMIZERS,
+    }
+    for key, options in choices.items():
+        if model[key] not in options:
+            raise ConfigError(f"model.{key} must be one of {options}, got {model[key]!r}")
+    if model["lam_update"] == "dual" and not (model["lam"] > 0 and model["dual_lr"] > 0):
+        raise ConfigError("model.lam_update=dual needs model.lam > 0 and model.dual_lr > 0")
+    if not 0 < model["lam_min"] <= max(model["lam"], 1e-3):
+        raise ConfigError(f"model.lam_min must be in (0, model.lam], got {model['lam_min']}")
+    if model["encoder_init"] not in ENCODER_INITS:
+        raise ConfigError(
+            f"model.encoder_init must be null, simplex or random_code, "
+            f"got {model['encoder_init']!r}"
+        )
+    if int(model["init_steps"]) < 1:
+        raise ConfigError(f"model.init_steps must be >= 1, got {model['init_steps']}")
+    if model["bound_gamma"] <= 0:
+        raise ConfigError(f"model.bound_gamma must be > 0, got {model['bound_gamma']}")
+    if model["encoder_iterations"] is not None and int(model["encoder_iterations"]) < 0:
+        raise ConfigError(
+            f"model.encoder_iterations must be >= 0 or null, got {model['encoder_iterations']}"
+        )
+    if int(model["decoder_steps"]) < 1:
+        raise ConfigError(f"model.decoder_steps must be >= 1, got {model['decoder_steps']}")
+    if model["search_weight"] < 0:
+        raise ConfigError(f"model.search_weight must be >= 0, got {model['search_weight']}")
+    if int(model["search_flips"]) < 1:
+        raise ConfigError(f"model.search_flips must be >= 1, got {model['search_flips']}")
+    if model["gamma"] <= 0:
+        raise ConfigError(f"model.gamma must be > 0, got {model['gamma']}")
+    if model["sigma_w2"] < 0:
+        raise ConfigError(f"model.sigma_w2 must be >= 0, got {model['sigma_w2']}")
+    if int(model["s_in"]) < 1:
+        raise ConfigError(f"model.s_in must be >= 1, got {model['s_in']}")
+    if model["lr_schedule"] not in ("constant", "cosine"):
+        raise ConfigError(
+            f"model.lr_schedule must be constant or cosine, got {model['lr_schedule']!r}"
+        )
+    if not 0 <= model["lr_min_ratio"] <= 1:
+        raise ConfigError(f"model.lr_min_ratio must be in [0, 1], got {model['lr_min_ratio']}")
+    for key in ("lr_encoder", "lr_decoder", "lr_critic"):
+        if model[key] <= 0:
+            raise ConfigError(f"model.{key} must be > 0, got {model[key]}")

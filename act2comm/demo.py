@@ -214,10 +214,10 @@ def main(argv: list[str] | None = None) -> int:
 
     @exit_on_error
     def run() -> int:
-        from act2comm.evaluation.evaluate import NeuralScheme, load_checkpoint
+        from act2comm.schemes.neural import load_coder
 
         args = _arguments(sys.argv[1:] if argv is None else argv)
-        scheme = NeuralScheme(load_checkpoint(args["ckpt_path"])[0])
+        scheme = load_coder(args["ckpt_path"])[0]
         trace = send_one(scheme, int(args["seed"]))
         path = animate(trace, scheme.mdp, args["output"], int(args["fps"]))
         print(f"sent {_bits(trace.bits)}, decoded {_bits(trace.decoded)}; wrote {path}")

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -331,3 +332,8 @@ def _check_finite(a: np.ndarray, what: str) -> None:
         idx = tuple(int(i) for i in bad[0])
         at = f" at (s, x) = {idx[:2]}" if a.ndim >= 2 else ""
         raise MDPError(f"{what}[{', '.join(map(str, idx))}] is not finite{at}")
+
+
+def slug(name: str) -> str:
+    """A file-name form of an MDP name: ``catch_ball(p=0.2)`` -> ``catch_ball_p0.2``."""
+    return re.sub(r"[^A-Za-z0-9_.]+", "_", name.replace("=", "")).strip("_")

@@ -11,6 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from act2comm.config import REWARD_SLACK  # noqa: E402
+from act2comm.mdp import slug  # noqa: E402
 from act2comm.theory import CapacityPoint  # noqa: E402
 
 
@@ -181,7 +182,6 @@ def plot_evaluations(reports: list[dict], mdp, out_dir: str | Path) -> list[Path
        marked.
 
     Zero-error points sit at their interval's upper end, drawn hollow: they are bounds."""
-    from act2comm.study import slug
     from act2comm.theory import capacity, capacity_curve
 
     out = Path(out_dir)

@@ -10,7 +10,7 @@ states alone, both step by step, for use inside any environment loop.
     decoded = rx.decode()
 
 Both wrap a *scheme* (see ``act2comm.evaluation.evaluate.evaluate``): a trained checkpoint
-(``NeuralScheme``) or a baseline such as ``act2comm.baselines.RandomCode``.
+(``NeuralScheme``) or a baseline such as ``act2comm.schemes.random_code.RandomCode``.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from __future__ import annotations
 import torch
 
 from act2comm.errors import Act2CommError
-from act2comm.evaluation.evaluate import NeuralScheme, load_checkpoint
+from act2comm.schemes.neural import load_coder
 
 
 class Transmitter:
@@ -32,7 +32,7 @@ class Transmitter:
 
     @classmethod
     def from_checkpoint(cls, path) -> Transmitter:
-        return cls(NeuralScheme(load_checkpoint(path)[0]))
+        return cls(load_coder(path)[0])
 
     def start(self, bits, state: int) -> None:
         bits = torch.as_tensor(bits, dtype=torch.long).reshape(-1)
@@ -67,7 +67,7 @@ class Receiver:
 
     @classmethod
     def from_checkpoint(cls, path, decoder: str = "neural") -> Receiver:
-        return cls(NeuralScheme(load_checkpoint(path)[0]), decoder)
+        return cls(load_coder(path)[0], decoder)
 
     def start(self, state: int) -> None:
         self.states = [int(state)]

@@ -24,6 +24,7 @@ import yaml
 
 from act2comm.app import threads_for, write_atomic
 from act2comm.errors import Act2CommError, ConfigError
+from act2comm.schemes.stored import slim_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 ROWS = ROOT / "conf" / "rows.yaml"
@@ -98,13 +99,13 @@ def reproduce(name: str, row: dict, seed: int, zoo: Path, runs: Path) -> Path:
     stamp.write_text(shlex.join(train))
     wall = _python(*train, f"hydra.run.dir={run}", *resume)
     out.mkdir(parents=True, exist_ok=True)
-    shutil.copy2(last, out / "last.ckpt")
-    best = run / "checkpoints" / "best.ckpt"  # what the row is evaluated at
-    if best.is_file():
-        shutil.copy2(best, out / "best.ckpt")
+    for stale in out.glob("*.ckpt"):
+        stale.unlink()
+    chosen = evaluated_checkpoint(run / "checkpoints")  # what the row is evaluated at
+    slim_checkpoint(chosen, out / chosen.name)  # the zoo keeps it without optimizer state
     import torch
 
-    ckpt = torch.load(out / "last.ckpt", map_location="cpu", weights_only=True)
+    ckpt = torch.load(last, map_location="cpu", weights_only=True)
     record = {
         "row": name,
         "what": row["what"],
@@ -177,8 +178,8 @@ def main(argv: list[str] | None = None) -> int:
             raise ConfigError(f"no row {args.row!r}; the rows are: {', '.join(rows)}")
         if args.evaluate_only is not None:
             out = Path(args.zoo) / row_dir_name(args.row, args.seed)
-            if not (out / "last.ckpt").is_file():
-                raise ConfigError(f"no checkpoint {out / 'last.ckpt'} to evaluate")
+            if not evaluated_checkpoint(out).is_file():
+                raise ConfigError(f"no checkpoint {evaluated_checkpoint(out)} to evaluate")
             scratch = Path(args.runs) / out.name / "eval"
             evaluate(rows[args.row], out, scratch, args.evaluate_only or EVALUATIONS)
             print(f"wrote {out}")

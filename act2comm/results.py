@@ -15,6 +15,7 @@ import json
 from pathlib import Path
 
 from act2comm.config import REWARD_SLACK
+from act2comm.mdp import slug
 from act2comm.reproduce import ROOT, ROWS, load_rows, row_dir_name
 
 
@@ -253,7 +254,6 @@ def pm_table(pm: dict[tuple, dict]) -> str:
 
 def curve_name(key: tuple) -> str:
     """learning_curves_ENV_kK_rR[_vV].png for a point (env, k, rate, reward level)."""
-    from act2comm.study import slug
 
     env, k, rate, level = key
     tail = "" if level is None else f"_v{level:g}"

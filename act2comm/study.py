@@ -7,11 +7,10 @@ environments to ``results/capacity/``.
 from __future__ import annotations
 
 import json
-import re
 from collections.abc import Iterable
 from pathlib import Path
 
-from act2comm.mdp import TabularMDP
+from act2comm.mdp import TabularMDP, slug
 from act2comm.plots import plot_capacity_curve
 from act2comm.theory import CapacityPoint, capacity, capacity_curve, solve_optimum
 
@@ -49,11 +48,6 @@ def plot_report(report: dict, points: list[CapacityPoint], path: str | Path) -> 
     return plot_capacity_curve(
         points, report["max_reward"], report["capacity_bits"], report["env"], path
     )
-
-
-def slug(name: str) -> str:
-    """A file-name form of an MDP name: ``catch_ball(p=0.2)`` -> ``catch_ball_p0.2``."""
-    return re.sub(r"[^A-Za-z0-9_.]+", "_", name.replace("=", "")).strip("_")
 
 
 def run_capacity_study(mdp: TabularMDP, out_dir: str | Path, n_points: int, solver: str) -> dict:

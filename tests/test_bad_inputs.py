@@ -12,6 +12,8 @@ import pytest
 import torch
 from conftest import ROOT, TINY_TRAINING, tiny_checkpoint
 
+from act2comm.schemes.stored import slim_checkpoint
+
 
 class Payload:
     """Unpickling this runs code: it creates the file ``marker``."""
@@ -76,6 +78,8 @@ def _checkpoints(d, good):
     bad["hyper_parameters"]["config"]["model"]["d"] = "wide"
     files["bad_config"] = d / "bad_config.ckpt"
     torch.save(bad, files["bad_config"])
+    files["slim"] = d / "slim.ckpt"  # a zoo checkpoint: evaluated, never resumed
+    slim_checkpoint(good, files["slim"])
     return files
 
 
@@ -99,6 +103,7 @@ def _cases(d):
         ["model.feedback=maybe"],
         ["model.lookahead_alpha=0"],
         ["model.lam=-1"],
+        ["model.lam_min=0"],
         ["model.search_anchor=-1"],
         ["model.search_messages=0"],
         ["model.init_lr=0"],
@@ -124,6 +129,7 @@ def _cases(d):
         [f"ckpt_path={ck['good']}", "code.rate=1/5"],  # contradicts the checkpoint
         [f"ckpt_path={ck['good']}", "seed=5"],
         [f"ckpt_path={ck['good']}", "iterations=1"],  # it is at iteration 2
+        [f"ckpt_path={ck['slim']}", "iterations=4"],  # no optimizer state to go on from
         *[["env=file", f"env.path={mdp[name]}"] for name in mdp if name != "big"],
         ["env=file", f"env.path={mdp['big']}", "data.batch_size=65536"],  # ~600 GiB
     ]

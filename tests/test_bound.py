@@ -21,9 +21,10 @@ from act2comm.coder.layers import StateFeatures
 from act2comm.coder.quantizer import quantize
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import message_blocks, transmit
+from act2comm.config import check_model_config
 from act2comm.envs import make_env
 from act2comm.errors import ConfigError
-from act2comm.training.module import check_model_config, optimizer_steps
+from act2comm.training.module import optimizer_steps
 
 
 def _T(mdp) -> torch.Tensor:

@@ -155,10 +155,10 @@ def test_bad_inputs_are_refused(checkpoint, tmp_path):
 
 
 def test_random_code_map_decoder_is_exact_and_meets_the_reward():
-    from act2comm.baselines.random_code import RandomCode
     from act2comm.coder.spec import CodeSpec
     from act2comm.envs import make_env
     from act2comm.evaluation.evaluate import evaluate
+    from act2comm.schemes.random_code import RandomCode
     from act2comm.theory import capacity
 
     mdp = make_env("erratic_robot")
@@ -232,10 +232,10 @@ def test_map_refuses_long_messages():
 
 def test_plugin_step_by_step_agrees_with_the_batched_coder(checkpoint):
     from act2comm.coder.system import labels_to_bits, message_blocks, transmit
-    from act2comm.evaluation.evaluate import NeuralScheme, load_checkpoint
     from act2comm.plugin import Receiver, Transmitter
+    from act2comm.schemes.neural import load_coder
 
-    module, _ = load_checkpoint(checkpoint)
+    module, _ = load_coder(checkpoint)  # the scheme: its encoder, decoder, channel, spec
     gen = torch.Generator().manual_seed(5)
     bits = torch.randint(0, 2, (8, 12), generator=gen)
     sent = transmit(
@@ -246,7 +246,7 @@ def test_plugin_step_by_step_agrees_with_the_batched_coder(checkpoint):
         gen,
     )
     batched = labels_to_bits(module.decoder(sent.states).argmax(-1), module.spec)
-    scheme = NeuralScheme(module)
+    scheme = module
     tx, rx = Transmitter(scheme), Receiver(scheme)
     for b in range(8):
         states = sent.states[b].tolist()
@@ -263,10 +263,10 @@ def test_plugin_step_by_step_agrees_with_the_batched_coder(checkpoint):
 
 
 def test_plugin_runs_the_random_code_like_the_evaluator():
-    from act2comm.baselines.random_code import RandomCode
     from act2comm.coder.spec import CodeSpec
     from act2comm.envs import make_env
     from act2comm.plugin import Receiver, Transmitter
+    from act2comm.schemes.random_code import RandomCode
 
     mdp = make_env("lucky_wheel")
     code = RandomCode(
@@ -348,10 +348,10 @@ def test_requested_settings_name_what_the_command_line_set():
 def test_the_reward_is_the_long_run_reward_of_the_policy_whatever_the_message_count():
     """The random code at Erratic Robot V = 0.45 plays pi*_V: its long-run reward is V(pi)
     exactly. With one message per slot the start-up deficit would show (burn_in=0)."""
-    from act2comm.baselines.random_code import RandomCode
     from act2comm.coder.spec import CodeSpec
     from act2comm.envs import make_env
     from act2comm.evaluation.evaluate import evaluate
+    from act2comm.schemes.random_code import RandomCode
     from act2comm.theory import capacity
 
     mdp = make_env("erratic_robot")
@@ -370,10 +370,10 @@ def test_the_reward_is_the_long_run_reward_of_the_policy_whatever_the_message_co
 
 
 def test_target_errors_stops_at_the_error_count_or_the_message_limit():
-    from act2comm.baselines.random_code import RandomCode
     from act2comm.coder.spec import CodeSpec
     from act2comm.envs import make_env
     from act2comm.evaluation.evaluate import evaluate
+    from act2comm.schemes.random_code import RandomCode
 
     mdp = make_env("lucky_wheel")
     code = RandomCode(mdp, CodeSpec.create(6, 3, "1/2"), np.full((3, 2), 0.5), seed=0)

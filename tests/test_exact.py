@@ -15,9 +15,9 @@ from scipy.stats import t as student_t
 
 from act2comm.channel import EASChannel
 from act2comm.coder.quantizer import soft_actions
-from act2comm.evaluation.map_decoder import CodebookDecoder
 from act2comm.evaluation.stats import ber_interval, clopper_pearson, mean_interval
 from act2comm.mdp import TabularMDP
+from act2comm.schemes.map_decoder import CodebookDecoder
 
 
 def two_state_mdp(p: float = 0.5) -> TabularMDP:
@@ -132,11 +132,10 @@ def test_map_decoders_against_brute_force_posteriors():
 def test_the_prefix_tree_gives_a_feedback_code_its_exact_likelihoods():
     """Every candidate's likelihood from the tree equals the one found by replaying that
     candidate step by step through the plug-in path (round_rules) on the observed states."""
-    from act2comm.evaluation.evaluate import NeuralScheme
-    from act2comm.evaluation.map_decoder import all_messages
+    from act2comm.schemes.map_decoder import all_messages
 
     module, _ = tiny_module("env=lucky_wheel", "code.rate=1/3")
-    scheme = NeuralScheme(module.eval())
+    scheme = module.eval().scheme()
     spec, T = scheme.spec, scheme.mdp.T
     gen = torch.Generator().manual_seed(2)
     bits = torch.randint(0, 2, (4, spec.k), generator=gen)
@@ -332,7 +331,7 @@ def test_quantizer_frequencies_and_soft_actions_by_formula():
 
 def test_map_refuses_more_than_its_limit_and_breaks_ties_by_its_own_seed():
     from act2comm.errors import ConfigError
-    from act2comm.evaluation.map_decoder import MapDecoder, all_messages, check_enumerable
+    from act2comm.schemes.map_decoder import MapDecoder, all_messages, check_enumerable
 
     check_enumerable(16)
     with pytest.raises(ConfigError, match="k = 17 > 16"):

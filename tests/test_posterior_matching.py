@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 import torch
 
-from act2comm.baselines.posterior_matching import PosteriorMatching
 from act2comm.coder.spec import CodeSpec
 from act2comm.envs import make_env
 from act2comm.errors import Act2CommError
 from act2comm.evaluation.evaluate import evaluate
+from act2comm.schemes.posterior_matching import PosteriorMatching
 from act2comm.theory import capacity
 
 

@@ -2,6 +2,7 @@
 
 import json
 
+import torch
 import yaml
 from conftest import TINY_TRAINING
 
@@ -35,7 +36,12 @@ def test_a_row_is_trained_evaluated_and_tabulated(tmp_path):
     text = (out / "README.md").read_text()
     assert "| tiny | 0 | 0.00106 |" in text
     neural = json.loads((folder / "evaluation.json").read_text())
-    assert (folder / "best.ckpt").is_file()
+    assert sorted(p.name for p in folder.glob("*.ckpt")) == ["best.ckpt"]  # no last.ckpt
+    slim = torch.load(folder / "best.ckpt", weights_only=True)
+    full = torch.load(tmp_path / "runs" / "tiny" / "checkpoints" / "best.ckpt", weights_only=True)
+    assert "optimizer_states" not in slim and "optimizer_states" in full
+    assert all(torch.equal(slim["state_dict"][k], v) for k, v in full["state_dict"].items())
+    assert slim["validation"] == full["validation"] and slim["callbacks"] == full["callbacks"]
     assert neural["checkpoint"]["path"] == str(folder / "best.ckpt")
     assert neural["checkpoint"]["chosen_by"].startswith("best.ckpt: the lowest validation BER")
     (entry,) = json.loads((out / "zoo.json").read_text())

@@ -20,9 +20,9 @@ import time
 
 import torch
 
-from act2comm.baselines.random_code import RandomCode
-from act2comm.evaluation.evaluate import NeuralScheme
-from act2comm.evaluation.map_decoder import MAP_DECODERS
+from act2comm.schemes.map_decoder import MAP_DECODERS
+from act2comm.schemes.neural import NeuralScheme
+from act2comm.schemes.random_code import RandomCode
 from act2comm.training.run import build, compose_config
 
 ENVS = {"wheel": "env=lucky_wheel", "robot": "env=erratic_robot"}
@@ -50,7 +50,7 @@ def _median_seconds(fn, repeats: int) -> float:
 def _scheme(env: str, feedback: bool) -> NeuralScheme:
     config = compose_config(ENVS[env], "code.k=12", "code.rate=1/3", f"model.feedback={feedback}")
     module, _ = build(config)
-    return NeuralScheme(module.eval())
+    return module.eval().scheme()
 
 
 def _time_scheme(scheme, batch: int, repeats: int, rules) -> tuple[float, float]:

@@ -33,9 +33,9 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
+from act2comm.bits import all_values
 from act2comm.coder.encoder import Encoder
 from act2comm.coder.quantizer import quantize, soft_actions
-from act2comm.coder.system import all_values
 
 
 def round_codebooks(

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import torch
 
+from act2comm.bits import bit_weights
 from act2comm.channel import EASChannel
 from act2comm.coder.encoder import Encoder, belief_map
 from act2comm.coder.quantizer import quantize
@@ -17,16 +18,6 @@ from act2comm.coder.spec import CodeSpec
 def message_blocks(bits: torch.Tensor, spec: CodeSpec) -> torch.Tensor:
     """m = [b_1; ...; b_l]: bits (N, k) -> the +-1 rows 2 b_tau - 1, (N, l, mu) (Sec. 5 (2a))."""
     return 2.0 * bits.reshape(-1, spec.rounds, spec.mu).float() - 1.0
-
-
-def bit_weights(n_bits: int) -> torch.Tensor:
-    """2^(n-1) ... 1: the place values of n bits, most significant first."""
-    return 2 ** torch.arange(n_bits - 1, -1, -1)
-
-
-def all_values(n_bits: int) -> torch.Tensor:
-    """The bits of every value 0 .. 2^n - 1, most significant first: (2^n, n)."""
-    return (torch.arange(2**n_bits)[:, None] // bit_weights(n_bits)) % 2
 
 
 def block_labels(bits: torch.Tensor, spec: CodeSpec) -> torch.Tensor:

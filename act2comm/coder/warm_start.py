@@ -25,6 +25,7 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
+from act2comm.bits import all_values
 from act2comm.channel import EASChannel
 from act2comm.coder.bound import (
     bit_fractions,
@@ -36,7 +37,7 @@ from act2comm.coder.bound import (
 from act2comm.coder.encoder import Encoder, belief_map
 from act2comm.coder.quantizer import quantize
 from act2comm.coder.spec import CodeSpec
-from act2comm.coder.system import all_values, block_labels, message_blocks, transmit
+from act2comm.coder.system import block_labels, message_blocks, transmit
 from act2comm.mdp import cesaro_limit
 from act2comm.theory.erasure_codes import simplex_generator
 

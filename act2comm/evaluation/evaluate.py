@@ -23,115 +23,20 @@ import torch
 from tqdm import tqdm
 
 import act2comm
-from act2comm.baselines.posterior_matching import PosteriorMatching
-from act2comm.baselines.random_code import RandomCode
-from act2comm.coder.encoder import belief_map
-from act2comm.coder.quantizer import hard_frequencies, played_counts, played_mse, quantize
-from act2comm.coder.spec import CodeSpec
+from act2comm.coder.build import problem_from_config
+from act2comm.coder.quantizer import hard_frequencies, played_counts, played_mse
 from act2comm.coder.system import burn_in as burn_in_slots
-from act2comm.coder.system import labels_to_bits, message_blocks, transmit
-from act2comm.coder.target import target_policy
-from act2comm.config import REWARD_SLACK, TRAIN_KEYS, check_keys, same
-from act2comm.envs import env_from_config
-from act2comm.errors import Act2CommError, ConfigError
-from act2comm.evaluation.map_decoder import (
-    MAP_DECODERS,
-    CodebookDecoder,
-    MapDecoder,
-    PrefixTreeDecoder,
-    all_messages,
-    check_enumerable,
-)
+from act2comm.config import REWARD_SLACK, same
+from act2comm.errors import ConfigError
 from act2comm.evaluation.stats import ber_interval, clopper_pearson, mean_interval
+from act2comm.schemes.map_decoder import MAP_DECODERS, check_enumerable
+from act2comm.schemes.neural import load_coder
+from act2comm.schemes.posterior_matching import PosteriorMatching
+from act2comm.schemes.random_code import RandomCode
 from act2comm.theory import capacity, solve_optimum
-from act2comm.training.checkpoint import read_checkpoint
-from act2comm.training.module import Act2CommModule
 
-DECODERS = ("neural", "ml", "ml_bitwise")
 MODES = ("continuous", "reset")
 CAPACITY_TOL = 1e-6  # bits: the C(V) solvers' accuracy; a smaller C(V) is reported as 0
-
-
-def load_checkpoint(path: str | Path) -> tuple[Act2CommModule, dict]:
-    """Rebuild the module from a checkpoint alone, read safely (``read_checkpoint``: a file
-    that would run code when unpickled, non-finite weights or a foreign file are refused)."""
-    ckpt = read_checkpoint(path)
-    config = ckpt["hyper_parameters"]["config"]
-    try:
-        check_keys(config, TRAIN_KEYS)
-        module = Act2CommModule(config)
-    except Act2CommError as e:
-        raise Act2CommError(f"ckpt_path: {path}: its stored config is invalid ({e})") from None
-    except (KeyError, TypeError, AttributeError, ValueError) as e:
-        what = f"{type(e).__name__}: {e}"
-        raise Act2CommError(f"ckpt_path: {path}: its stored config is invalid ({what})") from None
-    try:
-        module.load_state_dict(ckpt["state_dict"])
-    except RuntimeError:
-        raise Act2CommError(f"ckpt_path: {path}: its weights do not fit its config") from None
-    return module.eval(), ckpt
-
-
-class NeuralScheme:
-    """A trained Act2Comm coder: encoder + quantizer to send; its neural decoder, or exact
-    MAP (``ml``: block, ``ml_bitwise``: bitwise) over its codebook (a Markov code) or over
-    the prefix tree of its candidates (a feedback code) to decode."""
-
-    decoders = DECODERS
-
-    def __init__(self, module: Act2CommModule, seed: int = 0):
-        self.module, self.spec, self.mdp = module, module.spec, module.mdp
-        self.channel, self.target = module.channel, module.target.numpy()
-        self.seed, self._map = seed, None
-
-    @property
-    def map_decoder(self) -> MapDecoder:
-        """Built on first use: a Markov code enumerates its codebook once."""
-        if self._map is None:
-            enc = self.module.encoder
-            if enc.feedback:
-                self._map = PrefixTreeDecoder(enc, self.mdp, self.seed)
-            else:
-                self._map = CodebookDecoder(self.mdp, self.codebook(), self.spec.k, self.seed)
-        return self._map
-
-    @torch.no_grad()
-    def codebook(self) -> torch.Tensor:
-        """U_m for all 2^k messages of a Markov code: (2^k, S, n)."""
-        bits = all_messages(self.spec.k)  # refuses k > 16
-        enc = self.module.encoder
-        z = enc.beliefs(message_blocks(bits, self.spec), None, list(range(self.spec.rounds)))
-        return quantize(belief_map(z), self.mdp.n_actions)
-
-    @torch.no_grad()
-    def round_rules(self, bits: torch.Tensor, states: list, actions: list) -> torch.Tensor:
-        """One message's decision rules for round tau = len(actions) / steps, given its bits
-        (k,) and the states and actions so far (the plug-in transmitter): (S, steps)."""
-        enc, steps = self.module.encoder, self.spec.steps_per_round
-        tau = len(actions) // steps
-        message = message_blocks(bits[None], self.spec)[:, : tau + 1]
-        feedback = torch.zeros(1, tau + 1, enc.feedback_width)  # C^(1) = 0
-        if enc.feedback:
-            for j in range(1, tau + 1):  # row j: round j - 1's (s_t, x_t, s_{t+1})
-                s = torch.tensor([states[(j - 1) * steps : j * steps + 1]])
-                x = torch.tensor([actions[(j - 1) * steps : j * steps]])
-                feedback[:, j] = enc.feedback_rows(s, x)
-        z = enc.beliefs(message, feedback, [tau])
-        return quantize(z[0, 0], self.mdp.n_actions)
-
-    def transmit(self, bits: torch.Tensor, slots: torch.Tensor, gen: torch.Generator):
-        m = self.module
-        return transmit(m.encoder, m.channel, message_blocks(bits, self.spec), slots, gen)
-
-    @torch.no_grad()
-    def decode(self, states: torch.Tensor, rules) -> dict[str, torch.Tensor]:
-        out = {}
-        if "neural" in rules:
-            out["neural"] = labels_to_bits(self.module.decoder(states).argmax(-1), self.spec)
-        exact = [r for r in rules if r in MAP_DECODERS]
-        if exact:
-            out.update(self.map_decoder.decode(states, exact))
-        return out
 
 
 def _rule_stats(errors: np.ndarray, k: int, seed: int) -> dict:
@@ -367,9 +272,9 @@ def run_checkpoint(
 ) -> dict:
     """Evaluate a trained Act2Comm checkpoint; ``requested`` env/code settings must match;
     ``sampling``: burn-in, target errors and progress (:func:`evaluate`)."""
-    module, ckpt = load_checkpoint(ckpt_path)
-    check_requested(module.hparams.config, requested or {})
-    scheme = NeuralScheme(module, seed)
+    scheme, ckpt = load_coder(ckpt_path, seed)
+    config = ckpt["hyper_parameters"]["config"]
+    check_requested(config, requested or {})
     rules = decoders_for(decoder, scheme.decoders)
     if decoder in MAP_DECODERS:
         check_enumerable(scheme.spec.k)  # before any message is sent
@@ -377,7 +282,7 @@ def run_checkpoint(
     digest = hashlib.sha256(Path(ckpt_path).read_bytes()).hexdigest()
     return {
         **report,
-        **_point(module.hparams.config, "act2comm", module.mdp.name, seed, digest),
+        **_point(config, "act2comm", scheme.mdp.name, seed, digest),
         "checkpoint": checkpoint_choice(ckpt_path, ckpt),
     }
 
@@ -414,10 +319,8 @@ def run_baseline(
     """Evaluate a scheme that needs no training -- ``random_code`` or ``posterior_matching``
     (messages laid out in ``order``) -- on the ``env`` and ``code`` of a config, decoded by
     block (``ml``) or bitwise (``ml_bitwise``) MAP."""
-    mdp = env_from_config(config["env"])
-    code = config["code"]
-    spec = CodeSpec.create(code["k"], code["mu"], code["rate"])
-    policy = target_policy(mdp, code["target"], code.get("min_reward"))
+    problem = problem_from_config(config["env"], config["code"])
+    mdp, spec, policy = problem.mdp, problem.spec, problem.target
     if scheme_name == "random_code":
         scheme = RandomCode(mdp, spec, policy, seed)
     elif scheme_name == "posterior_matching":

@@ -13,12 +13,12 @@ import itertools
 
 import numpy as np
 
-from act2comm.evaluation.map_decoder import all_messages
+from act2comm.bits import all_values
 
 
 def message_bits(k: int) -> np.ndarray:
     """Row m: the k bits of message m, most significant first: (2^k, k)."""
-    return all_messages(k).numpy()
+    return all_values(k).numpy()
 
 
 def bitwise_map_ber(codebook: np.ndarray, erasure: float) -> float:

@@ -225,9 +225,8 @@ class MessageFigure(L.Callback):
         if board is None:
             return
         from act2comm.demo import plt, send_one, trace_figure
-        from act2comm.evaluation.evaluate import NeuralScheme
 
         iteration = int(module.iteration)
-        fig = trace_figure(send_one(NeuralScheme(module), seed=iteration), module.mdp)
+        fig = trace_figure(send_one(module.scheme(), seed=iteration), module.mdp)
         board.add_figure("val/message", fig, iteration)
         plt.close(fig)

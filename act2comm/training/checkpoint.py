@@ -1,24 +1,15 @@
-"""A checkpoint is the run: read safely, checked, and resumed with its own config.
-
-Every checkpoint a user names is read with ``torch.load(weights_only=True)`` passed
-explicitly, so ``TORCH_FORCE_NO_WEIGHTS_ONLY_LOAD=1`` cannot make it run a pickle's code;
-a checkpoint with non-finite weights or a stored config that does not define a valid run is
-refused before anything is built from it.
-"""
+"""A checkpoint is the run: resumed with its own config (read safely by
+:func:`act2comm.schemes.stored.read_checkpoint`)."""
 
 from __future__ import annotations
 
 import copy
-import pickle
 import time
-import warnings
-import zipfile
 from pathlib import Path
-
-import torch
 
 from act2comm.config import flatten, same, set_key
 from act2comm.errors import Act2CommError, ConfigError
+from act2comm.schemes.stored import read_checkpoint
 
 # the settings a resumed run may change; everything else is the checkpoint's own
 RESUMABLE = (
@@ -28,35 +19,6 @@ RESUMABLE = (
     "trainer.threads",
     "trainer.enable_progress_bar",
 )
-
-
-def read_checkpoint(path: str | Path) -> dict:
-    """The checkpoint's contents (plain tensors and containers), or an ``Act2CommError``
-    naming what is wrong with it."""
-    path = Path(path)
-    if not path.is_file():
-        raise Act2CommError(f"ckpt_path: no such checkpoint {path}")
-    try:
-        with warnings.catch_warnings():  # torch warns about foreign pickles; we refuse them
-            warnings.simplefilter("ignore")
-            ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except pickle.UnpicklingError as e:
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise Act2CommError(f"ckpt_path: {path} refused by the safe loader ({first})") from None
-    except (RuntimeError, EOFError, OSError, zipfile.BadZipFile, ValueError, KeyError) as e:
-        raise Act2CommError(f"ckpt_path: cannot read {path} ({type(e).__name__})") from None
-    config = ckpt.get("hyper_parameters", {}).get("config") if isinstance(ckpt, dict) else None
-    weights = ckpt.get("state_dict") if isinstance(ckpt, dict) else None
-    if not isinstance(config, dict) or not isinstance(weights, dict) or "iteration" not in weights:
-        raise Act2CommError(f"ckpt_path: {path} is not an act2comm checkpoint")
-    bad = [k for k, v in weights.items() if torch.is_tensor(v) and not _finite(v)]
-    if bad:
-        raise Act2CommError(f"ckpt_path: {path} holds non-finite weights ({bad[0]})")
-    return ckpt
-
-
-def _finite(t: torch.Tensor) -> bool:
-    return not t.is_floating_point() or bool(torch.isfinite(t).all())
 
 
 def stored_config(ckpt: dict) -> dict:
@@ -113,8 +75,8 @@ def resume_arguments(argv: list[str]) -> list[str]:
     and Hydra's record of this resume goes to ``RUN/.hydra/resumed-TIME`` (the run's own
     ``.hydra`` stays as it was)."""
     paths = [a.split("=", 1)[1] for a in argv if a.startswith("ckpt_path=")]
-    if not paths or not Path(paths[-1]).is_file():
-        return argv  # nothing to resume (train reports a missing checkpoint)
+    if not paths or not Path(paths[-1]).is_file() or not _resumable(paths[-1]):
+        return argv  # nothing to resume: train reports why, from a folder of its own
     extra = []
     if not any(a.startswith("hydra.run.dir=") for a in argv):
         folder = str(run_folder(paths[-1]))
@@ -124,3 +86,12 @@ def resume_arguments(argv: list[str]) -> list[str]:
     if not any(a.startswith("hydra.output_subdir=") for a in argv):
         extra.append(f"hydra.output_subdir=.hydra/resumed-{time.strftime('%Y-%m-%d_%H-%M-%S')}")
     return [*argv, *extra]
+
+
+def _resumable(path: str) -> bool:
+    """False for a checkpoint that is readable but holds no optimizer state (a zoo file):
+    its refusal must not write Hydra's files into the zoo's folder."""
+    try:
+        return "optimizer_states" in read_checkpoint(path)
+    except Act2CommError:
+        return True  # unreadable: train refuses it with the reason

@@ -28,12 +28,9 @@ import torch
 import torch.nn.functional as F
 from lightning.pytorch.utilities import rank_zero_info
 
-from act2comm.channel import EASChannel
 from act2comm.coder.bound import encoder_objective
-from act2comm.coder.critic import Critic
-from act2comm.coder.decoder import Decoder
-from act2comm.coder.encoder import Encoder, belief_map
-from act2comm.coder.layers import StateFeatures
+from act2comm.coder.build import model_config, networks, problem_from_config
+from act2comm.coder.encoder import belief_map
 from act2comm.coder.quantizer import (
     hard_frequencies,
     played_counts,
@@ -42,7 +39,6 @@ from act2comm.coder.quantizer import (
     soft_actions,
     soft_frequencies,
 )
-from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import (
     block_labels,
     burn_in,
@@ -50,47 +46,17 @@ from act2comm.coder.system import (
     message_blocks,
     transmit,
 )
-from act2comm.coder.target import target_policy
 from act2comm.coder.warm_start import (
     fit_to_code,
     random_round_code,
     searched_round_code,
     simplex_code,
 )
-from act2comm.config import REWARD_SLACK
-from act2comm.envs import env_from_config
-from act2comm.errors import Act2CommError, ConfigError
+from act2comm.config import LATER_KEYS, REWARD_SLACK
+from act2comm.errors import Act2CommError
+from act2comm.schemes.neural import NeuralScheme
 from act2comm.training.lookahead import Lookahead
 from act2comm.training.metrics import BitErrorRate, BlockErrorRate
-
-LATER_KEYS = {  # added later: what the checkpoints from before them ran
-    "lr_schedule": "constant",
-    "lr_min_ratio": 0.05,
-    "lam_warmup": 0,
-    "control_on": "codeword",
-    "lam_update": "none",
-    "dual_lr": 0.5,
-    "encoder_loss": "critic",
-    "bound_gamma": 5.0,
-    "search_flips": 1,
-    "decoder_steps": 2,
-    "search_weight": 1.0,
-    "search_messages": None,
-    "search_anchor": 0.0,
-    "encoder_iterations": None,
-    "encoder_init": None,
-    "init_steps": 300,
-    "init_draws": 16,
-    "init_search": 0,
-    "init_restarts": 1,
-    "init_lr": None,
-    "tail_optimizer": "resumed",
-}
-TAIL_OPTIMIZERS = ("resumed", "fresh")
-CONTROL_ON = ("codeword", "played")
-LAM_UPDATES = ("none", "dual")
-ENCODER_LOSSES = ("critic", "bound", "search")
-ENCODER_INITS = (None, "simplex", "random_code")
 
 
 def optimizer_steps(model: dict, iterations: int) -> int:
@@ -105,69 +71,6 @@ def optimizer_steps(model: dict, iterations: int) -> int:
     return full * (critic + 1 + decoder) + (iterations - full) * decoder
 
 
-def check_model_config(model: dict) -> None:
-    """The project's own checks on ``model.*`` (before any training); keys it lacks take
-    their ``LATER_KEYS`` defaults."""
-    model = {**LATER_KEYS, **model}
-    if model["lam"] < 0:
-        raise ConfigError(f"model.lam must be >= 0, got {model['lam']}")
-    if int(model["lam_warmup"]) < 0:
-        raise ConfigError(f"model.lam_warmup must be >= 0, got {model['lam_warmup']}")
-    if model["control_on"] not in CONTROL_ON:
-        raise ConfigError(
-            f"model.control_on must be one of {CONTROL_ON}, got {model['control_on']!r}"
-        )
-    if model["lam_update"] not in LAM_UPDATES:
-        raise ConfigError(
-            f"model.lam_update must be one of {LAM_UPDATES}, got {model['lam_update']!r}"
-        )
-    if model["lam_update"] == "dual" and not (model["lam"] > 0 and model["dual_lr"] > 0):
-        raise ConfigError("model.lam_update=dual needs model.lam > 0 and model.dual_lr > 0")
-    if model["encoder_loss"] not in ENCODER_LOSSES:
-        raise ConfigError(
-            f"model.encoder_loss must be one of {ENCODER_LOSSES}, got {model['encoder_loss']!r}"
-        )
-    if model["encoder_init"] not in ENCODER_INITS:
-        raise ConfigError(
-            f"model.encoder_init must be null, simplex or random_code, "
-            f"got {model['encoder_init']!r}"
-        )
-    if int(model["init_steps"]) < 1:
-        raise ConfigError(f"model.init_steps must be >= 1, got {model['init_steps']}")
-    if model["bound_gamma"] <= 0:
-        raise ConfigError(f"model.bound_gamma must be > 0, got {model['bound_gamma']}")
-    if model["encoder_iterations"] is not None and int(model["encoder_iterations"]) < 0:
-        raise ConfigError(
-            f"model.encoder_iterations must be >= 0 or null, got {model['encoder_iterations']}"
-        )
-    if model["tail_optimizer"] not in TAIL_OPTIMIZERS:
-        raise ConfigError(
-            f"model.tail_optimizer must be one of {TAIL_OPTIMIZERS}, "
-            f"got {model['tail_optimizer']!r}"
-        )
-    if int(model["decoder_steps"]) < 1:
-        raise ConfigError(f"model.decoder_steps must be >= 1, got {model['decoder_steps']}")
-    if model["search_weight"] < 0:
-        raise ConfigError(f"model.search_weight must be >= 0, got {model['search_weight']}")
-    if int(model["search_flips"]) < 1:
-        raise ConfigError(f"model.search_flips must be >= 1, got {model['search_flips']}")
-    if model["gamma"] <= 0:
-        raise ConfigError(f"model.gamma must be > 0, got {model['gamma']}")
-    if model["sigma_w2"] < 0:
-        raise ConfigError(f"model.sigma_w2 must be >= 0, got {model['sigma_w2']}")
-    if int(model["s_in"]) < 1:
-        raise ConfigError(f"model.s_in must be >= 1, got {model['s_in']}")
-    if model["lr_schedule"] not in ("constant", "cosine"):
-        raise ConfigError(
-            f"model.lr_schedule must be constant or cosine, got {model['lr_schedule']!r}"
-        )
-    if not 0 <= model["lr_min_ratio"] <= 1:
-        raise ConfigError(f"model.lr_min_ratio must be in [0, 1], got {model['lr_min_ratio']}")
-    for key in ("lr_encoder", "lr_decoder", "lr_critic"):
-        if model[key] <= 0:
-            raise ConfigError(f"model.{key} must be > 0, got {model[key]}")
-
-
 class Act2CommModule(L.LightningModule):
     """Owns encoder, decoder and critic; ``config`` is the run's resolved config (a plain
     dict, so a checkpoint alone rebuilds env, code, target policy and model)."""
@@ -176,19 +79,12 @@ class Act2CommModule(L.LightningModule):
         super().__init__()
         self.save_hyperparameters({"config": config})
         self.automatic_optimization = False
-        env, code, model = config["env"], config["code"], config["model"]
-        model = {**LATER_KEYS, **model}  # checkpoints from before these keys existed
-        check_model_config(model)
-        self.mdp = env_from_config(env)
-        if model["encoder_init"] == "simplex" and self.mdp.n_actions != 2:
-            raise ConfigError(
-                f"model.encoder_init=simplex needs binary actions, {env['name']} has "
-                f"{self.mdp.n_actions}"
-            )
-        self.spec = CodeSpec.create(code["k"], code["mu"], code["rate"])
+        model = model_config(config["model"])  # checkpoints from before some keys: defaults
+        self.problem = problem_from_config(config["env"], config["code"])
+        problem = self.problem
+        self.mdp, self.spec, self.channel = problem.mdp, problem.spec, problem.channel
         self.cfg = model
-        self.channel = EASChannel(self.mdp)
-        pi = target_policy(self.mdp, code["target"], code.get("min_reward"))
+        pi = self.problem.target
         self.register_buffer("target", torch.tensor(pi, dtype=torch.float32))
         self.register_buffer("T", torch.tensor(self.mdp.T, dtype=torch.float32), persistent=False)
         self.register_buffer("r", torch.tensor(self.mdp.r, dtype=torch.float32), persistent=False)
@@ -197,18 +93,14 @@ class Act2CommModule(L.LightningModule):
         self.validation: dict = {}  # its numbers, saved with every checkpoint
         self.lam_now = float(model["lam"])  # lambda before the warm-up ramp; moves if dual
         self.reward_goal = self.mdp.average_reward(pi)  # V(pi): what lam_update=dual aims at
-        S, X = self.mdp.n_states, self.mdp.n_actions
-        features = StateFeatures(model["state_repr"], S, X, self.mdp.state_vectors)
-        d, heads = model["d"], model["heads"]
-        self.encoder = Encoder(
-            self.spec, S, features, d, model["encoder_layers"], heads, model["feedback"]
-        )
-        self.decoder = Decoder(
-            self.spec, features, d, model["decoder_layers"], heads, model["decoder_input"]
-        )
-        self.critic = Critic(self.spec, S, model["critic_hidden"])
+        self.encoder, self.decoder, self.critic = networks(self.problem, model)
         self.train_ber, self.train_bler = BitErrorRate(), BlockErrorRate()
         self.val_ber, self.val_bler = BitErrorRate(), BlockErrorRate()
+
+    def scheme(self, seed: int = 0) -> NeuralScheme:
+        """The coder as it stands, as a scheme (its networks, the target it trains towards)."""
+        target = self.target.cpu().numpy()
+        return NeuralScheme(self.problem, self.encoder, self.decoder, seed, target)
 
     def configure_optimizers(self):
         m = self.cfg
@@ -347,11 +239,14 @@ class Act2CommModule(L.LightningModule):
     def _update_lam(self, reward: float) -> None:
         """``lam_update=dual`` (our addition, in place of a lambda search): after every
         iteration log(lambda) += dual_lr (V(pi) - reward of the iteration's rollout), clipped
-        to [1e-3, 1e4], a multiplicative dual-ascent step on the constraint reward >= V(pi);
-        lambda grows while the code earns too little and shrinks while it earns more."""
+        to [lam_min, 1e4], a multiplicative dual-ascent step on the constraint reward >= V(pi);
+        lambda grows while the code earns too little and shrinks while it earns more.
+        ``lam_min`` (1e-3 by default) keeps the reward in the search encoder's flips: at
+        lambda 0.04 they traded it for J until the code missed V (docs/tradeoff.md)."""
         if self.cfg["lam_update"] == "dual" and int(self.iteration) > int(self.cfg["lam_warmup"]):
             step = self.cfg["dual_lr"] * (self.reward_goal - reward)
-            self.lam_now = float(np.clip(self.lam_now * np.exp(step), 1e-3, 1e4))
+            lam = self.lam_now * np.exp(step)
+            self.lam_now = float(np.clip(lam, self.cfg["lam_min"], 1e4))
 
     def on_fit_start(self) -> None:
         """``encoder_init=simplex|random_code`` (ours): a fresh run's encoder first fits a

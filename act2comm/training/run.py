@@ -20,8 +20,9 @@ from lightning.pytorch.loggers import TensorBoardLogger
 from omegaconf import DictConfig, OmegaConf
 
 from act2comm.app import quiet_lightning, threads_for
-from act2comm.config import TRAIN_KEYS, check_keys
+from act2comm.config import CONF_DIR, TRAIN_KEYS, check_keys
 from act2comm.errors import ConfigError
+from act2comm.schemes.stored import read_checkpoint
 from act2comm.training.callbacks import (
     BestCheckpoint,
     IterationProgressBar,
@@ -31,11 +32,9 @@ from act2comm.training.callbacks import (
     RunStopped,
     WallTimeEstimate,
 )
-from act2comm.training.checkpoint import read_checkpoint, resumed_config, stored_config
+from act2comm.training.checkpoint import resumed_config, stored_config
 from act2comm.training.data import MessageDataModule
 from act2comm.training.module import Act2CommModule, optimizer_steps
-
-CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 
 
 def compose_config(*overrides: str) -> dict:
@@ -128,6 +127,11 @@ def train(
     config, resume = plain_config(cfg), None
     if config.get("ckpt_path"):
         resume = read_checkpoint(config["ckpt_path"])
+        if "optimizer_states" not in resume:
+            raise ConfigError(
+                f"ckpt_path: {config['ckpt_path']} holds no optimizer state (a zoo checkpoint, "
+                "for evaluation): resume from the run's own checkpoints/last.ckpt"
+            )
         defaults = plain_config(default) if default is not None else config
         done = int(resume["state_dict"]["iteration"])
         config = resumed_config(stored_config(resume), config, defaults, done)

@@ -22,12 +22,13 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from act2comm.bits import bit_weights
 from act2comm.channel import EASChannel
 from act2comm.coder.spec import CodeSpec
-from act2comm.coder.system import Transmission, bit_weights
+from act2comm.coder.system import Transmission
 from act2comm.errors import ConfigError
-from act2comm.evaluation.map_decoder import MAP_DECODERS, MapDecoder
 from act2comm.mdp import TabularMDP
+from act2comm.schemes.map_decoder import MAP_DECODERS, MapDecoder
 
 MAX_K = 20  # exact posteriors over 2^k messages
 ORDERS = ("posterior", "index")  # how messages are laid on [0, 1) at each step

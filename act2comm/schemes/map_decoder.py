@@ -16,9 +16,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from act2comm.bits import all_values
 from act2comm.coder.encoder import Encoder
 from act2comm.coder.quantizer import quantize
-from act2comm.coder.system import all_values
 from act2comm.errors import ConfigError
 from act2comm.mdp import TabularMDP
 

@@ -15,6 +15,7 @@ control_on: codeword  # L_cont on the codeword rows f_U (the paper) | played: th
 lam_update: none      # none (the paper) | dual: lambda follows the reward (log-lambda += dual_lr
                       # (V(pi) - reward) per iteration, after the warm-up)
 dual_lr: 0.5
+lam_min: 1.0e-3       # the floor of the dual lambda
 lam_warmup: 0         # iterations over which lambda ramps up from 0 (0: none, the paper)
 gamma: 50.0           # temperature of f_hat
 encoder_loss: critic  # critic (the paper) | bound: the gradient of the rounds' union-Bhattacharyya

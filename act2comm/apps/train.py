@@ -1,0 +1,46 @@
+"""Train Act2Comm (``act2comm-train`` or ``python train.py``): ``+experiment=ball_p02
+[overrides]`` (Hydra, conf/train.yaml); resume a run with ``ckpt_path=RUN/checkpoints/last.ckpt
+[iterations=N]``."""
+
+import sys
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from act2comm.app import exit_on_error, hydra_exit_codes
+from act2comm.config import CONF_DIR
+from act2comm.training.checkpoint import resume_arguments
+from act2comm.training.run import train
+
+
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="train")
+@exit_on_error
+def main(cfg: DictConfig) -> None:
+    hc = HydraConfig.get()
+    jobs = hc.launcher.get("n_jobs", 1) if hc.mode.name == "MULTIRUN" else 1
+    default = hydra.compose("train") if cfg.ckpt_path else None  # what the overrides changed
+    metrics = train(cfg, hc.runtime.output_dir, default, jobs=jobs if jobs > 0 else 10**6)
+    if metrics.pop("stopped", None):  # Ctrl-C or SIGTERM
+        last = f"{hc.runtime.output_dir}/checkpoints/last.ckpt"
+        done = int(metrics["iterations"])
+        print(f"stopped at iteration {done}; resume with: {command()} ckpt_path={last}",
+              file=sys.stderr)  # fmt: skip
+        sys.exit(130)
+    if metrics:  # rank 0 of a DDP run, or the only process
+        shown = ", ".join(f"{k} = {v:.4g}" for k, v in sorted(metrics.items()))
+        print(f"done: {shown}; run folder {hc.runtime.output_dir}")
+
+
+def command() -> str:
+    """How this app was started: ``python train.py`` or ``act2comm-train``."""
+    name = Path(sys.argv[0]).name
+    return f"python {name}" if name.endswith(".py") else name
+
+
+def run() -> None:
+    """The console script ``act2comm-train`` and ``python train.py``."""
+    sys.argv[1:] = resume_arguments(sys.argv[1:])  # a resumed run writes into its own folder
+    with hydra_exit_codes():
+        main()

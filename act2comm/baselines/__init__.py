@@ -1,1 +1,0 @@
-"""Classical schemes the learned coders are judged against."""

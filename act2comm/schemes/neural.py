@@ -1,0 +1,124 @@
+"""The trained Act2Comm coder as a scheme: its networks, not the LightningModule that trained
+them, so evaluation, the plug-in API and the demo need no training code."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from act2comm.coder.build import Problem, model_config, networks, problem_from_config
+from act2comm.coder.decoder import Decoder
+from act2comm.coder.encoder import Encoder, belief_map
+from act2comm.coder.quantizer import quantize
+from act2comm.coder.system import labels_to_bits, message_blocks, transmit
+from act2comm.config import TRAIN_KEYS, check_keys
+from act2comm.errors import Act2CommError
+from act2comm.schemes.map_decoder import (
+    MAP_DECODERS,
+    CodebookDecoder,
+    MapDecoder,
+    PrefixTreeDecoder,
+    all_messages,
+)
+from act2comm.schemes.stored import read_checkpoint
+
+DECODERS = ("neural", *MAP_DECODERS)
+
+
+class NeuralScheme:
+    """A trained Act2Comm coder: encoder + quantizer to send; its neural decoder, or exact
+    MAP (``ml``: block, ``ml_bitwise``: bitwise) over its codebook (a Markov code) or over
+    the prefix tree of its candidates (a feedback code) to decode."""
+
+    decoders = DECODERS
+
+    def __init__(
+        self,
+        problem: Problem,
+        encoder: Encoder,
+        decoder: Decoder,
+        seed: int = 0,
+        target: np.ndarray | None = None,
+    ):
+        """``target``: the policy pi as the run stored it (float32), else the problem's."""
+        self.problem, self.encoder, self.decoder = problem, encoder, decoder
+        self.spec, self.mdp, self.channel = problem.spec, problem.mdp, problem.channel
+        self.target = problem.target.astype(np.float32) if target is None else target
+        self.seed, self._map = seed, None
+
+    @property
+    def map_decoder(self) -> MapDecoder:
+        """Built on first use: a Markov code enumerates its codebook once."""
+        if self._map is None:
+            if self.encoder.feedback:
+                self._map = PrefixTreeDecoder(self.encoder, self.mdp, self.seed)
+            else:
+                self._map = CodebookDecoder(self.mdp, self.codebook(), self.spec.k, self.seed)
+        return self._map
+
+    @torch.no_grad()
+    def codebook(self) -> torch.Tensor:
+        """U_m for all 2^k messages of a Markov code: (2^k, S, n)."""
+        bits = all_messages(self.spec.k)  # refuses k > 16
+        rounds = list(range(self.spec.rounds))
+        z = self.encoder.beliefs(message_blocks(bits, self.spec), None, rounds)
+        return quantize(belief_map(z), self.mdp.n_actions)
+
+    @torch.no_grad()
+    def round_rules(self, bits: torch.Tensor, states: list, actions: list) -> torch.Tensor:
+        """One message's decision rules for round tau = len(actions) / steps, given its bits
+        (k,) and the states and actions so far (the plug-in transmitter): (S, steps)."""
+        enc, steps = self.encoder, self.spec.steps_per_round
+        tau = len(actions) // steps
+        message = message_blocks(bits[None], self.spec)[:, : tau + 1]
+        feedback = torch.zeros(1, tau + 1, enc.feedback_width)  # C^(1) = 0
+        if enc.feedback:
+            for j in range(1, tau + 1):  # row j: round j - 1's (s_t, x_t, s_{t+1})
+                s = torch.tensor([states[(j - 1) * steps : j * steps + 1]])
+                x = torch.tensor([actions[(j - 1) * steps : j * steps]])
+                feedback[:, j] = enc.feedback_rows(s, x)
+        z = enc.beliefs(message, feedback, [tau])
+        return quantize(z[0, 0], self.mdp.n_actions)
+
+    def transmit(self, bits: torch.Tensor, slots: torch.Tensor, gen: torch.Generator):
+        message = message_blocks(bits, self.spec)
+        return transmit(self.encoder, self.channel, message, slots, gen)
+
+    @torch.no_grad()
+    def decode(self, states: torch.Tensor, rules) -> dict[str, torch.Tensor]:
+        out = {}
+        if "neural" in rules:
+            out["neural"] = labels_to_bits(self.decoder(states).argmax(-1), self.spec)
+        exact = [r for r in rules if r in MAP_DECODERS]
+        if exact:
+            out.update(self.map_decoder.decode(states, exact))
+        return out
+
+
+def load_coder(path: str | Path, seed: int = 0) -> tuple[NeuralScheme, dict]:
+    """The coder of a checkpoint, from the checkpoint alone (its stored config and weights;
+    read safely, :func:`read_checkpoint`), and the checkpoint's contents."""
+    ckpt = read_checkpoint(path)
+    config = ckpt["hyper_parameters"]["config"]
+    try:
+        check_keys(config, TRAIN_KEYS)
+        problem = problem_from_config(config["env"], config["code"])
+        encoder, decoder, _ = networks(problem, model_config(config["model"]))
+    except Act2CommError as e:
+        raise Act2CommError(f"ckpt_path: {path}: its stored config is invalid ({e})") from None
+    except (KeyError, TypeError, AttributeError, ValueError) as e:
+        what = f"{type(e).__name__}: {e}"
+        raise Act2CommError(f"ckpt_path: {path}: its stored config is invalid ({what})") from None
+    weights = ckpt["state_dict"]
+    try:
+        for name, net in (("encoder", encoder), ("decoder", decoder)):
+            prefix = f"{name}."
+            net.load_state_dict(
+                {k[len(prefix) :]: v for k, v in weights.items() if k.startswith(prefix)}
+            )
+    except RuntimeError:
+        raise Act2CommError(f"ckpt_path: {path}: its weights do not fit its config") from None
+    target = weights["target"].numpy() if "target" in weights else None  # as trained towards
+    return NeuralScheme(problem, encoder.eval(), decoder.eval(), seed, target), ckpt
