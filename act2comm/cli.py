@@ -1,5 +1,7 @@
 """The ``act2comm`` command line: ``act2comm capacity`` computes V* and C(V); ``act2comm
-study`` writes the C(V) curves of the paper's environments.
+study`` writes the C(V) curves of the paper's environments; ``act2comm TOOL ...`` runs the
+project's other tools (``TOOLS``: the same as ``python -m act2comm.TOOL ...``). Training and
+evaluation are ``act2comm-train`` and ``act2comm-evaluate``.
 
 Bad input (unreadable or malformed MDP file, non-stochastic T, unknown env, V > V*) gives one
 line ``error: ...`` on stderr and exit code 2.
@@ -8,6 +10,7 @@ line ``error: ...`` on stderr and exit code 2.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import sys
 
@@ -16,6 +19,21 @@ from act2comm.envs import env_names, make_env
 from act2comm.mdp import MDPError, TabularMDP
 from act2comm.study import capacity_report, plot_report, run_capacity_study
 from act2comm.theory import SOLVERS, capacity_curve
+
+TOOLS = {  # name: (module with main(argv), what it does)
+    "plots": ("act2comm.plots", "the trade-off views of a folder of evaluation JSONs"),
+    "demo": ("act2comm.demo", "one message through a checkpoint's coder, animated"),
+    "reproduce": ("act2comm.reproduce", "train and evaluate one row of the zoo"),
+    "results": ("act2comm.results", "results/README.md, zoo.json and figures from the zoo"),
+    "sweep": ("act2comm.sweep", "evaluate every run of a Hydra sweep"),
+    "bench": ("act2comm.bench.__main__", "the benchmarks: capacity, decode, train"),
+}
+
+
+def run_tool(name: str, argv: list[str]) -> int:
+    """Hand ``argv`` to the tool's own ``main``; imported only when asked for, so that
+    ``act2comm capacity`` does not load torch and Lightning."""
+    return importlib.import_module(TOOLS[name][0]).main(argv)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -27,7 +45,8 @@ def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="act2comm",
         description="act2comm capacity computes V* and C(V); act2comm study writes the C(V) "
-        "curves of the paper's environments.",
+        "curves of the paper's environments; the other commands are the project's tools "
+        "(act2comm TOOL --help). Training and evaluation: act2comm-train, act2comm-evaluate.",
     )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     cap = sub.add_parser("capacity", help="the optimum V* and the capacity-reward curve C(V)")
@@ -56,6 +75,8 @@ def _build_parser() -> argparse.ArgumentParser:
     study.add_argument("--out", default="results/capacity", help="output folder")
     study.add_argument("--points", type=int, default=50, help="levels per curve")
     study.add_argument("--solver", choices=SOLVERS, default="cvxpy")
+    for name, (_, what) in TOOLS.items():  # listed in --help; run_tool parses their arguments
+        sub.add_parser(name, help=what, add_help=False)
     return parser
 
 
@@ -116,6 +137,9 @@ def _print_table(out: dict) -> None:
 
 @exit_on_error
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] in TOOLS:
+        return run_tool(argv[0], argv[1:])
     args = _build_parser().parse_args(argv)
     if args.command == "study":
         run_study(args)

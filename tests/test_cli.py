@@ -144,3 +144,12 @@ def test_console_script_exit_code_and_no_traceback(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.startswith("error: ") and "sums to" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_the_tools_are_subcommands_with_their_own_arguments(capsys):
+    code, out, _ = run(capsys, "--help")
+    assert code == 0 and all(name in out for name in ("reproduce", "results", "sweep", "bench"))
+    code, _, err = run(capsys, "reproduce", "no_such_row")  # the tool's own check, exit 2
+    assert code == 2 and err.startswith("error: no row 'no_such_row'")
+    code, out, _ = run(capsys, "bench", "--help")
+    assert code == 0 and "capacity,decode,train" in out
