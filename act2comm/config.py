@@ -48,6 +48,7 @@ TRAIN_KEYS = {
     "model.decoder_steps": (_INT, 1, None),
     "model.encoder_iterations?": (_INT, 0, None),
     "model.tail_optimizer": (_STR, None, None),
+    "model.tail_from": (_STR, None, None),
     "model.init_steps": (_INT, 1, None),
     "model.init_draws": (_INT, 1, None),
     "model.init_search": (_INT, 0, None),
@@ -222,8 +223,10 @@ LATER_KEYS = {  # added later: what the checkpoints from before them ran
     "init_restarts": 1,
     "init_lr": None,
     "tail_optimizer": "resumed",
+    "tail_from": "last",
 }
 TAIL_OPTIMIZERS = ("resumed", "fresh")
+TAIL_FROM = ("last", "best_met")
 CONTROL_ON = ("codeword", "played")
 LAM_UPDATES = ("none", "dual")
 ENCODER_LOSSES = ("critic", "bound", "search")
@@ -243,6 +246,7 @@ def check_model_config(model: dict) -> None:
         "lam_update": LAM_UPDATES,
         "encoder_loss": ENCODER_LOSSES,
         "tail_optimizer": TAIL_OPTIMIZERS,
+        "tail_from": TAIL_FROM,
     }
     for key, options in choices.items():
         if model[key] not in options:

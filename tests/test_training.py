@@ -516,3 +516,51 @@ def test_a_moved_run_folder_keeps_its_best_score(tmp_path):
     assert float(kept.best_model_score) == pytest.approx(0.0185)
     assert kept.best_model_path == str(moved / "best.ckpt")
     assert kept.last_model_path == str(moved / "last.ckpt")
+
+
+def test_the_tail_starts_from_the_best_code_that_met_the_reward_level():
+    """tail_from=best_met: validations that meet V keep the best networks; where the last
+    one before the tail missed V, the tail starts from them with a fresh decoder optimizer;
+    where it met V, nothing moves."""
+    from act2comm.training.lookahead import Lookahead
+    from act2comm.training.run import build, compose_config
+
+    config = compose_config(
+        "env=catch_ball", "code.k=6", "code.rate=1/2", "code.target=capacity",
+        "code.min_reward=1.0", "model.tail_from=best_met", "model.encoder_iterations=4",
+    )  # fmt: skip
+    module, _ = build(config)
+    nets = (module.encoder, module.decoder)
+
+    def weights():
+        return [{k: v.clone() for k, v in net.state_dict().items()} for net in nets]
+
+    def same(xs, ys):
+        return all(torch.equal(x[k], y[k]) for x, y in zip(xs, ys, strict=True) for k in x)
+
+    def move():
+        with torch.no_grad():
+            for net in nets:
+                for p in net.parameters():
+                    p.add_(0.5)
+
+    met = {"iteration": 2, "ber": 0.1, "reward": 1.01, "meets_reward": True}
+    module.validation = met
+    module._keep_best_met()
+    kept = weights()
+    move()
+    module.validation = {**met, "iteration": 3, "ber": 0.2}  # met, but worse: not kept
+    module._keep_best_met()
+    module.validation = {**met, "iteration": 4, "ber": 0.05, "reward": 0.9, "meets_reward": False}
+    module._keep_best_met()  # better, but missed V: not kept
+    assert module.best_met["iteration"] == 2
+    opt = Lookahead(torch.optim.Adam(module.decoder.parameters()))
+    opt.slow = [p.detach().clone() for p in module.decoder.parameters()]
+    module._tail_from_best(opt)
+    assert same(weights(), kept)
+    assert opt.slow is None  # the decoder's optimizer starts anew
+    module.validation = {**met, "iteration": 4}  # the last validation met V
+    move()
+    before = weights()
+    module._tail_from_best(opt)
+    assert same(weights(), before)

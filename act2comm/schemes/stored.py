@@ -43,7 +43,7 @@ def read_checkpoint(path: str | Path) -> dict:
     return ckpt
 
 
-TRAINING_ONLY = ("optimizer_states",)  # what only a resumed run reads: 72% of a zoo file
+TRAINING_ONLY = ("optimizer_states", "best_met")  # what only a resumed run reads
 
 
 def slim_checkpoint(source: str | Path, target: str | Path) -> None:

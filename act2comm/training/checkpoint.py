@@ -33,7 +33,7 @@ def run_folder(ckpt_path: str | Path) -> Path:
     return path.parent.parent if path.parent.name == "checkpoints" else path.parent
 
 
-TAIL_KEYS = ("model.encoder_iterations", "model.tail_optimizer")
+TAIL_KEYS = ("model.encoder_iterations", "model.tail_optimizer", "model.tail_from")
 
 
 def _same_past(key: str, have: dict, asked: dict, done: int) -> bool:

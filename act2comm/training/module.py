@@ -91,6 +91,7 @@ class Act2CommModule(L.LightningModule):
         self.register_buffer("iteration", torch.tensor(0, dtype=torch.long))
         self.validated_at = -1  # the iteration of the last validation
         self.validation: dict = {}  # its numbers, saved with every checkpoint
+        self.best_met: dict = {}  # tail_from=best_met: the best validation that met V, its nets
         self.lam_now = float(model["lam"])  # lambda before the warm-up ramp; moves if dual
         self.reward_goal = self.mdp.average_reward(pi)  # V(pi): what lam_update=dual aims at
         self.encoder, self.decoder, self.critic = networks(self.problem, model)
@@ -147,6 +148,8 @@ class Act2CommModule(L.LightningModule):
         data = self.trainer.datamodule
         s0, gen = data.slots, data.channel_generator
         message, labels = message_blocks(bits, self.spec), block_labels(bits, self.spec)
+        if self._tail_starts():
+            self._tail_from_best(opt_decoder.optimizer)
         main = transmit(self.encoder, self.channel, message, s0, gen)
 
         logged = self._encoder_phase(opt_critic, opt_encoder, message, labels, main, s0, gen)
@@ -224,6 +227,41 @@ class Act2CommModule(L.LightningModule):
         limit = self.cfg["encoder_iterations"]
         return limit is not None and int(self.iteration) == int(limit)
 
+    def _tail_from_best(self, decoder_optimizer: Lookahead) -> None:
+        """``tail_from=best_met`` (ours): where the last validation before the tail missed
+        the reward level, the encoder and decoder go back to those of the best validation
+        that met it, so the tail polishes a code that can be chosen (the decoder's optimizer
+        starts anew: its state was that of the other weights). At Catch the Ball p =
+        0.2, V = 1.0, R = 1/4 the flips had spent the reward from 1.014 to 0.965 by the tail
+        (docs/tradeoff.md)."""
+        best = self.best_met
+        if self.cfg["tail_from"] != "best_met" or self.validation.get("meets_reward", True):
+            return
+        if not best:
+            rank_zero_info("tail_from=best_met: no validation met the reward level; the tail "
+                           "polishes the code as it stands")  # fmt: skip
+            return
+        self.encoder.load_state_dict(best["encoder"])
+        self.decoder.load_state_dict(best["decoder"])
+        decoder_optimizer.reset()
+        rank_zero_info(
+            f"tail_from=best_met: the code of iteration {best['iteration']} (reward "
+            f"{best['reward']:.4f}, BER {best['ber']:.3g}) replaces the last one (reward "
+            f"{self.validation['reward']:.4f}, below the level)"
+        )
+
+    def _keep_best_met(self) -> None:
+        """The networks of the best validation that met the reward level (``tail_from``)."""
+        v, best = self.validation, self.best_met
+        if self.cfg["tail_from"] != "best_met" or not v["meets_reward"]:
+            return
+        if best and best["ber"] <= v["ber"]:
+            return
+        kept = {key: v[key] for key in ("iteration", "ber", "reward")}
+        for name, net in (("encoder", self.encoder), ("decoder", self.decoder)):
+            kept[name] = {k: t.detach().clone() for k, t in net.state_dict().items()}
+        self.best_met = kept
+
     def _decoder_only(self) -> bool:
         """Past ``encoder_iterations``: the decoder trains alone."""
         limit = self.cfg["encoder_iterations"]
@@ -288,10 +326,13 @@ class Act2CommModule(L.LightningModule):
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         checkpoint["lam_now"] = self.lam_now  # a resumed dual run goes on from its lambda
         checkpoint["validation"] = dict(self.validation)  # what best.ckpt was chosen by
+        if self.best_met:
+            checkpoint["best_met"] = self.best_met  # tail_from=best_met, on resume
 
     def on_load_checkpoint(self, checkpoint: dict) -> None:
         self.lam_now = float(checkpoint.get("lam_now", self.cfg["lam"]))
         self.validation = dict(checkpoint.get("validation", {}))
+        self.best_met = checkpoint.get("best_met", {})
 
     def _critic_steps(self, opt, Z: torch.Tensor, s0: torch.Tensor, gen: torch.Generator):
         """s_in inner steps on neighbours of Z; their targets come from one batched rollout
@@ -397,6 +438,7 @@ class Act2CommModule(L.LightningModule):
             int(self.iteration), float(self.val_ber.compute()), float(reward),
             self.hparams.config["code"].get("min_reward"),
         )  # fmt: skip
+        self._keep_best_met()
         self.log_dict(
             {
                 "val/reward": reward,

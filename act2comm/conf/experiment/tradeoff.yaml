@@ -15,6 +15,8 @@
 #    optimizer (model.tail_optimizer=fresh) at a cosine-decayed rate: on Catch the Ball p = 0,
 #    V = 1.5, R = 1/5 that tail took the neural BER from 3.3e-4 to 1.3e-5 (102400 messages),
 #    where 200 decoder-only iterations with the optimizer's training state left it at 2.9e-4.
+#    Where the last validation before the tail missed the reward level, the tail starts from
+#    the networks of the best validation that met it (model.tail_from=best_met).
 code:
   target: capacity
 model:
@@ -36,6 +38,7 @@ model:
   lr_decoder: 3.0e-3
   encoder_iterations: 400
   tail_optimizer: fresh
+  tail_from: best_met   # a code whose flips spent the reward goes back to the best that met it
 data:
   batch_size: 256
 callbacks:

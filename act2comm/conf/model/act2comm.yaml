@@ -33,6 +33,9 @@ encoder_iterations: null  # set: critic and encoder train only this many iterati
                       # decoder alone (our addition)
 tail_optimizer: resumed  # the decoder-only phase goes on with the decoder's optimizer state |
                       # fresh: Adam's moments and the Lookahead slow weights start anew there
+tail_from: last       # the decoder-only phase polishes the code as it stands | best_met: where
+                      # the last validation missed the reward level, the encoder and decoder
+                      # of the best validation that met it (ours)
 encoder_init: null    # null (the paper: random) | simplex: first fit the encoder to the linear
                       # code of the cycled nonzero mu-bit columns in every state (ours,
                       # act2comm/coder/warm_start.py; binary actions only) | random_code: to a
