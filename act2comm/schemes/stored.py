@@ -46,6 +46,11 @@ def read_checkpoint(path: str | Path) -> dict:
 TRAINING_ONLY = ("optimizer_states", "best_met")  # what only a resumed run reads
 
 
+def resumable(ckpt: dict) -> bool:
+    """Whether a checkpoint's contents can go on training: a slim (zoo) file cannot."""
+    return "optimizer_states" in ckpt
+
+
 def slim_checkpoint(source: str | Path, target: str | Path) -> None:
     """Write ``source`` to ``target`` without ``TRAINING_ONLY``: the weights, the stored
     config, the validation record and the callbacks' state stay, so evaluating it gives the

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from act2comm.config import flatten, same, set_key
 from act2comm.errors import Act2CommError, ConfigError
-from act2comm.schemes.stored import read_checkpoint
+from act2comm.schemes.stored import read_checkpoint, resumable
 
 # the settings a resumed run may change; everything else is the checkpoint's own
 RESUMABLE = (
@@ -75,7 +75,7 @@ def resume_arguments(argv: list[str]) -> list[str]:
     and Hydra's record of this resume goes to ``RUN/.hydra/resumed-TIME`` (the run's own
     ``.hydra`` stays as it was)."""
     paths = [a.split("=", 1)[1] for a in argv if a.startswith("ckpt_path=")]
-    if not paths or not Path(paths[-1]).is_file() or not _resumable(paths[-1]):
+    if not paths or not Path(paths[-1]).is_file() or not _resumable_file(paths[-1]):
         return argv  # nothing to resume: train reports why, from a folder of its own
     extra = []
     if not any(a.startswith("hydra.run.dir=") for a in argv):
@@ -88,10 +88,10 @@ def resume_arguments(argv: list[str]) -> list[str]:
     return [*argv, *extra]
 
 
-def _resumable(path: str) -> bool:
+def _resumable_file(path: str) -> bool:
     """False for a checkpoint that is readable but holds no optimizer state (a zoo file):
     its refusal must not write Hydra's files into the zoo's folder."""
     try:
-        return "optimizer_states" in read_checkpoint(path)
+        return resumable(read_checkpoint(path))
     except Act2CommError:
         return True  # unreadable: train refuses it with the reason

@@ -22,7 +22,7 @@ from omegaconf import DictConfig, OmegaConf
 from act2comm.app import quiet_lightning, threads_for
 from act2comm.config import CONF_DIR, TRAIN_KEYS, check_keys
 from act2comm.errors import ConfigError
-from act2comm.schemes.stored import read_checkpoint
+from act2comm.schemes.stored import read_checkpoint, resumable
 from act2comm.training.callbacks import (
     BestCheckpoint,
     IterationProgressBar,
@@ -127,7 +127,7 @@ def train(
     config, resume = plain_config(cfg), None
     if config.get("ckpt_path"):
         resume = read_checkpoint(config["ckpt_path"])
-        if "optimizer_states" not in resume:
+        if not resumable(resume):
             raise ConfigError(
                 f"ckpt_path: {config['ckpt_path']} holds no optimizer state (a zoo checkpoint, "
                 "for evaluation): resume from the run's own checkpoints/last.ckpt"
