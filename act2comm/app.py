@@ -13,6 +13,7 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
+from act2comm.allocator import keep_freed_memory
 from act2comm.errors import Act2CommError
 
 # ${pid:} in the run folders' names (conf/train.yaml): two runs started in the same second
@@ -45,12 +46,14 @@ def quiet_lightning() -> None:
 
 
 def exit_on_error(fn):
-    """Run ``fn``; an Act2CommError (bad MDP, config or input) prints ``error: ...``, exits 2."""
+    """Run ``fn`` (with freed memory kept, :mod:`act2comm.allocator`); an Act2CommError (bad
+    MDP, config or input) prints ``error: ...``, exits 2."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         global _task_started
         _task_started = True
+        keep_freed_memory()
         warnings.showwarning = _warn_line
         # a deprecation inside Lightning's use of torch's pytree, not ours to fix
         warnings.filterwarnings("ignore", message=".*LeafSpec.*")

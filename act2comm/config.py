@@ -224,6 +224,7 @@ LATER_KEYS = {  # added later: what the checkpoints from before them ran
     "init_lr": None,
     "tail_optimizer": "resumed",
     "tail_from": "last",
+    "fast_path": True,  # the same function as the reference; any checkpoint may use it
 }
 TAIL_OPTIMIZERS = ("resumed", "fresh")
 TAIL_FROM = ("last", "best_met")
@@ -248,6 +249,8 @@ def check_model_config(model: dict) -> None:
         "tail_optimizer": TAIL_OPTIMIZERS,
         "tail_from": TAIL_FROM,
     }
+    if not isinstance(model["fast_path"], bool):
+        raise ConfigError(f"model.fast_path must be true or false, got {model['fast_path']!r}")
     for key, options in choices.items():
         if model[key] not in options:
             raise ConfigError(f"model.{key} must be one of {options}, got {model[key]!r}")

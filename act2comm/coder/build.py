@@ -57,4 +57,5 @@ def networks(problem: Problem, model: dict) -> tuple[Encoder, Decoder, Critic]:
     d, heads = model["d"], model["heads"]
     encoder = Encoder(spec, S, features, d, model["encoder_layers"], heads, model["feedback"])
     decoder = Decoder(spec, features, d, model["decoder_layers"], heads, model["decoder_input"])
+    encoder.transformer.fast = decoder.transformer.fast = bool(model["fast_path"])
     return encoder, decoder, Critic(spec, S, model["critic_hidden"])

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from act2comm.errors import ConfigError
@@ -29,13 +30,49 @@ class PositionalEncoding(nn.Module):
         return x + self.pe[: x.shape[1]]
 
 
-def transformer(d: int, layers: int, heads: int) -> nn.TransformerEncoder:
+class Transformer(nn.TransformerEncoder):
+    """torch's post-norm transformer encoder (its parameters and checkpoints), run by
+    :func:`post_norm_layer` when ``fast`` is set (``model.fast_path``, the default) and by
+    torch's own layers otherwise (the reference). The two compute the same function; the
+    coder's sequences have one row per coding round (4 at k = 12, mu = 3), where torch's
+    fused attention kernel spent more time than the layers' matrix products."""
+
+    fast = True
+
+    def forward(self, x: torch.Tensor, src_key_padding_mask: torch.Tensor | None = None):
+        if not self.fast:
+            return super().forward(x, src_key_padding_mask=src_key_padding_mask)
+        for layer in self.layers:
+            x = post_norm_layer(layer, x, src_key_padding_mask)
+        return x
+
+
+def post_norm_layer(
+    layer: nn.TransformerEncoderLayer, x: torch.Tensor, hidden: torch.Tensor | None
+) -> torch.Tensor:
+    """One encoder layer (Vaswani et al.): x = LN(x + MHA(x)), x = LN(x + FF(x)), FF =
+    W_2 relu(W_1 x), attention over keys not ``hidden`` (N, L) -- torch's
+    TransformerEncoderLayer (post-norm, ReLU, no dropout) written out on its parameters."""
+    attention, (N, L, d) = layer.self_attn, x.shape
+    h = attention.num_heads
+    q, k, v = F.linear(x, attention.in_proj_weight, attention.in_proj_bias).view(
+        N, L, 3, h, d // h
+    ).permute(2, 0, 3, 1, 4)  # each (N, h, L, d / h)
+    scores = (q * (d // h) ** -0.5) @ k.transpose(-1, -2)  # (N, h, L, L)
+    if hidden is not None:
+        scores = scores.masked_fill(hidden[:, None, None, :], float("-inf"))
+    o = (scores.softmax(-1) @ v).transpose(1, 2).reshape(N, L, d)
+    x = layer.norm1(x + attention.out_proj(o))
+    return layer.norm2(x + layer.linear2(F.relu(layer.linear1(x))))
+
+
+def transformer(d: int, layers: int, heads: int) -> Transformer:
     """L transformer layers of width d, feed-forward 4d (torch's default 2048 would
     make the decoder ten times the paper's size), no dropout."""
     layer = nn.TransformerEncoderLayer(
         d, heads, dim_feedforward=4 * d, dropout=0.0, batch_first=True
     )
-    return nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
+    return Transformer(layer, layers, enable_nested_tensor=False)
 
 
 def mlp(n_in: int, d: int) -> nn.Sequential:

@@ -67,17 +67,17 @@ class MapDecoder:
 
     def bitwise_map(self, ll: torch.Tensor) -> torch.Tensor:
         """Each bit's most likely value under the message posterior: bits (B, k). Message m's
-        bits are its binary digits, so bit j's two marginals are log-sums over the other
-        axes of ll viewed as (B, 2^j, 2, 2^(k-j-1))."""
+        bits are its binary digits, so bit j's two marginals are sums over the other axes of
+        the posterior viewed as (B, 2^j, 2, 2^(k-j-1)). The posterior is exp(ll - max), taken
+        once; the two halves of a bit are summed in the same order, so a tie (the same
+        masses on both sides) compares equal and is broken at random (log-sums of each half,
+        the form before, missed such ties by a rounding of 1e-15 and ran 6x slower)."""
         B = ll.shape[0]
-        marginals = torch.stack(
-            [
-                ll.reshape(B, 2**j, 2, 2 ** (self.k - j - 1)).logsumexp(3).logsumexp(1)
-                for j in range(self.k)
-            ],
-            1,
-        )  # (B, k, 2): log P(bit j = 0), log P(bit j = 1), up to a constant
-        zero, one = marginals[..., 0], marginals[..., 1]
+        p = (ll - ll.max(1, keepdim=True).values).exp_()  # the posterior times a constant
+        sums = torch.stack(
+            [p.view(B, 2**j, 2, 2 ** (self.k - j - 1)).sum(3).sum(1) for j in range(self.k)], 1
+        )  # (B, k, 2): P(bit j = 0), P(bit j = 1), up to the same constant
+        zero, one = sums[..., 0], sums[..., 1]
         tie = torch.rand(one.shape, generator=self.bitwise_gen) < 0.5
         return torch.where(one == zero, tie, one > zero).long()
 
@@ -91,19 +91,31 @@ class MapDecoder:
 class CodebookDecoder(MapDecoder):
     """Scores received state sequences against all 2^k codewords ``codebook`` (M, S, n)."""
 
+    CELLS = 1 << 23  # table entries per block of codewords (64 MiB of float64)
+    ROWS = 256  # received sequences summed together
+
     def __init__(self, mdp: TabularMDP, codebook: torch.Tensor, k: int, seed: int = 0):
         super().__init__(k, seed)
         self.codebook, self.log_T = codebook, log_transitions(mdp)
-        self.rows = torch.arange(mdp.n_states)[:, None]
 
     def log_likelihood(self, states: torch.Tensor) -> torch.Tensor:
-        n = self.codebook.shape[2]
-        total = torch.zeros(states.shape[0], self.codebook.shape[0], dtype=torch.float64)
-        for t in range(n):
-            # L[s, s', m] = log T(s' | s, U_m[s, t]): one table per step, then a row per message
-            L = self.log_T[self.rows, self.codebook[:, :, t].T].permute(0, 2, 1)
-            total += L[states[:, t], states[:, t + 1]]
-        return total
+        """sum_t log T(s_{t+1} | s_t, U_m[s_t, t]) for every m, summed over t in order from
+        tables L_t[s, s', m] built once per block of codewords; a block of received
+        sequences is summed over all t before the next (so it stays in the cache)."""
+        M, S, n = self.codebook.shape
+        pair = states[:, :-1] * S + states[:, 1:]  # (B, n): the row (s_t, s_{t+1}) of L_t
+        out = torch.empty(states.shape[0], M, dtype=torch.float64)
+        width = max(1, self.CELLS // (n * S * S))
+        for m in range(0, M, width):
+            block = self.codebook[m : m + width].permute(2, 1, 0)  # (n, S, width): U_m[s, t]
+            tables = self.log_T[torch.arange(S)[:, None], block]  # (n, S, width, S')
+            tables = tables.permute(0, 1, 3, 2).reshape(n, S * S, -1)  # L_t[s S + s', m]
+            for b in range(0, len(pair), self.ROWS):
+                total, rows = out[b : b + self.ROWS, m : m + width], pair[b : b + self.ROWS]
+                total.copy_(tables[0][rows[:, 0]])
+                for t in range(1, n):
+                    total += tables[t][rows[:, t]]
+        return out
 
 
 class PrefixTreeDecoder(MapDecoder):

@@ -35,6 +35,15 @@ ORDERS = ("posterior", "index")  # how messages are laid on [0, 1) at each step
 MAX_CELLS = 1 << 26  # batch x 2^k posterior entries held at once (float64: 512 MiB)
 
 
+def descending_order(post: torch.Tensor) -> torch.Tensor:
+    """The permutation that sorts each row of ``post`` (B, M), >= 0, descending, ties by
+    index: torch.sort(post, 1, descending=True, stable=True).indices, computed as numpy's
+    stable sort of the negated float64 bit patterns (for numbers >= 0 the bit pattern orders
+    as the value), which ran 5-8x faster than torch's float sort here."""
+    keys = -post.contiguous().view(torch.int64).numpy()
+    return torch.from_numpy(np.argsort(keys, axis=1, kind="stable"))
+
+
 class PosteriorMatching:
     decoders = MAP_DECODERS
 
@@ -66,30 +75,35 @@ class PosteriorMatching:
         before m (by posterior, descending, ties by index; or by index): (B, M)."""
         if self.order == "index":
             return post.cumsum(1) - post + u[:, None] * post
-        p_sorted, order = torch.sort(post, dim=1, descending=True, stable=True)
-        theta_sorted = p_sorted.cumsum(1) - p_sorted + u[:, None] * p_sorted
+        order = descending_order(post)
+        p_sorted = post.gather(1, order)
+        theta_sorted = p_sorted.cumsum(1).sub_(p_sorted).add_(u[:, None] * p_sorted)
         return torch.empty_like(post).scatter_(1, order, theta_sorted)
 
     @staticmethod
     def _group(cuts: torch.Tensor, theta: torch.Tensor) -> torch.Tensor:
         """The group (action) of each point: the number of cuts at or below it. ``cuts``
-        (R, X - 1) row by row against ``theta`` (R, N)."""
-        return torch.searchsorted(cuts, theta.contiguous(), right=True)
+        (R, X - 1) row by row against ``theta`` (R, N) (one comparison per cut: |X| is small,
+        where a binary search per point cost more)."""
+        group = torch.zeros(theta.shape, dtype=torch.long)
+        for cut in cuts.unbind(1):
+            group += cut[:, None] <= theta
+        return group
 
     def _groups(self, theta: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
         """The group of each point under pi(.|s) for its slot's state s: (B, M) actions."""
         return self._group(self.inner_cuts[s], theta)
 
     def _update(self, cand, post, x, s, s_next):
-        """Bayes, p_m <- p_m T(s_{t+1} | s_t, x_m) / Z, then drop the messages of posterior 0
+        """(In place on ``post``.) Bayes, p_m <- p_m T(s_{t+1} | s_t, x_m) / Z, then drop the messages of posterior 0
         once they are half the columns (exact: they keep posterior 0 and add no mass before
         anyone; the survivors keep their index order, so ties still break by index)."""
-        post = post * self.T[s[:, None], x, s_next[:, None]]
-        post = post / post.sum(1, keepdim=True)
-        alive = post > 0
-        width = int(alive.sum(1).max())
+        post = post.mul_(self.T[s, :, s_next].gather(1, x))  # T(s_{t+1} | s_t, x_m), row by row
+        post = post.div_(post.sum(1, keepdim=True))
+        width = int(post.count_nonzero(1).max())
         if width <= post.shape[1] // 2:
-            keep = torch.sort(alive.to(torch.int8), dim=1, descending=True, stable=True).indices
+            alive = (post > 0).to(torch.int8)
+            keep = torch.sort(alive, dim=1, descending=True, stable=True).indices
             keep = keep[:, :width]
             cand, post = cand.gather(1, keep), post.gather(1, keep)
         return cand, post

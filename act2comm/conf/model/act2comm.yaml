@@ -4,6 +4,8 @@ encoder_layers: 2     # L_t
 decoder_layers: 4     # L_r
 heads: 4
 critic_hidden: 48
+fast_path: true       # the transformers' arithmetic written out (docs/benchmarks.md) | false: torch's
+                      # own layers, the reference; the same function, checkpoints load either way
 feedback: true        # false: the Markov variant (message blocks only)
 decoder_input: transitions  # transitions (s_t, s_{t+1}) | states (the paper's literal input)
 # how states (and actions) enter the networks: onehot (default), index (the paper's literal
