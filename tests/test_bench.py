@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from act2comm.bench.__main__ import main
 
 
@@ -22,3 +24,29 @@ def test_decode_benchmark_writes_its_rows(tmp_path, capsys):
     }
     assert all(r["decode_s"] > 0 for r in rows)
     assert "paper (A5000 GPU" in capsys.readouterr().out
+
+
+def test_decode_compare_times_both_forms_and_finds_the_same_bits(tmp_path):
+    out = tmp_path / "compare.json"
+    args = ["decode", "--compare", "--points", "wheel", "--repeats", "1", "--output", str(out)]
+    assert main(args) == 0
+    rows = json.loads(out.read_text())["rows"]
+    assert {r["scheme"] for r in rows} == {"random code (codebook MAP)", "posterior matching"}
+    for r in rows:
+        assert r["bits_differing"] == {"ml": 0, "ml_bitwise": 0}
+        assert r["speedup"] == r["msg_per_s"] / r["reference_msg_per_s"] > 0
+
+
+def test_train_compare_writes_the_issue_s_fields(tmp_path):
+    out = tmp_path / "train.json"
+    args = ["train", "--compare", "--experiments", "wheel", "--batch-sizes", "8",
+            "--iterations", "1", "--repeats", "1", "--output", str(out)]  # fmt: skip
+    assert main(args) == 0
+    result = json.loads(out.read_text())
+    assert result["gemm_gflops"] > 0
+    assert {r["encoder_loss"] for r in result["rows"]} == {"critic", "search"}
+    for r in result["rows"]:
+        assert r["speedup"] == pytest.approx(r["eager_s_per_iteration"] / r["s_per_iteration"])
+        assert r["share_of_gemm"] == pytest.approx(
+            r["gflop_per_iteration"] / r["s_per_iteration"] / result["gemm_gflops"]
+        )

@@ -1,4 +1,5 @@
-"""``python -m act2comm.bench capacity|decode|train [options]``: a table, and JSON to a file."""
+"""``python -m act2comm.bench capacity|decode|train|target [options]``: a table, and JSON to a
+file."""
 
 from __future__ import annotations
 
@@ -7,9 +8,9 @@ import json
 import sys
 from pathlib import Path
 
-from act2comm.bench import capacity, decode, train
+from act2comm.bench import capacity, decode, target, train
 
-BENCHMARKS = {"capacity": capacity, "decode": decode, "train": train}
+BENCHMARKS = {"capacity": capacity, "decode": decode, "train": train, "target": target}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -20,8 +20,11 @@ import time
 
 import torch
 
+from act2comm.allocator import keep_freed_memory
+from act2comm.bench.reference import ReferencePosteriorMatching, ReferenceRandomCode
 from act2comm.schemes.map_decoder import MAP_DECODERS
 from act2comm.schemes.neural import NeuralScheme
+from act2comm.schemes.posterior_matching import PosteriorMatching
 from act2comm.schemes.random_code import RandomCode
 from act2comm.training.run import build, compose_config
 
@@ -34,7 +37,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--map-batch", type=int, default=1024, help="codebook MAP batch")
     parser.add_argument("--tree-batch", type=int, default=64, help="prefix-tree MAP batch")
-    parser.add_argument("--output", default="results/bench/decode.json")
+    parser.add_argument(
+        "--output",
+        default=None,
+        help="default: results/bench/decode.json, with --compare results/bench/decode_compare.json",
+    )
+    parser.add_argument(
+        "--compare", action="store_true", help="the fast decoders against their reference forms"
+    )
+    parser.add_argument("--points", nargs="+", default=list(POINTS), choices=list(POINTS))
 
 
 def _median_seconds(fn, repeats: int) -> float:
@@ -65,6 +76,9 @@ def _time_scheme(scheme, batch: int, repeats: int, rules) -> tuple[float, float]
 
 
 def run(args) -> dict:
+    args.output = args.output or f"results/bench/decode{'_compare' * args.compare}.json"
+    if args.compare:
+        return compare(args)
     rows = []
     for env in args.envs:
         for feedback in (False, True):
@@ -101,5 +115,87 @@ def run(args) -> dict:
         "machine": platform.machine(),
         "threads": torch.get_num_threads(),
         "paper_ms_per_message": PAPER_MS,
+        "rows": rows,
+    }
+
+
+# --- ``--compare``: the fast decoders against their reference forms, in one run -----------
+
+POINTS = {  # trade-off points of the paper's figures, k = 12, the target pi*_V
+    "wheel": ("env=lucky_wheel", "code.rate=1/3", "code.min_reward=1.5"),
+    "ball_p02": ("env=catch_ball", "env.p=0.2", "code.rate=1/4", "code.min_reward=0.8"),
+    "robot": ("env=erratic_robot", "code.rate=1/5", "code.min_reward=0.45"),
+}
+SCHEMES = {  # name: (fast, reference, batch)
+    "random code (codebook MAP)": (RandomCode, ReferenceRandomCode, 1024),
+    "posterior matching": (PosteriorMatching, ReferencePosteriorMatching, 256),
+}
+
+
+def _send_and_decode(scheme, bits, slots) -> dict:
+    """Send ``bits`` from ``slots`` and decode them by both MAP rules: the decoded bits.
+    Posterior matching's receiver works while the messages are sent, so sending is part of
+    what is timed, for both schemes."""
+    sent = scheme.transmit(bits, slots, torch.Generator().manual_seed(1))
+    return scheme.decode(sent.states, MAP_DECODERS)
+
+
+def _messages_per_second(make, bits, slots, repeats: int) -> float:
+    scheme = make()
+    return len(bits) / _median_seconds(lambda: _send_and_decode(scheme, bits, slots), repeats)
+
+
+def compare(args) -> dict:
+    """Reference first with glibc's allocator as it starts (how the reference ran), then,
+    with freed memory kept (:mod:`act2comm.allocator`), the reference again and the fast
+    forms; the decoded bits of reference and fast forms are compared."""
+    cases = []
+    for point in args.points:
+        config = compose_config(*POINTS[point], "code.k=12", "code.target=capacity")
+        p = build(config)[0].problem
+        for name, (fast, reference, batch) in SCHEMES.items():
+            gen = torch.Generator().manual_seed(0)
+            bits = torch.randint(0, 2, (batch, 12), generator=gen)
+            slots = torch.full((batch,), p.mdp.initial_state, dtype=torch.long)
+            makes = [lambda c=c, p=p: c(p.mdp, p.spec, p.target, 0) for c in (reference, fast)]
+            cases.append((point, name, bits, slots, makes))
+    default = [_messages_per_second(c[4][0], c[2], c[3], args.repeats) for c in cases]
+    kept = keep_freed_memory()
+    rows = []
+    for (point, name, bits, slots, (ref, fast)), ref_default in zip(cases, default, strict=True):
+        ref_kept = _messages_per_second(ref, bits, slots, args.repeats)
+        new = _messages_per_second(fast, bits, slots, args.repeats)
+        ref_bits, new_bits = (_send_and_decode(make(), bits, slots) for make in (ref, fast))
+        rows.append(
+            {
+                "point": point,
+                "scheme": name,
+                "batch": len(bits),
+                "reference_msg_per_s": ref_default,
+                "reference_kept_msg_per_s": ref_kept,
+                "msg_per_s": new,
+                "speedup": new / ref_default,
+                "speedup_same_allocator": new / ref_kept,
+                "bits_differing": {r: int((ref_bits[r] != new_bits[r]).sum()) for r in ref_bits},
+            }
+        )
+    print(f"freed memory kept for the second and third columns: {kept}")
+    print(
+        f"{'point':<9} {'scheme':<27} {'batch':>5} {'reference':>10} {'ref, kept':>10} "
+        f"{'fast':>9} {'speedup':>8} {'same alloc':>10}  bits differing"
+    )
+    for r in rows:
+        print(
+            f"{r['point']:<9} {r['scheme']:<27} {r['batch']:>5} {r['reference_msg_per_s']:10.0f} "
+            f"{r['reference_kept_msg_per_s']:10.0f} {r['msg_per_s']:9.0f} {r['speedup']:7.1f}x "
+            f"{r['speedup_same_allocator']:9.1f}x  {r['bits_differing']}"
+        )
+    print("(messages/s, sent and decoded by block and bitwise MAP, medians of "
+          f"{args.repeats}; bits differing: the fast forms against the reference)")  # fmt: skip
+    return {
+        "benchmark": "decode --compare",
+        "machine": platform.machine(),
+        "threads": torch.get_num_threads(),
+        "allocator_kept": kept,
         "rows": rows,
     }

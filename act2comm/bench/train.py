@@ -18,10 +18,16 @@ import lightning as L
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
+from act2comm.allocator import keep_freed_memory
 from act2comm.training.module import optimizer_steps
 from act2comm.training.run import build, compose_config
 
 EXPERIMENTS = ("wheel", "robot_p02")
+ENCODER_LOSSES = {  # --compare: the paper's critic, and the search encoder as the trade-off
+    # recipe runs it (without its warm start, which is not part of an iteration)
+    "critic": (),
+    "search": ("model.encoder_loss=search", "model.search_messages=4", "model.search_anchor=1.0"),
+}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,7 +35,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--batch-sizes", nargs="+", type=int, default=[1024, 4096])
     parser.add_argument("--iterations", type=int, default=5)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--output", default="results/bench/train.json")
+    parser.add_argument(
+        "--output",
+        default=None,
+        help="default: results/bench/train.json, with --compare results/bench/train_compare.json",
+    )
+    parser.add_argument(
+        "--compare",
+        action="store_true",
+        help="the eager reference against the fast path, in one process",
+    )
+    parser.add_argument(
+        "--encoder-losses",
+        nargs="+",
+        default=list(ENCODER_LOSSES),
+        choices=list(ENCODER_LOSSES),
+        help="with --compare",
+    )
 
 
 def _fit(module, data, iterations: int) -> float:
@@ -61,6 +83,9 @@ def matmul_gflops(size: int = 1024, repeats: int = 20) -> float:
 
 
 def run(args) -> dict:
+    args.output = args.output or f"results/bench/train{'_compare' * args.compare}.json"
+    if args.compare:
+        return compare(args)
     peak = matmul_gflops()
     rows = []
     for experiment in args.experiments:
@@ -106,5 +131,76 @@ def run(args) -> dict:
         "machine": platform.machine(),
         "threads": torch.get_num_threads(),
         "matmul_gflops": peak,
+        "rows": rows,
+    }
+
+
+def _seconds_per_iteration(overrides: tuple, iterations: int, repeats: int) -> list[float]:
+    module, data = build(compose_config(*overrides))
+    _fit(module, data, 1)  # warm-up
+    return [_fit(module, data, iterations) / iterations for _ in range(repeats)]
+
+
+def compare(args) -> dict:
+    """``--compare``: each configuration with the eager reference (``model.fast_path=false``)
+    first, with glibc's allocator as it starts, as the reference ran; then, with freed memory
+    kept (:mod:`act2comm.allocator`), the reference again and the fast path. The GEMM rate is
+    measured in the same run, after them; ``share_of_gemm`` is the fast path's FLOP rate over
+    it."""
+    configs = []
+    for experiment in args.experiments:
+        for loss in args.encoder_losses:
+            for batch in args.batch_sizes:
+                base = (f"+experiment={experiment}", f"data.batch_size={batch}")
+                configs.append((experiment, batch, loss, base + ENCODER_LOSSES[loss]))
+    eager = "model.fast_path=false"
+    default = [
+        _seconds_per_iteration((*c[3], eager), args.iterations, args.repeats) for c in configs
+    ]
+    kept = keep_freed_memory()
+    rows = []
+    for (experiment, batch, loss, overrides), eager_default in zip(configs, default, strict=True):
+        eager_kept = _seconds_per_iteration((*overrides, eager), args.iterations, args.repeats)
+        fast = _seconds_per_iteration(overrides, args.iterations, args.repeats)
+        module, data = build(compose_config(*overrides))
+        with FlopCounterMode(display=False) as counter:
+            _fit(module, data, 1)
+        s, ref = statistics.median(fast), statistics.median(eager_default)
+        rows.append(
+            {
+                "experiment": experiment,
+                "batch": batch,
+                "encoder_loss": loss,
+                "s_per_iteration": s,
+                "eager_s_per_iteration": ref,
+                "eager_kept_s_per_iteration": statistics.median(eager_kept),
+                "speedup": ref / s,
+                "gflop_per_iteration": counter.get_total_flops() / 1e9,
+                "runs": {"fast": fast, "eager": eager_default, "eager_kept": eager_kept},
+            }
+        )
+    peak = matmul_gflops()
+    for r in rows:
+        r["share_of_gemm"] = r["gflop_per_iteration"] / r["s_per_iteration"] / peak
+    print(f"float32 matmul (1024^3) on this machine, same run: {peak:.1f} GFLOP/s; "
+          f"freed memory kept for the last two columns: {kept}")  # fmt: skip
+    print(
+        f"{'experiment':<10} {'loss':<7} {'batch':>5} {'eager s/it':>10} {'kept s/it':>9} "
+        f"{'fast s/it':>9} {'speedup':>8} {'GFLOP/it':>8} {'of GEMM':>8}"
+    )
+    for r in rows:
+        print(
+            f"{r['experiment']:<10} {r['encoder_loss']:<7} {r['batch']:>5} "
+            f"{r['eager_s_per_iteration']:10.3f} {r['eager_kept_s_per_iteration']:9.3f} "
+            f"{r['s_per_iteration']:9.3f} {r['speedup']:7.2f}x {r['gflop_per_iteration']:8.2f} "
+            f"{r['share_of_gemm']:8.1%}"
+        )
+    print(f"(medians of {args.repeats} runs of {args.iterations} iterations, one warm-up)")
+    return {
+        "benchmark": "train --compare",
+        "machine": platform.machine(),
+        "threads": torch.get_num_threads(),
+        "allocator_kept": kept,
+        "gemm_gflops": peak,
         "rows": rows,
     }

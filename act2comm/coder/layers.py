@@ -55,9 +55,11 @@ def post_norm_layer(
     TransformerEncoderLayer (post-norm, ReLU, no dropout) written out on its parameters."""
     attention, (N, L, d) = layer.self_attn, x.shape
     h = attention.num_heads
-    q, k, v = F.linear(x, attention.in_proj_weight, attention.in_proj_bias).view(
-        N, L, 3, h, d // h
-    ).permute(2, 0, 3, 1, 4)  # each (N, h, L, d / h)
+    q, k, v = (
+        F.linear(x, attention.in_proj_weight, attention.in_proj_bias)
+        .view(N, L, 3, h, d // h)
+        .permute(2, 0, 3, 1, 4)
+    )  # each (N, h, L, d / h)
     scores = (q * (d // h) ** -0.5) @ k.transpose(-1, -2)  # (N, h, L, L)
     if hidden is not None:
         scores = scores.masked_fill(hidden[:, None, None, :], float("-inf"))

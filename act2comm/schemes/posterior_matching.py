@@ -85,8 +85,9 @@ class PosteriorMatching:
         """The group (action) of each point: the number of cuts at or below it. ``cuts``
         (R, X - 1) row by row against ``theta`` (R, N) (one comparison per cut: |X| is small,
         where a binary search per point cost more)."""
-        group = torch.zeros(theta.shape, dtype=torch.long)
-        for cut in cuts.unbind(1):
+        cuts = cuts.unbind(1)
+        group = (cuts[0][:, None] <= theta).long()
+        for cut in cuts[1:]:
             group += cut[:, None] <= theta
         return group
 
@@ -95,9 +96,10 @@ class PosteriorMatching:
         return self._group(self.inner_cuts[s], theta)
 
     def _update(self, cand, post, x, s, s_next):
-        """(In place on ``post``.) Bayes, p_m <- p_m T(s_{t+1} | s_t, x_m) / Z, then drop the messages of posterior 0
-        once they are half the columns (exact: they keep posterior 0 and add no mass before
-        anyone; the survivors keep their index order, so ties still break by index)."""
+        """Bayes in place on ``post``, p_m <- p_m T(s_{t+1} | s_t, x_m) / Z, then drop the
+        messages of posterior 0 once they are half the columns (exact: they keep posterior 0
+        and add no mass before anyone; the survivors keep their index order, so ties still
+        break by index)."""
         post = post.mul_(self.T[s, :, s_next].gather(1, x))  # T(s_{t+1} | s_t, x_m), row by row
         post = post.div_(post.sum(1, keepdim=True))
         width = int(post.count_nonzero(1).max())
@@ -134,16 +136,19 @@ class PosteriorMatching:
         actions = torch.empty(B, n, dtype=torch.long)
         U = torch.empty(B, S, n, dtype=torch.long)
         states[:, 0] = slots
+        at = true  # the true message's column (every message a column until some drop out)
         for t in range(n):
             s = states[:, t]
             theta = self._points(post, u[:, t])
             x_all = self._groups(theta, s)
-            at = (cand == true[:, None]).int().argmax(1)  # the true message's column
             # the true message's decision rule u_t(s) for every state s: its group under pi(.|s)
             U[:, :, t] = self._group(self.inner_cuts, theta[rows, at].expand(S, B)).T
             actions[:, t] = x_all[rows, at]
             states[:, t + 1] = self.channel.step(s, actions[:, t], noise[:, t])
+            width = cand.shape[1]
             cand, post = self._update(cand, post, x_all, s, states[:, t + 1])
+            if cand.shape[1] < width:
+                at = (cand == true[:, None]).int().argmax(1)
         self._last = (states, u, self._full(cand, post))
         return Transmission(None, U, states, actions, None)
 

@@ -1,0 +1,152 @@
+"""The fast forms compute what their references compute: the written-out transformer layer
+(``model.fast_path``) trains to the same losses and parameters as torch's layers, and the
+fast decoders decode the same bits as their reference forms (act2comm/bench/reference.py)."""
+
+import lightning as L
+import pytest
+import torch
+
+from act2comm.bench.reference import (
+    ReferenceCodebookDecoder,
+    ReferencePosteriorMatching,
+    ReferenceRandomCode,
+)
+from act2comm.coder.layers import transformer
+from act2comm.coder.spec import CodeSpec
+from act2comm.envs import make_env
+from act2comm.schemes.map_decoder import CodebookDecoder
+from act2comm.schemes.posterior_matching import PosteriorMatching
+from act2comm.schemes.random_code import RandomCode
+from act2comm.theory import capacity
+from act2comm.training.module import optimizer_steps
+from act2comm.training.run import build, compose_config
+
+SEARCH = ("model.encoder_loss=search", "model.search_messages=4", "model.search_anchor=1.0")
+
+
+def test_the_written_out_layer_is_torch_s_layer():
+    """Same parameters, same function, with and without hidden keys, forward and backward."""
+    torch.manual_seed(0)
+    net = transformer(32, 2, 4)
+    x = torch.randn(64, 4, 32, requires_grad=True)
+    hidden = torch.arange(4)[None, :] > torch.randint(0, 4, (64, 1))
+    outputs = []
+    for fast in (False, True):
+        net.fast = fast
+        y = net(x, src_key_padding_mask=hidden)
+        (grad,) = torch.autograd.grad(y.square().sum(), x)
+        outputs.append((y, grad))
+    (y0, g0), (y1, g1) = outputs
+    torch.testing.assert_close(y1, y0, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(g1, g0, rtol=1e-5, atol=1e-5)
+
+
+def _three_iterations(fast: bool, extra: tuple) -> tuple[dict, dict]:
+    config = compose_config(
+        "+experiment=wheel", "data.batch_size=64", f"model.fast_path={str(fast).lower()}",
+        *extra,
+    )  # fmt: skip
+    module, data = build(config)
+    trainer = L.Trainer(
+        accelerator="cpu", max_steps=optimizer_steps(module.cfg, 3), logger=False,
+        enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
+        limit_val_batches=0,
+    )  # fmt: skip
+    trainer.fit(module, data)
+    losses = {k: float(v) for k, v in trainer.callback_metrics.items() if "loss" in k or "L_" in k}
+    return losses, {k: v.detach().clone() for k, v in module.state_dict().items()}
+
+
+def _without_key_bias(params: dict) -> dict:
+    """The attention's key bias adds q . b_k to every score of a query, which the softmax
+    ignores: its gradient is zero in exact arithmetic, so Adam's steps on it follow the
+    rounding of each path (both stay at |b_k| ~ 1e-2, with no effect on any output).
+    Everything else is compared."""
+    out = dict(params)
+    for key, value in params.items():
+        if key.endswith("in_proj_bias"):
+            d = value.shape[0] // 3
+            out[key] = torch.cat([value[:d], value[2 * d :]])  # the query and value biases
+    return out
+
+
+@pytest.mark.parametrize("extra", [(), SEARCH], ids=["critic", "search"])
+def test_the_fast_path_trains_as_the_reference(extra):
+    """On a fixed seed, three iterations (critic inner steps, encoder step, decoder steps)
+    end with the same losses and parameters, within 1e-5 relative."""
+    (ref_losses, ref), (losses, fast) = (_three_iterations(f, extra) for f in (False, True))
+    assert ref_losses and set(losses) == set(ref_losses)
+    for key, value in ref_losses.items():
+        assert losses[key] == pytest.approx(value, rel=1e-5, abs=1e-8), key
+    assert set(fast) == set(ref)
+    ref, fast = _without_key_bias(ref), _without_key_bias(fast)
+    for key, value in ref.items():
+        if value.is_floating_point():
+            scale = float(value.norm()) or 1.0
+            assert float((fast[key] - value).norm()) <= 1e-5 * scale, key
+        else:
+            assert torch.equal(fast[key], value), key
+
+
+POINTS = [  # (env, p, k, rate, V): a noisy wheel, a deterministic ball (ties), the robot
+    ("lucky_wheel", 0.2, 9, "1/3", 1.5),
+    ("catch_ball", 0.0, 9, "1/3", 1.28),
+    ("erratic_robot", 0.2, 9, "1/3", 0.3),
+]
+
+
+def _send(scheme, batch=96, seed=0):
+    gen = torch.Generator().manual_seed(seed)
+    bits = torch.randint(0, 2, (batch, scheme.spec.k), generator=gen)
+    slots = torch.full((batch,), scheme.mdp.initial_state, dtype=torch.long)
+    sent = scheme.transmit(bits, slots, gen)
+    return sent, scheme.decode(sent.states)
+
+
+@pytest.mark.parametrize("point", POINTS, ids=[p[0] for p in POINTS])
+def test_the_fast_decoders_decode_the_bits_of_the_reference(point):
+    """Codebook MAP: the same log-likelihoods bit for bit, the same decoded bits. Posterior
+    matching: the same states, decision rules and posteriors bit for bit, the same bits."""
+    env, p, k, rate, level = point
+    mdp, spec = make_env(env, p=p), CodeSpec.create(k, 3, rate)
+    policy = capacity(mdp, level).policy
+    for fast, reference in ((RandomCode, ReferenceRandomCode),
+                            (PosteriorMatching, ReferencePosteriorMatching)):  # fmt: skip
+        a, b = (cls(mdp, spec, policy, seed=3) for cls in (reference, fast))
+        (sent_a, bits_a), (sent_b, bits_b) = _send(a), _send(b)
+        assert torch.equal(sent_a.states, sent_b.states)
+        assert torch.equal(sent_a.U, sent_b.U)
+        for rule in ("ml", "ml_bitwise"):
+            assert torch.equal(bits_a[rule], bits_b[rule]), (fast.__name__, rule)
+        if fast is RandomCode:
+            ll = [
+                cls(mdp, a.codebook, k).log_likelihood(sent_a.states)
+                for cls in (ReferenceCodebookDecoder, CodebookDecoder)
+            ]
+            assert torch.equal(ll[0], ll[1])
+
+
+def test_posterior_matching_keeps_the_reference_posteriors_bit_for_bit():
+    mdp, spec = make_env("catch_ball", p=0.2), CodeSpec.create(9, 3, "1/4")
+    policy = capacity(mdp, 0.8).policy
+    posts = []
+    for cls in (ReferencePosteriorMatching, PosteriorMatching):
+        scheme = cls(mdp, spec, policy, seed=1)
+        _send(scheme, batch=64)
+        posts.append(scheme._last[2])
+    assert torch.equal(posts[0], posts[1])
+
+
+def test_bitwise_map_breaks_an_exact_tie_at_random():
+    """Seven equally likely messages on each side of bit 1 (the rest negligible, below the
+    rounding of 7): the two halves' masses are equal, so the bit is drawn by the tie
+    generator -- both values occur over many copies of the same posterior."""
+    mdp = make_env("lucky_wheel")
+    codebook = torch.zeros(2**5, mdp.n_states, 3, dtype=torch.long)
+    decoder = CodebookDecoder(mdp, codebook, 5, seed=0)
+    ll = torch.full((2**5,), -50.0, dtype=torch.float64)
+    bit1 = (torch.arange(2**5) >> 3) & 1  # bit j = 1 of k = 5, most significant first
+    ll[torch.nonzero(bit1 == 0)[:7, 0]] = 0.0
+    ll[torch.nonzero(bit1 == 1)[-7:, 0]] = 0.0
+    decided = decoder.bitwise_map(ll.expand(200, -1).clone())[:, 1]
+    assert 0 < int(decided.sum()) < 200
