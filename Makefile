@@ -49,6 +49,9 @@ bench: $(STAMP)
 	$(PY) -m act2comm.bench capacity
 	$(PY) -m act2comm.bench train
 	$(PY) -m act2comm.bench decode
+	$(PY) -m act2comm.bench train --compare --batch-sizes 256 1024 4096
+	$(PY) -m act2comm.bench decode --compare
+	$(PY) -m act2comm.bench target
 
 # One row of results/README.md (conf/rows.yaml): make reproduce ROW=wheel_r13 [SEED=1]
 SEED ?= 0

@@ -15,7 +15,7 @@ import torch.distributed as dist
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from act2comm.coder.system import labels_to_bits, message_blocks, transmit  # noqa: E402
+from act2comm.coder.system import labels_to_bits, message_blocks  # noqa: E402
 from act2comm.training.metrics import BitErrorRate  # noqa: E402
 from act2comm.training.run import build, compose_config  # noqa: E402
 
@@ -36,13 +36,7 @@ def main(out: str, *overrides: str) -> None:
     params = torch.cat([p.detach().flatten() for p in module.parameters()]).double()
     bits = data.sample_messages()  # each rank's own next messages
     with torch.no_grad():
-        sent = transmit(
-            module.encoder,
-            module.channel,
-            message_blocks(bits, module.spec),
-            data.slots,
-            data.channel_generator,
-        )
+        sent = data.send(module.encoder, message_blocks(bits, module.spec))
         decoded = labels_to_bits(module.decoder(sent.states).argmax(-1), module.spec)
     ber = BitErrorRate()  # syncs its counts over the ranks on compute()
     ber.update(decoded, bits)

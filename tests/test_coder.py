@@ -199,16 +199,19 @@ def test_ber_and_bler():
 
 
 def test_data_module_slots_and_state():
+    from act2comm.channel import EASChannel
+    from act2comm.envs import make_env
     from act2comm.training.data import MessageDataModule
 
+    channel = EASChannel(make_env("lucky_wheel"))
     for mode, expect in (("continuous", [3, 4]), ("reset", [0, 0])):
-        data = MessageDataModule(k=6, batch_size=2, initial_state=0, seed=1, mode=mode)
+        data = MessageDataModule(channel, k=6, batch_size=2, initial_state=0, seed=1, mode=mode)
         data.advance(torch.tensor([3, 4]))
         assert data.slots.tolist() == expect
-    data = MessageDataModule(k=6, batch_size=2, initial_state=0, seed=1)
+    data = MessageDataModule(channel, k=6, batch_size=2, initial_state=0, seed=1)
     state = data.state_dict()
     first = data.sample_messages()
     data.load_state_dict(state)
     assert torch.equal(data.sample_messages(), first)  # the stream resumes exactly
     with pytest.raises(ConfigError, match="data.mode"):
-        MessageDataModule(k=6, batch_size=2, initial_state=0, seed=1, mode="sometimes")
+        MessageDataModule(channel, k=6, batch_size=2, initial_state=0, seed=1, mode="sometimes")

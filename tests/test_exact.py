@@ -199,7 +199,7 @@ def test_critic_steps_fit_the_frozen_decoder_on_the_neighbours():
     """L_cn (the critic's MSE to the decoder's logits on Z + W) falls over the inner steps;
     the decoder's logits are scaled up so that a critic fitted to anything else cannot."""
     from act2comm.coder.quantizer import quantize
-    from act2comm.coder.system import message_blocks, transmit
+    from act2comm.coder.system import message_blocks
 
     module, data = tiny_module("model.lr_critic=3e-3")
     with torch.no_grad():
@@ -208,7 +208,7 @@ def test_critic_steps_fit_the_frozen_decoder_on_the_neighbours():
     bits = data.sample_messages()
     message = message_blocks(bits, module.spec)
     s0, gen = data.slots, torch.Generator().manual_seed(1)
-    Z = transmit(module.encoder, module.channel, message, s0, gen).Z
+    Z = data.send(module.encoder, message).Z
 
     def held_out_loss():
         W = torch.randn(Z.shape, generator=torch.Generator().manual_seed(9)) * 0.1**0.5
@@ -220,20 +220,19 @@ def test_critic_steps_fit_the_frozen_decoder_on_the_neighbours():
     opt = torch.optim.Adam(module.critic.parameters(), lr=3e-3)
     before = held_out_loss()
     for _ in range(30):
-        module._critic_steps(opt, Z, s0, gen)
+        module._critic_steps(opt, Z, data)
     assert held_out_loss() < 0.5 * before
 
 
 def test_an_encoder_step_through_a_fixed_critic_lowers_l_com():
     from act2comm.coder.encoder import belief_map
-    from act2comm.coder.system import block_labels, message_blocks, transmit
+    from act2comm.coder.system import block_labels, message_blocks
 
     module, data = tiny_module("model.lr_encoder=1e-2")
     module._critic_steps = lambda *a: torch.tensor(0.0)  # the critic stays as it is
     bits = data.sample_messages()
     message, labels = message_blocks(bits, module.spec), block_labels(bits, module.spec)
-    gen = torch.Generator().manual_seed(2)
-    main = transmit(module.encoder, module.channel, message, data.slots, gen)
+    main = data.send(module.encoder, message)
     rounds = list(range(module.spec.rounds))
 
     def l_com():
@@ -244,7 +243,7 @@ def test_an_encoder_step_through_a_fixed_critic_lowers_l_com():
     opt = torch.optim.SGD(module.encoder.parameters(), lr=1e-2)
     before = l_com()
     for _ in range(5):
-        module._encoder_phase(None, opt, message, labels, main, data.slots, gen)
+        module._encoder_phase(None, opt, message, labels, main, data)
     assert l_com() < before - 1e-4
 
 

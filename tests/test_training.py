@@ -475,18 +475,18 @@ def test_validation_slots_send_the_evaluator_s_burn_in_before_they_count():
     the burn-in messages of the target policy, so they no longer all start in s_0."""
     from types import SimpleNamespace
 
-    from act2comm.training.module import Act2CommModule
-    from act2comm.training.run import compose_config
+    from act2comm.training.run import build, compose_config
 
     config = compose_config(
-        "env=erratic_robot", "code.target=capacity", "code.min_reward=0.45", "code.rate=1/2"
-    )
-    module = Act2CommModule(config)
-    module._trainer = SimpleNamespace(datamodule=SimpleNamespace(val_batch_size=256))
+        "env=erratic_robot", "code.target=capacity", "code.min_reward=0.45", "code.rate=1/2",
+        "data.val_batch_size=256",
+    )  # fmt: skip
+    module, data = build(config)
+    module._trainer = SimpleNamespace(datamodule=data)
     assert module._val_burn_in() == module.mdp.burn_in_messages(module.target.numpy(), 24) == 2
     module.on_validation_epoch_start()
-    assert module._val_slots.shape == (256,)
-    assert (module._val_slots != module.mdp.initial_state).float().mean() > 0.2
+    assert data.val_slots.shape == (256,)
+    assert (data.val_slots != module.mdp.initial_state).float().mean() > 0.2
 
 
 def test_a_moved_run_folder_keeps_its_best_score(tmp_path):

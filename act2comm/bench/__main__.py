@@ -8,6 +8,8 @@ import json
 import sys
 from pathlib import Path
 
+from act2comm.allocator import keep_freed_memory
+from act2comm.app import quiet_lightning
 from act2comm.bench import capacity, decode, target, train
 
 BENCHMARKS = {"capacity": capacity, "decode": decode, "train": train, "target": target}
@@ -19,6 +21,9 @@ def main(argv: list[str] | None = None) -> int:
     for name, module in BENCHMARKS.items():
         module.add_arguments(sub.add_parser(name, help=module.__doc__.splitlines()[0]))
     args = parser.parse_args(argv)
+    quiet_lightning()
+    if not (args.name == "target" or getattr(args, "compare", False)):
+        keep_freed_memory()  # as every entry point runs; the comparisons set it themselves
     result = BENCHMARKS[args.name].run(args)
     out = Path(args.output)
     out.parent.mkdir(parents=True, exist_ok=True)

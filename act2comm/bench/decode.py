@@ -22,6 +22,7 @@ import torch
 
 from act2comm.allocator import keep_freed_memory
 from act2comm.bench.reference import ReferencePosteriorMatching, ReferenceRandomCode
+from act2comm.bench.train import matmul_gflops
 from act2comm.schemes.map_decoder import MAP_DECODERS
 from act2comm.schemes.neural import NeuralScheme
 from act2comm.schemes.posterior_matching import PosteriorMatching
@@ -96,6 +97,8 @@ def run(args) -> dict:
         baseline = RandomCode(scheme.mdp, scheme.spec, scheme.target, seed=0)
         send, decode = _time_scheme(baseline, args.map_batch, args.repeats, MAP_DECODERS)
         rows.append((env, "random code", "ml+ml_bitwise", args.map_batch, send, decode, 0.0))
+    peak = matmul_gflops()
+    print(f"float32 matmul (1024^3) on this machine, same run: {peak:.1f} GFLOP/s")
     keys = ("env", "code", "decoder", "batch", "send_s", "decode_s", "setup_s")
     rows = [dict(zip(keys, r, strict=True)) for r in rows]
     print(f"paper (A5000 GPU, robot, k=12, R=1/3): encode {PAPER_MS['encode']} ms, ", end="")
@@ -115,6 +118,7 @@ def run(args) -> dict:
         "machine": platform.machine(),
         "threads": torch.get_num_threads(),
         "paper_ms_per_message": PAPER_MS,
+        "matmul_gflops": peak,
         "rows": rows,
     }
 

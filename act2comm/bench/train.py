@@ -24,10 +24,12 @@ from act2comm.training.run import build, compose_config
 
 EXPERIMENTS = ("wheel", "robot_p02")
 ENCODER_LOSSES = {  # --compare: the paper's critic, and the search encoder as the trade-off
-    # recipe runs it (without its warm start, which is not part of an iteration)
-    "critic": (),
+    # recipe runs it
+    "critic": ("model.encoder_loss=critic",),
     "search": ("model.encoder_loss=search", "model.search_messages=4", "model.search_anchor=1.0"),
 }
+NO_WARM_START = "model.encoder_init=null"  # robot_p02 is the trade-off recipe: its warm start
+# (the code search and the fit) runs once before the first iteration and is not timed here
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -90,7 +92,9 @@ def run(args) -> dict:
     rows = []
     for experiment in args.experiments:
         for batch in args.batch_sizes:
-            config = compose_config(f"+experiment={experiment}", f"data.batch_size={batch}")
+            config = compose_config(
+                f"+experiment={experiment}", f"data.batch_size={batch}", NO_WARM_START
+            )
             module, data = build(config)
             with FlopCounterMode(display=False) as counter:
                 _fit(module, data, 1)
@@ -151,7 +155,7 @@ def compare(args) -> dict:
     for experiment in args.experiments:
         for loss in args.encoder_losses:
             for batch in args.batch_sizes:
-                base = (f"+experiment={experiment}", f"data.batch_size={batch}")
+                base = (f"+experiment={experiment}", f"data.batch_size={batch}", NO_WARM_START)
                 configs.append((experiment, batch, loss, base + ENCODER_LOSSES[loss]))
     eager = "model.fast_path=false"
     default = [

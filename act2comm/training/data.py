@@ -1,4 +1,4 @@
-"""Messages and channel state for training (the design card's DataModule).
+"""Messages and the channel for training (the design card's DataModule).
 
 Training batches are B uniformly random k-bit messages. Iteration i's messages are a pure
 function of (seed, rank, i): Lightning's loader fetches a batch ahead of the one being
@@ -9,6 +9,12 @@ message starts where its last one ended, in ``reset`` mode every message starts 
 initial state. The iteration count, the channel generator and the slots are part of the
 checkpoint, so a resumed run continues the very same streams. Under DDP each process draws
 its own streams (rank 0 keeps the seeded channel generator, the others are offset from it).
+
+The DataModule owns the EAS channel and its state: the module sends through
+:meth:`MessageDataModule.send` (and :meth:`~MessageDataModule.play` for bare codewords),
+moves the slots on with :meth:`~MessageDataModule.advance`, and validates through
+:meth:`~MessageDataModule.start_validation` and :meth:`~MessageDataModule.validation_send`,
+whose slots and generator are the validation's own.
 """
 
 from __future__ import annotations
@@ -18,6 +24,9 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, IterableDataset
 
+from act2comm.channel import EASChannel
+from act2comm.coder.encoder import Encoder
+from act2comm.coder.system import Transmission, burn_in, message_blocks, transmit
 from act2comm.errors import ConfigError
 
 MODES = ("continuous", "reset")
@@ -37,6 +46,7 @@ class _RandomMessages(IterableDataset):
 class MessageDataModule(L.LightningDataModule):
     def __init__(
         self,
+        channel: EASChannel,
         k: int,
         batch_size: int,
         initial_state: int,
@@ -53,7 +63,7 @@ class MessageDataModule(L.LightningDataModule):
             raise ConfigError(
                 "data.batch_size, data.val_messages and data.val_batch_size must be >= 1"
             )
-        self.k, self.batch_size, self.mode = k, batch_size, mode
+        self.channel, self.k, self.batch_size, self.mode = channel, k, batch_size, mode
         self.initial_state, self.seed = initial_state, seed
         self.val_messages, self.val_batch_size = val_messages, val_batch_size
         self.iterations_done = iterations_done  # iterations trained: the next one's index
@@ -84,12 +94,48 @@ class MessageDataModule(L.LightningDataModule):
         """The next iteration's messages."""
         return self.messages(self.iterations_done)
 
+    def send(self, encoder: Encoder, message: torch.Tensor) -> Transmission:
+        """Messages (B, l, mu) in +-1 sent from the slots through the EAS channel with the
+        channel's generator; the slots stay where they are until :meth:`advance`."""
+        return transmit(encoder, self.channel, message, self.slots, self.channel_generator)
+
+    def play(self, U: torch.Tensor) -> torch.Tensor:
+        """Codewords U (K B, S, n), K of them for each slot in turn (slot b plays rows b,
+        B + b, ...), played from the slots: the states (K B, n + 1)."""
+        starts = self.slots.repeat(U.shape[0] // len(self.slots))
+        return self.channel.rollout(starts, U, self.channel_generator)[0]
+
+    def randn(self, *shape: int) -> torch.Tensor:
+        """Standard normal noise from the channel's generator (the critic's neighbours, drawn
+        in the same stream as the channel noise, so a resumed run draws them again)."""
+        return torch.randn(*shape, generator=self.channel_generator)
+
     def advance(self, end_states: torch.Tensor) -> None:
         """After an iteration: count it, and move the slots on (continuous mode) or keep
         them (reset)."""
         self.iterations_done += 1
         if self.mode == "continuous":
             self.slots = end_states.clone()
+
+    def start_validation(self, encoder: Encoder, burn_in_messages: int) -> None:
+        """Validation slots start in s_0 with a generator of their own (the same at every
+        validation) and, like the evaluator's, first send ``burn_in_messages`` messages each
+        that are not counted, so the validation reward is the long-run one."""
+        self.val_generator = torch.Generator().manual_seed(self.seed + 1)
+        slots = torch.full((self.val_batch_size,), self.initial_state, dtype=torch.long)
+
+        def send(bits, slots, gen):
+            return transmit(encoder, self.channel, message_blocks(bits, encoder.spec), slots, gen)
+
+        self.val_slots = burn_in(send, slots, self.k, burn_in_messages, self.val_generator)
+
+    def validation_send(self, encoder: Encoder, message: torch.Tensor) -> Transmission:
+        """A validation batch (N <= val_batch_size messages) sent from the first N
+        validation slots, which then move on to where the messages ended."""
+        N = message.shape[0]
+        sent = transmit(encoder, self.channel, message, self.val_slots[:N], self.val_generator)
+        self.val_slots[:N] = sent.states[:, -1]
+        return sent
 
     def train_dataloader(self) -> DataLoader:
         return DataLoader(_RandomMessages(self), batch_size=None)

@@ -39,13 +39,7 @@ from act2comm.coder.quantizer import (
     soft_actions,
     soft_frequencies,
 )
-from act2comm.coder.system import (
-    block_labels,
-    burn_in,
-    labels_to_bits,
-    message_blocks,
-    transmit,
-)
+from act2comm.coder.system import block_labels, labels_to_bits, message_blocks
 from act2comm.coder.warm_start import (
     fit_to_code,
     random_round_code,
@@ -145,19 +139,18 @@ class Act2CommModule(L.LightningModule):
 
     def training_step(self, bits: torch.Tensor, batch_idx: int) -> None:
         opt_critic, opt_encoder, opt_decoder = self.optimizers()
-        data = self.trainer.datamodule
-        s0, gen = data.slots, data.channel_generator
+        data = self.trainer.datamodule  # the channel: it sends from the slots it holds
         message, labels = message_blocks(bits, self.spec), block_labels(bits, self.spec)
         if self._tail_starts():
             self._tail_from_best(opt_decoder.optimizer)
-        main = transmit(self.encoder, self.channel, message, s0, gen)
+        main = data.send(self.encoder, message)
 
-        logged = self._encoder_phase(opt_critic, opt_encoder, message, labels, main, s0, gen)
+        logged = self._encoder_phase(opt_critic, opt_encoder, message, labels, main, data)
         if self._tail_starts() and self.cfg["tail_optimizer"] == "fresh":
             opt_decoder.optimizer.reset()  # ours: the decoder polishes the fixed code afresh
 
         for _ in range(int(self.cfg["decoder_steps"])):  # App. D: two per encoder step
-            sent = transmit(self.encoder, self.channel, message, s0, gen)
+            sent = data.send(self.encoder, message)
             logits = self.decoder(sent.states)
             decoder_loss = F.cross_entropy(logits.flatten(0, 1), labels.flatten())
             self._step(opt_decoder, decoder_loss, "decoder")
@@ -192,7 +185,7 @@ class Act2CommModule(L.LightningModule):
         )
         self.log("ber", self.train_ber, prog_bar=True, on_step=True, logger=False)
 
-    def _encoder_phase(self, opt_critic, opt_encoder, message, labels, main, s0, gen) -> dict:
+    def _encoder_phase(self, opt_critic, opt_encoder, message, labels, main, data) -> dict:
         """Steps 2-3: the critic's inner steps and one encoder step (none after
         ``encoder_iterations``, ours: the decoder then trains alone on a fixed code).
         Returns what they log."""
@@ -200,7 +193,7 @@ class Act2CommModule(L.LightningModule):
             return {}
         mode, logged = self.cfg["encoder_loss"], {}
         if mode == "critic":
-            logged["train/critic_loss"] = self._critic_steps(opt_critic, main.Z, s0, gen)
+            logged["train/critic_loss"] = self._critic_steps(opt_critic, main.Z, data)
         self.toggle_optimizer(opt_encoder)  # the critic is frozen: no gradients for it
         Z = belief_map(self.encoder.beliefs(message, main.feedback, list(range(self.spec.rounds))))
         if mode == "critic":
@@ -334,15 +327,13 @@ class Act2CommModule(L.LightningModule):
         self.validation = dict(checkpoint.get("validation", {}))
         self.best_met = checkpoint.get("best_met", {})
 
-    def _critic_steps(self, opt, Z: torch.Tensor, s0: torch.Tensor, gen: torch.Generator):
+    def _critic_steps(self, opt, Z: torch.Tensor, data) -> torch.Tensor:
         """s_in inner steps on neighbours of Z; their targets come from one batched rollout
-        and one call of the frozen decoder."""
+        from the slots and one call of the frozen decoder."""
         K, (N, S, n) = int(self.cfg["s_in"]), Z.shape
-        W = torch.randn(K, N, S, n, generator=gen) * float(np.sqrt(self.cfg["sigma_w2"]))
+        W = data.randn(K, N, S, n) * float(np.sqrt(self.cfg["sigma_w2"]))
         Zk = Z[None] + W  # Z_k = Z + W_k, W_k ~ N(0, sigma_w^2)
-        states, _ = self.channel.rollout(
-            s0.repeat(K), quantize(Zk.flatten(0, 1), self.mdp.n_actions), gen
-        )
+        states = data.play(quantize(Zk.flatten(0, 1), self.mdp.n_actions))
         with torch.no_grad():
             Mk = self.decoder(states).reshape(K, N, self.spec.rounds, -1)  # frozen decoder
         for k in range(K):
@@ -395,19 +386,11 @@ class Act2CommModule(L.LightningModule):
     # --- validation: a fixed message set, hard rollouts -----------------------------------
 
     def on_validation_epoch_start(self) -> None:
-        """Validation slots start in s_0 and, like the evaluator's, first send burn-in
-        messages that are not counted, so the validation reward is the long-run one (without
-        them a wheel code read 1.49-1.55 in validation and 1.467 in evaluation)."""
-        B = self.trainer.datamodule.val_batch_size
-        self._val_slots = torch.full((B,), self.mdp.initial_state, dtype=torch.long)
-        self._val_gen = torch.Generator().manual_seed(int(self.hparams.config["seed"]) + 1)
-        self._val_slots = burn_in(
-            self._send, self._val_slots, self.spec.k, self._val_burn_in(), self._val_gen
-        )  # sent, not counted
+        """The validation slots first send the evaluator's burn-in, not counted, so the
+        validation reward is the long-run one (without it a wheel code read 1.49-1.55 in
+        validation and 1.467 in evaluation)."""
+        self.trainer.datamodule.start_validation(self.encoder, self._val_burn_in())
         self._val_reward, self._val_mse, self._val_freq = [], [], []
-
-    def _send(self, bits: torch.Tensor, slots: torch.Tensor, gen: torch.Generator):
-        return transmit(self.encoder, self.channel, message_blocks(bits, self.spec), slots, gen)
 
     def _val_burn_in(self) -> int:
         """The evaluator's burn-in per slot, computed at the first validation (not when the
@@ -417,11 +400,9 @@ class Act2CommModule(L.LightningModule):
         return self._burn_in
 
     def validation_step(self, bits: torch.Tensor, batch_idx: int) -> None:
-        slots = self._val_slots[: bits.shape[0]]
-        sent = transmit(
-            self.encoder, self.channel, message_blocks(bits, self.spec), slots, self._val_gen
+        sent = self.trainer.datamodule.validation_send(
+            self.encoder, message_blocks(bits, self.spec)
         )
-        self._val_slots[: bits.shape[0]] = sent.states[:, -1]
         decoded = labels_to_bits(self.decoder(sent.states).argmax(-1), self.spec)
         self.val_ber(decoded, bits)
         self.val_bler(decoded, bits)

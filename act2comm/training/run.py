@@ -57,6 +57,7 @@ def build(config: dict, iterations_done: int = 0) -> tuple[Act2CommModule, Messa
     module = Act2CommModule(config)
     data = config["data"]
     datamodule = MessageDataModule(
+        module.channel,
         k=module.spec.k,
         batch_size=int(data["batch_size"]),
         initial_state=module.mdp.initial_state,
