@@ -35,6 +35,7 @@ TRAIN_KEYS = {
     "model.heads": (_INT, 1, None),
     "model.critic_hidden": (_INT, 1, None),
     "model.feedback": (_BOOL, None, None),
+    "model.fast_path": (_BOOL, None, None),
     "model.lam": (_FLOAT, 0.0, None),
     "model.dual_lr": (_FLOAT, 0.0, None),
     "model.lam_min": (_FLOAT, 0.0, None),
@@ -249,8 +250,6 @@ def check_model_config(model: dict) -> None:
         "tail_optimizer": TAIL_OPTIMIZERS,
         "tail_from": TAIL_FROM,
     }
-    if not isinstance(model["fast_path"], bool):
-        raise ConfigError(f"model.fast_path must be true or false, got {model['fast_path']!r}")
     for key, options in choices.items():
         if model[key] not in options:
             raise ConfigError(f"model.{key} must be one of {options}, got {model[key]!r}")
