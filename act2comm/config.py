@@ -36,6 +36,8 @@ TRAIN_KEYS = {
     "model.critic_hidden": (_INT, 1, None),
     "model.feedback": (_BOOL, None, None),
     "model.fast_path": (_BOOL, None, None),
+    "model.init_by_start": (_BOOL, None, None),
+    "model.start_feedback": (_BOOL, None, None),
     "model.lam": (_FLOAT, 0.0, None),
     "model.dual_lr": (_FLOAT, 0.0, None),
     "model.lam_min": (_FLOAT, 0.0, None),
@@ -222,6 +224,8 @@ LATER_KEYS = {  # added later: what the checkpoints from before them ran
     "init_draws": 16,
     "init_search": 0,
     "init_restarts": 1,
+    "init_by_start": False,
+    "start_feedback": False,
     "init_lr": None,
     "tail_optimizer": "resumed",
     "tail_from": "last",
@@ -264,6 +268,13 @@ def check_model_config(model: dict) -> None:
         )
     if int(model["init_steps"]) < 1:
         raise ConfigError(f"model.init_steps must be >= 1, got {model['init_steps']}")
+    if model["start_feedback"] and not model["feedback"]:
+        raise ConfigError("model.start_feedback=true needs model.feedback=true")
+    if model["init_by_start"] and not (model["init_search"] and model["start_feedback"]):
+        raise ConfigError(
+            "model.init_by_start=true needs model.init_search > 0 and "
+            "model.start_feedback=true (the encoder must see every round's start state)"
+        )
     if model["bound_gamma"] <= 0:
         raise ConfigError(f"model.bound_gamma must be > 0, got {model['bound_gamma']}")
     if model["encoder_iterations"] is not None and int(model["encoder_iterations"]) < 0:

@@ -103,10 +103,14 @@ def kind(config: dict) -> str:
 
 def fitted_to(model: dict) -> str | None:
     """What the encoder was first fitted to: null (a random start), ``simplex``,
-    ``random_code`` (drawn from the target policy) or ``searched_code`` (drawn, then
-    searched on its union bound and long-run reward: ``model.init_search`` > 0)."""
+    ``random_code`` (drawn from the target policy), ``searched_code`` (drawn, then
+    searched on its union bound and long-run reward: ``model.init_search`` > 0) or
+    ``searched_start_code`` (that search, then one code per start state:
+    ``model.init_by_start``)."""
     init = model.get("encoder_init")
-    return "searched_code" if init == "random_code" and model.get("init_search") else init
+    if init != "random_code" or not model.get("init_search"):
+        return init
+    return "searched_start_code" if model.get("init_by_start") else "searched_code"
 
 
 def train_wall(train: dict) -> float | None:

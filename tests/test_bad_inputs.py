@@ -110,6 +110,10 @@ def _cases(d):
         ["model.init_draws=0"],
         ["model.init_search=-1"],
         ["model.init_restarts=0"],
+        ["model.start_feedback=true", "model.feedback=false"],
+        ["model.init_by_start=true"],  # needs init_search and start_feedback
+        ["model.init_by_start=yes"],
+        ["model.decoder_input=quads"],
         ["callbacks.stop_below=abc"],
         ["model.encoder_init=hamming"],
         ["code.mu=0"],

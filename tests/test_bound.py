@@ -218,7 +218,8 @@ def test_a_random_round_code_is_drawn_from_the_policy_and_the_best_of_its_draws(
     T, h = _T(mdp), bit_fractions(3).double()
     deterministic = torch.tensor([[1.0, 0.0], [0.0, 1.0], [1.0, 0.0]], dtype=torch.float64)
     code = random_round_code(spec, deterministic, T, 2, 0)
-    assert code.shape == (4, 8, 3, 9)
+    assert code.shape == (4, 3, 8, 3, 9) and (code == code[:, :1]).all()  # the same from every start
+    code = code[:, 0]
     assert (code[:, :, 0] == 0).all() and (code[:, :, 1] == 1).all() and (code[:, :, 2] == 0).all()
     pi = torch.tensor([[0.7, 0.3], [0.3, 0.7], [0.5, 0.5]], dtype=torch.float64)
     starts = torch.arange(3)
@@ -228,17 +229,19 @@ def test_a_random_round_code_is_drawn_from_the_policy_and_the_best_of_its_draws(
             float(hard_bound(round_.expand(3, -1, -1, -1), T, starts, h).mean()) for round_ in c
         )
 
-    first, best = random_round_code(spec, pi, T, 1, 7), random_round_code(spec, pi, T, 8, 7)
+    first, best = random_round_code(spec, pi, T, 1, 7)[:, 0], random_round_code(spec, pi, T, 8, 7)[:, 0]
     assert J(best) <= J(first)
-    many = torch.cat([random_round_code(spec, pi, T, 1, seed) for seed in range(20)])
+    many = torch.cat([random_round_code(spec, pi, T, 1, seed)[:, 0] for seed in range(20)])
     share = torch.stack([(many[:, :, s] == 1).double().mean() for s in range(3)])
     torch.testing.assert_close(share, pi[:, 1], atol=0.02, rtol=0)  # 17280 draws a state
-    bits = torch.randint(0, 2, (5, 12))
-    rules = codewords(bits, code, spec)  # (N, S, n): block tau's value picks round tau's rows
+    bits, starts = torch.randint(0, 2, (5, 12)), torch.randint(0, 3, (5, 4))
+    per_start = torch.randint(0, 2, (4, 3, 8, 3, 9))
+    rules = codewords(bits, starts, per_start, spec)  # (N, S, n): round tau's start and value
     values = (bits.reshape(5, 4, 3) * torch.tensor([4, 2, 1])).sum(-1)
     for tau in range(4):
-        assert torch.equal(rules[:, :, 9 * tau : 9 * (tau + 1)], code[tau, values[:, tau]])
-    assert torch.equal(simplex_code(spec, 3)[0, 5, 1], simplex_code(spec, 3)[3, 5, 2])
+        played = per_start[tau, starts[:, tau], values[:, tau]]
+        assert torch.equal(rules[:, :, 9 * tau : 9 * (tau + 1)], played)
+    assert torch.equal(simplex_code(spec, 3)[0, 1, 5, 1], simplex_code(spec, 3)[3, 2, 5, 2])
 
 
 def test_encoder_loss_config():
@@ -257,31 +260,38 @@ def test_encoder_loss_config():
     bad_values = (("encoder_loss", "exact"), ("bound_gamma", 0.0), ("search_flips", 0),
                   ("search_weight", -1.0), ("decoder_steps", 0),
                   ("encoder_iterations", -1), ("encoder_init", "hamming"),
-                  ("init_steps", 0))  # fmt: skip
+                  ("init_steps", 0), ("init_by_start", True))  # fmt: skip
     for key, bad in bad_values:
         with pytest.raises(ConfigError, match=key):
             check_model_config({**base, key: bad})
 
 
 def _expanded_chain_reward(code, mdp):
-    """The long-run reward per step of the round code (V, S, n) played back to back with
-    uniform values, from the Markov chain on (value, step, state) and its Cesaro limit from
-    (any value, step 0, s_0): independent of coder/bound.py's recursions."""
+    """The long-run reward per step of the round code (V, S, n), or code per start state
+    (S_start, V, S, n), played back to back with uniform values, from the Markov chain on
+    (round's start, value, step, state) and its Cesaro limit from (s_0, any value, step 0,
+    s_0): independent of coder/bound.py's recursions."""
     from act2comm.mdp import cesaro_limit
 
-    V, S, n = code.shape
-    index = lambda v, t, s: (v * n + t) * S + s  # noqa: E731
-    P, gain = torch.zeros(V * n * S, V * n * S, dtype=torch.float64), torch.zeros(V * n * S)
-    for v, t, s in itertools.product(range(V), range(n), range(S)):
-        x = int(code[v, s, t])
-        gain[index(v, t, s)] = float(mdp.r[s, x])
+    per_start = code.dim() == 4
+    code = code if per_start else code[None]
+    A, V, S, n = code.shape
+    index = lambda a, v, t, s: ((a * V + v) * n + t) * S + s  # noqa: E731
+    size = A * V * n * S
+    P, gain = torch.zeros(size, size, dtype=torch.float64), torch.zeros(size)
+    for a, v, t, s in itertools.product(range(A), range(V), range(n), range(S)):
+        x = int(code[a, v, s, t])
+        gain[index(a, v, t, s)] = float(mdp.r[s, x])
         for s2 in range(S):
             if t + 1 < n:
-                P[index(v, t, s), index(v, t + 1, s2)] = float(mdp.T[s, x, s2])
+                P[index(a, v, t, s), index(a, v, t + 1, s2)] = float(mdp.T[s, x, s2])
             else:
                 for w in range(V):
-                    P[index(v, t, s), index(w, 0, s2)] = float(mdp.T[s, x, s2]) / V
-    start = index(0, 0, mdp.initial_state)
+                    P[index(a, v, t, s), index(s2 if per_start else 0, w, 0, s2)] = (
+                        float(mdp.T[s, x, s2]) / V
+                    )
+    s0 = mdp.initial_state
+    start = index(s0 if per_start else 0, 0, 0, s0)
     return float(torch.as_tensor(cesaro_limit(P.numpy(), start)) @ gain.double())
 
 
@@ -316,7 +326,36 @@ def test_the_searched_round_code_meets_its_level_below_the_bound_of_its_draw():
     free = code_value(search_from_draws(spec, pi, T, r, -float("inf"), 4, 3000, s0, 5), T, r, s0)
     assert free[0] < J1 and free[1] < 2.0  # without the level the search spends the reward
     best = searched_round_code(spec, pi, T, r, 2.0, 4, 3000, 3, s0, 4)
-    assert best.shape == (4, 8, 3, 15) and (best == best[0]).all()
+    assert best.shape == (4, 3, 8, 3, 15) and (best == best[0, 0]).all()
     singles = [code_value(search_from_draws(spec, pi, T, r, 2.0, 4, 3000, s0, 4 + i), T, r, s0)
                for i in range(3)]  # fmt: skip
-    assert code_value(best[0], T, r, s0)[0] == pytest.approx(min(J for J, _ in singles))
+    assert code_value(best[0, 0], T, r, s0)[0] == pytest.approx(min(J for J, _ in singles))
+
+
+def test_a_code_per_start_state_is_scored_exactly_and_searched_below_its_round_code():
+    """start_state_code: its long-run reward is that of the chain that remembers the round's
+    start, its J is the start-weighted J of each start's own code, and its search from the
+    round code keeps the level and lowers J; with every start's code equal it is the round
+    code's value."""
+    from act2comm.coder.target import target_policy
+    from act2comm.coder.warm_start import (
+        code_value,
+        round_start,
+        search_from_draws,
+        start_state_code,
+    )
+
+    mdp, spec = make_env("lucky_wheel"), CodeSpec.create(12, 3, "1/4")
+    T, r, s0 = _T(mdp), torch.tensor(mdp.r), mdp.initial_state
+    pi = torch.tensor(target_policy(mdp, "capacity", 1.8))
+    round_code = search_from_draws(spec, pi, T, r, 1.8, 4, 3000, s0, 1)
+    tied = round_code[None].expand(3, -1, -1, -1)
+    assert code_value(tied, T, r, s0) == pytest.approx(code_value(round_code, T, r, s0), rel=1e-9)
+    code = start_state_code(round_code, T, r, 1.8, 3000, s0)
+    (J0, _), (J1, reward) = code_value(round_code, T, r, s0), code_value(code, T, r, s0)
+    assert code.shape == (3, 8, 3, 12) and not (code == code[:1]).all()
+    assert reward >= 1.8 and J1 < 0.9 * J0
+    assert reward == pytest.approx(_expanded_chain_reward(code, mdp), abs=1e-9)
+    w, h = round_start(code, T, s0), bit_fractions(3).double()
+    own = torch.stack([hard_bound(code[a : a + 1], T, torch.tensor([a]), h)[0] for a in range(3)])
+    assert J1 == pytest.approx(float(w @ own), rel=1e-9)

@@ -125,11 +125,12 @@ def test_rollout_plays_the_decision_rules():
         assert (torch.tensor(mdp.T)[states[:, t], actions[:, t], states[:, t + 1]] > 0).all()
 
 
-@pytest.mark.parametrize("feedback", [True, False])
+@pytest.mark.parametrize("feedback", [True, False, "start"])
 def test_round_by_round_encoding_equals_teacher_forcing(feedback):
     torch.manual_seed(0)
     spec = CodeSpec.create(12, 3, "1/3")
-    encoder = Encoder(spec, 16, StateFeatures("index", 16, 5, None), feedback=feedback)
+    features = StateFeatures("onehot", 16, 5, None)
+    encoder = Encoder(spec, 16, features, feedback=bool(feedback), start_feedback=feedback == "start")
     bits = torch.randint(0, 2, (32, 12))
     sent = transmit(
         encoder,
@@ -215,3 +216,40 @@ def test_data_module_slots_and_state():
     assert torch.equal(data.sample_messages(), first)  # the stream resumes exactly
     with pytest.raises(ConfigError, match="data.mode"):
         MessageDataModule(channel, k=6, batch_size=2, initial_state=0, seed=1, mode="sometimes")
+
+
+def test_the_pairs_decoder_input_is_a_linear_layer_on_one_hot_transitions():
+    """decoder_input=pairs: a round's row is sum_t e(t, s_t, s_{t+1}); with e set to log T(s' |
+    s, u_v(s, t)) in coordinate v it is each value's exact log-likelihood of the round.
+    start_pairs keys e by the round's start state s_tau as well."""
+    spec, mdp = CodeSpec.create(12, 3, "1/4"), make_env("catch_ball", p=0.2)
+    S, steps = mdp.n_states, spec.steps_per_round
+    decoder = Decoder(spec, StateFeatures("onehot", S, 3, None), decoder_input="pairs")
+    gen = torch.Generator().manual_seed(1)
+    code = torch.randint(0, 3, (8, S, steps), generator=gen)  # a round code u_v(s, t)
+    U = code[torch.randint(0, 8, (64, spec.rounds), generator=gen)]  # (N, l, S, steps)
+    U = U.permute(0, 2, 1, 3).reshape(64, S, spec.n)
+    states, _ = EASChannel(mdp).rollout(torch.zeros(64, dtype=torch.long), U, gen)
+    t = torch.arange(spec.n) % steps
+    one_hot = torch.nn.functional.one_hot((t * S + states[:, :-1]) * S + states[:, 1:], steps * S * S)
+    linear = (one_hot.float() @ decoder.embed.weight).reshape(64, spec.rounds, steps, -1).sum(2)
+    torch.testing.assert_close(decoder.round_rows(states), linear)
+    log_T = torch.tensor(mdp.T).clamp_min(1e-30).log().float()  # (S, X, S)
+    with torch.no_grad():
+        weight = decoder.embed.weight.view(steps, S, S, -1)
+        weight.zero_()
+        here, there = torch.arange(S)[None, :, None], torch.arange(S)[None, None, :]
+        for v in range(8):  # e(t, s, s')_v = log T(s' | s, u_v(s, t))
+            weight[..., v] = log_T[here, code[v].T[:, :, None], there]
+    rounds = states[:, : spec.n].reshape(64, spec.rounds, steps)
+    ends = states[:, 1:].reshape(64, spec.rounds, steps)
+    expected = torch.stack(
+        [log_T[rounds, code[v][rounds, torch.arange(steps)], ends].sum(-1) for v in range(8)], -1
+    )
+    torch.testing.assert_close(decoder.round_rows(states)[..., :8], expected)
+    keyed = Decoder(spec, StateFeatures("onehot", S, 3, None), decoder_input="start_pairs")
+    start = states[:, : spec.n : steps].repeat_interleave(steps, 1)  # s_tau at every step
+    key = ((t * S + start) * S + states[:, :-1]) * S + states[:, 1:]
+    one_hot = torch.nn.functional.one_hot(key, steps * S**3).float()
+    linear = (one_hot @ keyed.embed.weight).reshape(64, spec.rounds, steps, -1).sum(2)
+    torch.testing.assert_close(keyed.round_rows(states), linear)

@@ -388,9 +388,9 @@ def test_encoder_init_simplex_plays_the_code_and_the_decoder_learns_it(tmp_path)
     bits = torch.randint(0, 2, (512, 6), generator=gen)
     s0 = torch.randint(0, module.mdp.n_states, (512,), generator=gen)
     sent = transmit(module.encoder, module.channel, message_blocks(bits, module.spec), s0, gen)
-    assert torch.equal(
-        sent.actions, codewords(bits, simplex_code(module.spec, 3), module.spec)[:, 0]
-    )
+    starts = sent.states[:, :: module.spec.steps_per_round][:, : module.spec.rounds]
+    code = simplex_code(module.spec, 3)
+    assert torch.equal(sent.actions, codewords(bits, starts, code, module.spec)[:, 0])
 
 
 @pytest.mark.parametrize(
@@ -447,7 +447,8 @@ def test_best_ckpt_is_the_lowest_validation_ber_among_those_that_meet_the_reward
 
 
 def test_a_searched_code_run_stops_at_the_first_validation_below_stop_below(tmp_path):
-    """encoder_init=random_code with init_search fits the searched round code; with
+    """encoder_init=random_code with init_search fits the searched code (here one per start
+    state, init_by_start); with
     callbacks.stop_below above every possible val/select (1 + BER < 2) the run ends at its
     first validation. The expected wall time is printed after iterations 3-5 and again after
     that validation, counting the minutes the search and fit took."""
@@ -456,10 +457,12 @@ def test_a_searched_code_run_stops_at_the_first_validation_below_stop_below(tmp_
         "model.encoder_init=random_code", "model.init_search=40", "model.init_restarts=2",
         "model.init_draws=2", "model.init_steps=5", "model.encoder_loss=search",
         "model.search_anchor=1", "model.search_messages=2", "callbacks.stop_below=2.0",
+        "model.start_feedback=true", "model.init_by_start=true",
         "iterations=12", "val_every=6", f"hydra.run.dir={tmp_path}",
     )  # fmt: skip
     out, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
+    assert "flips), then one per start state, then fitting" in out + err
     assert "iterations = 6" in out
     estimates = [line for line in (out + err).splitlines() if "expected wall time" in line]
     assert len(estimates) == 2, out + err
@@ -564,3 +567,38 @@ def test_the_tail_starts_from_the_best_code_that_met_the_reward_level():
     before = weights()
     module._tail_from_best(opt)
     assert same(weights(), before)
+
+
+def test_an_encoder_with_start_feedback_learns_a_code_per_start_state():
+    """start_feedback puts the message's start state into C^(1), so even the first round's
+    rules can depend on the round's start: fitted to a code whose rules differ by start
+    state, the encoder plays it from every start, and the same code read from start 0 alone
+    is not what it plays."""
+    from act2comm.coder.system import message_blocks, transmit
+    from act2comm.coder.warm_start import codewords, fit_to_code
+    from act2comm.training.run import build, compose_config
+
+    config = compose_config(
+        "env=lucky_wheel", "code.k=6", "code.rate=1/2", "model.start_feedback=true",
+        "model.state_repr=onehot",
+    )  # fmt: skip
+    module, _ = build(config)
+    spec, enc = module.spec, module.encoder
+    code = torch.randint(0, 2, (1, 3, 8, 3, 6), generator=torch.Generator().manual_seed(0))
+    code = code.expand(spec.rounds, -1, -1, -1, -1).clone()
+    adam = torch.optim.Adam(enc.parameters(), lr=3e-3)
+    agreement = fit_to_code(enc, module.channel, code, 400, 256, 1, adam, 3e-3)
+    assert agreement > 0.97
+    gen = torch.Generator().manual_seed(2)
+    bits = torch.randint(0, 2, (512, 6), generator=gen)
+    s0 = torch.randint(0, 3, (512,), generator=gen)
+    sent = transmit(enc, module.channel, message_blocks(bits, spec), s0, gen)
+    torch.testing.assert_close(sent.feedback[:, 0], enc.first_feedback(s0))
+    starts = sent.states[:, :: spec.steps_per_round][:, : spec.rounds]
+    rows, steps = torch.arange(512)[:, None], torch.arange(spec.n)[None]
+
+    def agree(rules):  # the share of played actions that are the rules' at the state met
+        return float((sent.actions == rules[rows, sent.states[:, :-1], steps]).float().mean())
+
+    assert agree(codewords(bits, starts, code, spec)) > 0.97
+    assert agree(codewords(bits, torch.zeros_like(starts), code, spec)) < 0.8

@@ -55,7 +55,10 @@ def networks(problem: Problem, model: dict) -> tuple[Encoder, Decoder, Critic]:
     S, X = mdp.n_states, mdp.n_actions
     features = StateFeatures(model["state_repr"], S, X, mdp.state_vectors)
     d, heads = model["d"], model["heads"]
-    encoder = Encoder(spec, S, features, d, model["encoder_layers"], heads, model["feedback"])
+    encoder = Encoder(
+        spec, S, features, d, model["encoder_layers"], heads, model["feedback"],
+        model["start_feedback"],
+    )  # fmt: skip
     decoder = Decoder(spec, features, d, model["decoder_layers"], heads, model["decoder_input"])
     encoder.transformer.fast = decoder.transformer.fast = bool(model["fast_path"])
     return encoder, decoder, Critic(spec, S, model["critic_hidden"])

@@ -6,6 +6,14 @@ L_r transformer layers give D_{L_r}, and a linear head the logits of each block.
 Input: by default each step contributes its transition (s_t, s_{t+1}) -- the
 receiver sees the whole sequence s_0 ... s_n, s_0 being where the last message ended. This
 departs from the paper's literal states-only input, kept as ``decoder_input="states"``.
+``decoder_input="pairs"`` (ours) embeds each step's transition as one pair: a learned vector
+e(t, s_t, s_{t+1}) for step t of the round, summed over the round's steps (a linear layer on the
+one-hot of (t, s_t, s_{t+1}), done as a lookup). A round's log-likelihood under each value v,
+sum_t log T(s_{t+1} | s_t, u_v(s_t, t)), has exactly that form, where the concatenated one-hots
+of s_t and s_{t+1} need the transformer's nonlinear layers to pair them. ``start_pairs``
+(ours) adds the round's start state s_tau to the key, e(t, s_tau, s_t, s_{t+1}): the same form
+for a code whose rules depend on the round's start (``model.init_by_start``); steps x |S|^3
+vectors.
 """
 
 from __future__ import annotations
@@ -17,7 +25,7 @@ from act2comm.coder.layers import PositionalEncoding, StateFeatures, transformer
 from act2comm.coder.spec import CodeSpec
 from act2comm.errors import ConfigError
 
-DECODER_INPUTS = ("transitions", "states")
+DECODER_INPUTS = ("transitions", "states", "pairs", "start_pairs")
 
 
 class Decoder(nn.Module):
@@ -33,20 +41,35 @@ class Decoder(nn.Module):
         super().__init__()
         if decoder_input not in DECODER_INPUTS:
             raise ConfigError(f"model.decoder_input must be one of {DECODER_INPUTS}")
-        self.spec, self.features, self.transitions = spec, features, decoder_input == "transitions"
-        per_step = features.state_dim * (2 if self.transitions else 1)
-        self.embed = nn.Linear(spec.steps_per_round * per_step, d)
+        self.spec, self.features, self.input = spec, features, decoder_input
+        steps, S = spec.steps_per_round, features.n_states
+        if decoder_input.endswith("pairs"):  # a linear layer on one-hot keys, as a lookup
+            starts = S if decoder_input == "start_pairs" else 1
+            self.embed = nn.Embedding(steps * starts * S * S, d)
+            nn.init.uniform_(self.embed.weight, -(steps**-0.5), steps**-0.5)  # sum: variance 1/3
+        else:
+            per_step = features.state_dim * (2 if decoder_input == "transitions" else 1)
+            self.embed = nn.Linear(steps * per_step, d)
         self.position = PositionalEncoding(d, spec.rounds)
         self.transformer = transformer(d, layers, heads)
         self.head = nn.Linear(d, spec.n_symbols)
 
     def forward(self, states: torch.Tensor) -> torch.Tensor:
         """states (N, n + 1), s_0 ... s_n -> logits M_hat (N, l, 2^mu)."""
+        return self.head(self.transformer(self.position(self.round_rows(states))))
+
+    def round_rows(self, states: torch.Tensor) -> torch.Tensor:
+        """One embedded row per coding round: states (N, n + 1) -> (N, l, d)."""
+        N, l, steps = states.shape[0], self.spec.rounds, self.spec.steps_per_round
+        if self.input.endswith("pairs"):
+            S = self.features.n_states
+            key = torch.arange(steps).repeat(l)[None]  # each step's place in its round
+            if self.input == "start_pairs":  # and the state its round started in
+                key = key * S + states[:, : -1 : steps].repeat_interleave(steps, 1)
+            pair = (key * S + states[:, :-1]) * S + states[:, 1:]  # (N, n)
+            return self.embed(pair).reshape(N, l, steps, -1).sum(2)
         f = self.features.states
-        x = (
-            torch.cat([f(states[:, :-1]), f(states[:, 1:])], -1)
-            if self.transitions
-            else f(states[:, 1:])
-        )
-        x = x.reshape(states.shape[0], self.spec.rounds, -1)  # one row per coding round
-        return self.head(self.transformer(self.position(self.embed(x))))
+        x = f(states[:, 1:])
+        if self.input == "transitions":
+            x = torch.cat([f(states[:, :-1]), x], -1)
+        return self.embed(x.reshape(N, l, -1))

@@ -2,7 +2,8 @@
 
 At coding round tau the encoder sees the message blocks B^(tau) = [2b_1 - 1; ...; 2b_tau - 1]
 and the feedback blocks C^(tau), whose row j holds (s_t, x_t, s_{t+1}) of round j - 1 (zeros
-for j = 1); an MLP embeds each, the two are concatenated, projected, position-encoded and
+for j = 1; ours, ``start_feedback``: C^(1) holds the message's start state in its last slot, as
+if a round had ended there); an MLP embeds each, the two are concatenated, projected, position-encoded and
 passed through L_t transformer layers; the last row gives z^(tau) in R^{|S| mu / R}.
 """
 
@@ -25,9 +26,11 @@ class Encoder(nn.Module):
         layers: int = 2,
         heads: int = 4,
         feedback: bool = True,
+        start_feedback: bool = False,
     ):
         super().__init__()
         self.spec, self.n_states, self.feedback = spec, n_states, feedback
+        self.start_feedback = start_feedback
         self.features = features
         self.message_mlp = mlp(spec.mu, d)
         width = d
@@ -47,6 +50,15 @@ class Encoder(nn.Module):
         f = self.features
         c = torch.cat([f.states(s[:, :-1]), f.actions(x), f.states(s[:, 1:])], dim=-1)
         return c.flatten(1)
+
+    def first_feedback(self, s0: torch.Tensor) -> torch.Tensor:
+        """C^(1) for messages starting in states s0 (N,): 0 (the paper), or with
+        ``start_feedback`` the start state's features in the slot of a round's last s_{t+1}
+        (ours), zeros elsewhere. (N, steps * per_step)."""
+        rows = torch.zeros(s0.shape[0], self.feedback_width)
+        if self.start_feedback:
+            rows[:, -self.features.state_dim :] = self.features.states(s0)
+        return rows
 
     def beliefs(
         self, message: torch.Tensor, feedback: torch.Tensor | None, rounds: list[int]

@@ -55,7 +55,8 @@ def transmit(
         U = quantize(Z, channel.n_actions)
         states, actions = channel.rollout(s0, U, gen)
         return Transmission(Z, U, states, actions, None)
-    feedback = torch.zeros(message.shape[0], spec.rounds, encoder.feedback_width)  # C^(1) = 0
+    feedback = torch.zeros(message.shape[0], spec.rounds, encoder.feedback_width)
+    feedback[:, 0] = encoder.first_feedback(s0)  # C^(1)
     zs, state_parts, action_parts = [], [s0[:, None]], []
     s = s0
     for tau in rounds:

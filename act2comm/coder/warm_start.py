@@ -13,7 +13,8 @@ code C[tau, v, s, t] -- the action of value v of block tau in state s at step t 
   with the lowest union-Bhattacharyya bound (coder/bound.py) averaged over start states;
 * ``random_code`` with ``model.init_search`` > 0: one round code for every round, drawn so,
   then improved by greedy entry flips on its exact bound and long-run reward
-  (:func:`searched_round_code`).
+  (:func:`searched_round_code`); with ``model.init_by_start`` the searched code is then
+  improved once more with one round code per start state s_tau (:func:`start_state_code`).
 
 The fit is a cross-entropy on the encoder's own rollouts (so it sees the feedback it will
 see), with its own generator, stepped by the encoder's training optimizer; training then goes
@@ -42,18 +43,27 @@ from act2comm.mdp import cesaro_limit
 from act2comm.theory.erasure_codes import simplex_generator
 
 
+def every_round(code: torch.Tensor, rounds: int) -> torch.Tensor:
+    """One round code for every round and start: (V, S, n) -> (l, S_start, V, S, n), or a
+    code per start state (S_start, V, S, n) -> (l, S_start, V, S, n)."""
+    if code.dim() == 3:
+        code = code[None].expand(code.shape[1], -1, -1, -1)
+    return code[None].expand(rounds, -1, -1, -1, -1).clone()
+
+
 def simplex_code(spec: CodeSpec, n_states: int) -> torch.Tensor:
-    """The simplex round code in every round and state: (l, 2^mu, S, mu / R)."""
+    """The simplex round code in every round and state: (l, S, 2^mu, S, mu / R)."""
     G = torch.as_tensor(simplex_generator(spec.mu, spec.steps_per_round), dtype=torch.long)
     words = all_values(spec.mu) @ G % 2  # (2^mu, n_round)
-    return words[None, :, None].expand(spec.rounds, -1, n_states, -1).clone()
+    return every_round(words[:, None].expand(-1, n_states, -1), spec.rounds)
 
 
 def random_round_code(
     spec: CodeSpec, policy: torch.Tensor, T: torch.Tensor, draws: int, seed: int
 ) -> torch.Tensor:
     """Of ``draws`` codes with entries C[tau, v, s, t] ~ policy(.|s), the one whose rounds
-    have the lowest union bound J, averaged over every start state: (l, 2^mu, S, mu / R)."""
+    have the lowest union bound J, averaged over every start state: (l, S, 2^mu, S, mu / R),
+    the same rules from every start."""
     gen = torch.Generator().manual_seed(seed)
     (S, X), V, n = policy.shape, spec.n_symbols, spec.steps_per_round
     h, starts = bit_fractions(spec.mu).to(T.dtype), torch.arange(S)
@@ -65,30 +75,64 @@ def random_round_code(
         J = sum(float(hard_bound(c.expand(S, -1, -1, -1), T, starts, h).mean()) for c in code)
         if J < best_J:
             best, best_J = code, J
-    return best
+    return best[:, None].expand(-1, S, -1, -1, -1).clone()
+
+
+def round_chain(code: torch.Tensor, T: torch.Tensor) -> torch.Tensor:
+    """The round-to-round chain on start states when the code is played with uniform values:
+    M(s_tau, s') = mean_v [prod_t P_v(t)](s_tau, s'), for a round code (V, S, n) or a code per
+    start state (S_start, V, S, n) (row s_tau from the rules played from s_tau). (S, S)."""
+    per_start = code if code.dim() == 4 else code[None]
+    P = transition_kernels(F.one_hot(per_start, T.shape[1]).to(T.dtype), T)  # (A, V, n, S, S)
+    M = P[:, :, 0]
+    for t in range(1, P.shape[2]):
+        M = M @ P[:, :, t]
+    M = M.mean(1)  # (A, S, S)
+    if code.dim() == 3:
+        return M[0]
+    S = M.shape[1]
+    return M[torch.arange(S), torch.arange(S)]
 
 
 def round_start(code: torch.Tensor, T: torch.Tensor, initial_state: int) -> torch.Tensor:
-    """The long-run distribution of a round's start state when the round code (V, S, n) is
-    played back to back from ``initial_state`` with uniform values: the Cesaro limit of the
-    round-to-round chain mean_v prod_t P_v(t), (S,) float64."""
-    P = transition_kernels(F.one_hot(code, T.shape[1]).to(T.dtype)[None], T)[0]  # (V, n, S, S)
-    M = P[:, 0]
-    for t in range(1, P.shape[1]):
-        M = M @ P[:, t]
-    return torch.as_tensor(cesaro_limit(M.mean(0).numpy(), initial_state))
+    """The long-run distribution of a round's start state when the code is played back to
+    back from ``initial_state`` with uniform values: the Cesaro limit of
+    :func:`round_chain`, (S,) float64."""
+    return torch.as_tensor(cesaro_limit(round_chain(code, T).numpy(), initial_state))
 
 
 def code_value(code: torch.Tensor, T: torch.Tensor, r: torch.Tensor, initial_state: int):
-    """(J, reward per step) of the round code (V, S, n) played back to back: the union bound
-    and the exact long-run reward, both from the round-start distribution of
-    :func:`round_start` (they are linear in it, coder/bound.py)."""
-    w, h = round_start(code, T, initial_state)[None], bit_fractions(_mu(code)).to(T.dtype)
-    return float(hard_bound(code[None], T, w, h)), float(reward_gains(code[None], T, r, w)[0])
+    """(J, reward per step) of the round code (V, S, n) or code per start state (S_start, V,
+    S, n) played back to back: the union bound and the exact long-run reward, both from the
+    round-start distribution of :func:`round_start` (they are linear in it, coder/bound.py)."""
+    w = round_start(code, T, initial_state)
+    J, reward, _, _ = _value_and_gains(code, T, r, w)
+    return J, reward
+
+
+def _value_and_gains(code: torch.Tensor, T: torch.Tensor, r: torch.Tensor, w: torch.Tensor):
+    """J and the reward per step of ``code`` at the start distribution w, and their exact
+    changes (code's shape + (X,)) when one entry changes (coder/bound.py). A round code is
+    scored from w itself (both are linear in it); a code per start state is scored from each
+    start s_tau with w(s_tau) > 0, its changes weighted by w(s_tau) (zero elsewhere)."""
+    h = bit_fractions(_mu(code)).to(T.dtype)
+    if code.dim() == 3:
+        J, dJ = flip_gains(code[None], T, w[None], h)
+        reward, dR = reward_gains(code[None], T, r, w[None])
+        return float(J), float(reward), dJ[0], dR[0]
+    starts = torch.nonzero(w > 0)[:, 0]
+    J, dJ_on = flip_gains(code[starts], T, starts, h)
+    reward, dR_on = reward_gains(code[starts], T, r, starts)
+    weight = w[starts].to(T.dtype)
+    dJ = torch.zeros(code.shape + (T.shape[1],), dtype=T.dtype)
+    dR = torch.zeros_like(dJ)
+    dJ[starts] = weight[:, None, None, None, None] * dJ_on
+    dR[starts] = weight[:, None, None, None, None] * dR_on
+    return float(weight @ J), float(weight @ reward), dJ, dR
 
 
 def _mu(code: torch.Tensor) -> int:
-    return code.shape[0].bit_length() - 1
+    return code.shape[-3].bit_length() - 1
 
 
 def searched_round_code(
@@ -102,18 +146,43 @@ def searched_round_code(
     restarts: int,
     initial_state: int,
     seed: int,
+    by_start: bool = False,
 ) -> torch.Tensor:
     """One round code for every round (ours): the lowest J met that meets the reward ``level``
     (J alone for None) of ``restarts`` independent searches (:func:`search_from_draws`, seeds
     seed, seed + 1, ...); the local optima differ widely (on the Lucky Wheel at V = 2, R =
-    1/5, 24 searches ended between J = 0.034 and 0.23). Returns (l, V, S, n)."""
+    1/5, 24 searches ended between J = 0.034 and 0.23). ``by_start``: that code is then
+    searched further as one code per start state (:func:`start_state_code`). Returns
+    (l, S_start, V, S, n)."""
     floor = -float("inf") if level is None else level
     found = []
     for i in range(restarts):
         code = search_from_draws(spec, policy, T, r, floor, draws, flips, initial_state, seed + i)
         J, reward = code_value(code, T, r, initial_state)
         found.append((reward < floor, J, i, code))
-    return min(found)[3][None].expand(spec.rounds, -1, -1, -1).clone()
+    code = min(found)[3]
+    if by_start:
+        code = start_state_code(code, T, r, floor, flips, initial_state)
+    return every_round(code, spec.rounds)
+
+
+def start_state_code(
+    code: torch.Tensor,
+    T: torch.Tensor,
+    r: torch.Tensor,
+    floor: float,
+    flips: int,
+    initial_state: int,
+) -> torch.Tensor:
+    """A code per start state (ours): the round code (V, S, n), copied to every start state
+    s_tau, then up to ``flips`` greedy entry changes of the copies one at a time
+    (:func:`greedy_search`). The encoder sees s_tau (the last state of the previous round's
+    feedback), so it can play such a code; the receiver sees it too. J and the reward stay
+    linear in the start distribution w: J = sum_s w(s) J_s(C_s), each start's copy scored
+    from its own start. Returns (S_start, V, S, n), never worse in J than the round code at
+    a met ``floor``."""
+    return greedy_search(code[None].expand(T.shape[0], -1, -1, -1).clone(), T, r, floor, flips,
+                         initial_state)  # fmt: skip
 
 
 def search_from_draws(
@@ -126,19 +195,12 @@ def search_from_draws(
     flips: int,
     initial_state: int,
     seed: int,
-    patience: int = 50,
 ) -> torch.Tensor:
     """Of ``draws`` round codes (V, S, n) with entries ~ policy(.|s), the one of lowest J +
-    10 (shortfall of the long-run reward below ``floor``); then up to ``flips`` greedy
-    single-entry changes, each the one that lowers J most among those that keep the reward at
-    or above ``floor`` (while it is below: the one that raises it at the least cost in J), J
-    and the reward changes exact at the current round-start distribution (coder/bound.py).
-    Stops after ``patience`` flips without a new best (the start distribution moves with the
-    code, so the greedy path can cycle); returns the best code met that meets ``floor``, else
-    the draw."""
+    10 (shortfall of the long-run reward below ``floor``), then searched by
+    :func:`greedy_search`."""
     gen = torch.Generator().manual_seed(seed)
     (S, X), V, n = policy.shape, spec.n_symbols, spec.steps_per_round
-    h = bit_fractions(spec.mu).to(T.dtype)
     rows = policy.to(torch.float64)[None, :, None].expand(V, S, n, X).reshape(-1, X)
 
     def key(code):
@@ -147,12 +209,30 @@ def search_from_draws(
 
     drawn = [torch.multinomial(rows, 1, generator=gen).reshape(V, S, n) for _ in range(draws)]
     code = min((key(c) + (c,) for c in drawn), key=lambda d: d[0])[-1]
+    return greedy_search(code, T, r, floor, flips, initial_state)
+
+
+def greedy_search(
+    code: torch.Tensor,
+    T: torch.Tensor,
+    r: torch.Tensor,
+    floor: float,
+    flips: int,
+    initial_state: int,
+    patience: int = 50,
+) -> torch.Tensor:
+    """Up to ``flips`` greedy single-entry changes of the code (a round code or a code per
+    start state), each the one that lowers J most among those that keep the reward at or
+    above ``floor`` (while it is below: the one that raises it at the least cost in J), J and
+    the reward changes exact at the current round-start distribution (coder/bound.py).
+    Stops after ``patience`` flips without a new best (the start distribution moves with the
+    code, so the greedy path can cycle); returns the best code met that meets ``floor``, else
+    the start."""
+    X = T.shape[1]
     best, best_J, stale = code, float("inf"), 0
     for done in range(flips + 1):
-        w = round_start(code, T, initial_state)[None]
-        J, dJ = flip_gains(code[None], T, w, h)  # the code's J and its changes (V, S, n, X)
-        reward, dR = reward_gains(code[None], T, r, w)
-        (J, reward), dJ, dR = (float(J), float(reward)), dJ[0], dR[0]
+        w = round_start(code, T, initial_state)
+        J, reward, dJ, dR = _value_and_gains(code, T, r, w)  # changes: code's shape + (X,)
         if reward >= floor and J < best_J - 1e-12:
             best, best_J, stale = code, J, 0
         elif done > 0:
@@ -168,16 +248,19 @@ def search_from_draws(
         gain, where = score.flatten().min(0)
         if not torch.isfinite(gain) or (reward >= floor and gain >= -1e-12):
             break
-        code = code.flatten().index_put((where // X,), where % X).reshape(V, S, n)
+        code = code.flatten().index_put((where // X,), where % X).reshape(code.shape)
     return best
 
 
-def codewords(bits: torch.Tensor, code: torch.Tensor, spec: CodeSpec) -> torch.Tensor:
-    """The rules the round code sends for messages (N, k): (N, S, n), round tau's steps
-    holding C[tau, value of block tau]."""
+def codewords(
+    bits: torch.Tensor, starts: torch.Tensor, code: torch.Tensor, spec: CodeSpec
+) -> torch.Tensor:
+    """The rules the code (l, S_start, V, S, n) sends for messages (N, k) whose rounds start
+    in states ``starts`` (N, l): (N, S, n), round tau's steps holding C[tau, s_tau, value of
+    block tau]."""
     labels = block_labels(bits, spec)  # (N, l)
-    rows = code[torch.arange(spec.rounds), labels]  # (N, l, S, n_round)
-    return rows.permute(0, 2, 1, 3).reshape(bits.shape[0], code.shape[2], -1)
+    rows = code[torch.arange(spec.rounds), starts, labels]  # (N, l, S, n_round)
+    return rows.permute(0, 2, 1, 3).reshape(bits.shape[0], code.shape[-2], -1)
 
 
 def fit_to_code(
@@ -190,7 +273,7 @@ def fit_to_code(
     opt: torch.optim.Optimizer,
     lr: float,
 ) -> float:
-    """Fit ``encoder`` to the round code (l, 2^mu, S, n_round) in every state row; returns the
+    """Fit ``encoder`` to the code (l, S_start, 2^mu, S, n_round) in every state row; returns the
     fraction of a fresh batch's codeword entries (all states) that quantize to the code's
     action. Action x is taught as sigmoid(z) -> x / (|X| - 1), inside the quantizer's bin of
     x (0 and 1 for binary actions). ``opt`` steps the encoder: the training's own optimizer,
@@ -206,8 +289,9 @@ def fit_to_code(
         bits = torch.randint(0, 2, (batch, spec.k), generator=gen)
         s0 = torch.randint(0, channel.n_states, (batch,), generator=gen)
         message = message_blocks(bits, spec)
-        feedback = transmit(encoder, channel, message, s0, gen).feedback  # its own rollouts
-        return message, feedback, codewords(bits, code, spec)
+        sent = transmit(encoder, channel, message, s0, gen)  # its own rollouts
+        starts = sent.states[:, :: spec.steps_per_round][:, : spec.rounds]  # s_tau
+        return message, sent.feedback, codewords(bits, starts, code, spec)
 
     for _ in range(steps):
         message, feedback, target = batch_of_targets()

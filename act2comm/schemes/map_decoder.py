@@ -147,7 +147,7 @@ class PrefixTreeDecoder(MapDecoder):
         # message prefix rows, feedback rows, log-likelihood so far
         owner, prefix = torch.arange(B), torch.zeros(B, dtype=torch.long)
         message = torch.empty(B, 0, spec.mu)
-        feedback = torch.zeros(B, 1, enc.feedback_width)  # C^(1) = 0
+        feedback = enc.first_feedback(states[:, 0])[:, None]  # C^(1)
         ll = torch.zeros(B, dtype=torch.float64)
         for tau in range(spec.rounds):
             nodes = len(owner)  # children: node p gets p * 2^mu + b, leaves in message order

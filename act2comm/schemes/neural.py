@@ -73,7 +73,8 @@ class NeuralScheme:
         enc, steps = self.encoder, self.spec.steps_per_round
         tau = len(actions) // steps
         message = message_blocks(bits[None], self.spec)[:, : tau + 1]
-        feedback = torch.zeros(1, tau + 1, enc.feedback_width)  # C^(1) = 0
+        feedback = torch.zeros(1, tau + 1, enc.feedback_width)
+        feedback[:, 0] = enc.first_feedback(torch.tensor(states[:1]))  # C^(1)
         if enc.feedback:
             for j in range(1, tau + 1):  # row j: round j - 1's (s_t, x_t, s_{t+1})
                 s = torch.tensor([states[(j - 1) * steps : j * steps + 1]])

@@ -296,13 +296,14 @@ class Act2CommModule(L.LightningModule):
                 level = float(level) + REWARD_SLACK / 2
             rank_zero_info(
                 f"encoder_init={init}: searching one round code ({self.cfg['init_restarts']} "
-                f"searches of at most {self.cfg['init_search']} flips), then fitting the "
-                f"encoder to it ({self.cfg['init_steps']} steps)"
+                f"searches of at most {self.cfg['init_search']} flips)"
+                + (", then one per start state" if self.cfg["init_by_start"] else "")
+                + f", then fitting the encoder to it ({self.cfg['init_steps']} steps)"
             )
             code = searched_round_code(
                 self.spec, self.target.double().cpu(), T, r, level, int(self.cfg["init_draws"]),
                 int(self.cfg["init_search"]), int(self.cfg["init_restarts"]),
-                self.mdp.initial_state, seed,
+                self.mdp.initial_state, seed, bool(self.cfg["init_by_start"]),
             )  # fmt: skip
         else:  # drawn from the target policy, the best of init_draws by the union bound
             T = self.T.double().cpu()

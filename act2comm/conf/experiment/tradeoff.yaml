@@ -5,7 +5,10 @@
 #    init_search): of init_draws codes drawn from pi*_V of Theorem 2 (the target at the
 #    level V) the best by the union-Bhattacharyya bound, then improved by greedy entry flips
 #    of that bound that keep the code's exact long-run reward at V + 0.01 or above.
-# 2. Training goes on from there: the decoder learns the code, and the encoder moves by
+# 2. Training goes on from there: the decoder learns the code (model.decoder_input=pairs: a
+#    learned vector per (step, s_t, s_{t+1}), summed over the round, the form of a round's
+#    log-likelihood; at Catch the Ball p = 0.2, V = 1.2, R = 1/5 it took the validation BER to
+#    1.3e-2 at iteration 50 where the concatenated one-hots gave 5.3e-2), and the encoder moves by
 #    greedy flips of the bound that also weigh the round's exact expected reward by lambda
 #    (model.encoder_loss=search, coder/bound.py), held at the flipped code by an anchoring
 #    cross-entropy (model.search_anchor) at a small rate (lr_encoder 3e-5: at 3e-4 and above
@@ -30,6 +33,7 @@ model:
   search_messages: 4
   search_anchor: 1.0
   decoder_steps: 4
+  decoder_input: pairs
   control_on: played
   lam: 0.1
   lam_update: dual

@@ -7,7 +7,13 @@ critic_hidden: 48
 fast_path: true       # the transformers' arithmetic written out (docs/benchmarks.md) | false: torch's
                       # own layers, the reference; the same function, checkpoints load either way
 feedback: true        # false: the Markov variant (message blocks only)
-decoder_input: transitions  # transitions (s_t, s_{t+1}) | states (the paper's literal input)
+start_feedback: false # true: the first round's feedback C^(1) holds the state the message starts
+                      # in, where the paper's is 0 (ours), so every round's rules may depend on
+                      # the round's start state (needs feedback: true)
+decoder_input: transitions  # transitions (s_t, s_{t+1}) | states (the paper's literal input) |
+                      # pairs: a learned vector per (step of the round, s_t, s_{t+1}), summed
+                      # over the round (ours; the form of a round's log-likelihood) |
+                      # start_pairs: keyed by the round's start state too (for init_by_start)
 # how states (and actions) enter the networks: onehot (default), index (the paper's literal
 # scalar indices, which learn far slower: on Catch the Ball p = 0, R = 1/5, 60 iterations
 # gave validation BER 0.30 with index, 0.05 with onehot) or vector ([board, ball]).
@@ -49,6 +55,9 @@ init_search: 0        # random_code: > 0 fits one round code for every round, im
                       # (ours, coder/warm_start.py: searched_round_code)
 init_restarts: 1      # init_search: independent searches, each from its best of init_draws;
                       # the lowest bound that meets the level is fitted
+init_by_start: false  # init_search: then search that code further as one round code per start
+                      # state s_tau, which the encoder sees in its feedback (ours; needs
+                      # start_feedback: true; coder/warm_start.py: start_state_code)
 init_lr: null         # encoder_init: the fit's learning rate (null: lr_encoder)
 s_in: 20              # critic inner steps per iteration
 sigma_w2: 0.1         # variance of the critic's neighbour noise
