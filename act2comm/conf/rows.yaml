@@ -222,7 +222,7 @@ rows:
     random_code_messages: 5000
   recipe_ball_p0_v15_r15:
     what: Catch the Ball p = 0, V = 1.5, R = 1/5, the trade-off recipe
-    train: [+experiment=tradeoff, env=catch_ball, env.p=0, code.rate=1/5, code.min_reward=1.5, model.decoder_input=transitions]
+    train: [+experiment=tradeoff, env=catch_ball, env.p=0, code.rate=1/5, code.min_reward=1.5]
     paper: 0.0
     budget: []
     map: false
@@ -243,7 +243,7 @@ rows:
     random_code_messages: 5000
   recipe_ball_p0_v139_r14:
     what: Catch the Ball p = 0, V = 1.39, R = 1/4, the trade-off recipe
-    train: [+experiment=tradeoff, env=catch_ball, env.p=0, code.rate=1/4, code.min_reward=1.39, model.decoder_input=transitions]
+    train: [+experiment=tradeoff, env=catch_ball, env.p=0, code.rate=1/4, code.min_reward=1.39]
     paper: 0.0
     budget: []
     map: false
@@ -257,7 +257,7 @@ rows:
     random_code_messages: 5000
   recipe_robot_v045_r15:
     what: Erratic Robot p = 0.2, V = 0.45, R = 1/5, the trade-off recipe
-    train: [+experiment=tradeoff, env=erratic_robot, code.rate=1/5, code.min_reward=0.45, model.decoder_input=transitions]
+    train: [+experiment=tradeoff, env=erratic_robot, code.rate=1/5, code.min_reward=0.45]
     paper: 0.0
     budget: []
     map: false
