@@ -218,7 +218,7 @@ def test_a_random_round_code_is_drawn_from_the_policy_and_the_best_of_its_draws(
     T, h = _T(mdp), bit_fractions(3).double()
     deterministic = torch.tensor([[1.0, 0.0], [0.0, 1.0], [1.0, 0.0]], dtype=torch.float64)
     code = random_round_code(spec, deterministic, T, 2, 0)
-    assert code.shape == (4, 3, 8, 3, 9) and (code == code[:, :1]).all()  # the same from every start
+    assert code.shape == (4, 3, 8, 3, 9) and (code == code[:, :1]).all()  # the same every start
     code = code[:, 0]
     assert (code[:, :, 0] == 0).all() and (code[:, :, 1] == 1).all() and (code[:, :, 2] == 0).all()
     pi = torch.tensor([[0.7, 0.3], [0.3, 0.7], [0.5, 0.5]], dtype=torch.float64)
@@ -229,7 +229,8 @@ def test_a_random_round_code_is_drawn_from_the_policy_and_the_best_of_its_draws(
             float(hard_bound(round_.expand(3, -1, -1, -1), T, starts, h).mean()) for round_ in c
         )
 
-    first, best = random_round_code(spec, pi, T, 1, 7)[:, 0], random_round_code(spec, pi, T, 8, 7)[:, 0]
+    first = random_round_code(spec, pi, T, 1, 7)[:, 0]
+    best = random_round_code(spec, pi, T, 8, 7)[:, 0]
     assert J(best) <= J(first)
     many = torch.cat([random_round_code(spec, pi, T, 1, seed)[:, 0] for seed in range(20)])
     share = torch.stack([(many[:, :, s] == 1).double().mean() for s in range(3)])

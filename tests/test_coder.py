@@ -130,7 +130,8 @@ def test_round_by_round_encoding_equals_teacher_forcing(feedback):
     torch.manual_seed(0)
     spec = CodeSpec.create(12, 3, "1/3")
     features = StateFeatures("onehot", 16, 5, None)
-    encoder = Encoder(spec, 16, features, feedback=bool(feedback), start_feedback=feedback == "start")
+    start = feedback == "start"
+    encoder = Encoder(spec, 16, features, feedback=bool(feedback), start_feedback=start)
     bits = torch.randint(0, 2, (32, 12))
     sent = transmit(
         encoder,
@@ -231,7 +232,8 @@ def test_the_pairs_decoder_input_is_a_linear_layer_on_one_hot_transitions():
     U = U.permute(0, 2, 1, 3).reshape(64, S, spec.n)
     states, _ = EASChannel(mdp).rollout(torch.zeros(64, dtype=torch.long), U, gen)
     t = torch.arange(spec.n) % steps
-    one_hot = torch.nn.functional.one_hot((t * S + states[:, :-1]) * S + states[:, 1:], steps * S * S)
+    key = (t * S + states[:, :-1]) * S + states[:, 1:]
+    one_hot = torch.nn.functional.one_hot(key, steps * S * S)
     linear = (one_hot.float() @ decoder.embed.weight).reshape(64, spec.rounds, steps, -1).sum(2)
     torch.testing.assert_close(decoder.round_rows(states), linear)
     log_T = torch.tensor(mdp.T).clamp_min(1e-30).log().float()  # (S, X, S)

@@ -60,16 +60,16 @@ class Decoder(nn.Module):
 
     def round_rows(self, states: torch.Tensor) -> torch.Tensor:
         """One embedded row per coding round: states (N, n + 1) -> (N, l, d)."""
-        N, l, steps = states.shape[0], self.spec.rounds, self.spec.steps_per_round
+        N, rounds, steps = states.shape[0], self.spec.rounds, self.spec.steps_per_round
         if self.input.endswith("pairs"):
             S = self.features.n_states
-            key = torch.arange(steps).repeat(l)[None]  # each step's place in its round
+            key = torch.arange(steps).repeat(rounds)[None]  # each step's place in its round
             if self.input == "start_pairs":  # and the state its round started in
-                key = key * S + states[:, : -1 : steps].repeat_interleave(steps, 1)
+                key = key * S + states[:, :-1:steps].repeat_interleave(steps, 1)
             pair = (key * S + states[:, :-1]) * S + states[:, 1:]  # (N, n)
-            return self.embed(pair).reshape(N, l, steps, -1).sum(2)
+            return self.embed(pair).reshape(N, rounds, steps, -1).sum(2)
         f = self.features.states
         x = f(states[:, 1:])
         if self.input == "transitions":
             x = torch.cat([f(states[:, :-1]), x], -1)
-        return self.embed(x.reshape(N, l, -1))
+        return self.embed(x.reshape(N, rounds, -1))

@@ -3,8 +3,9 @@
 At coding round tau the encoder sees the message blocks B^(tau) = [2b_1 - 1; ...; 2b_tau - 1]
 and the feedback blocks C^(tau), whose row j holds (s_t, x_t, s_{t+1}) of round j - 1 (zeros
 for j = 1; ours, ``start_feedback``: C^(1) holds the message's start state in its last slot, as
-if a round had ended there); an MLP embeds each, the two are concatenated, projected, position-encoded and
-passed through L_t transformer layers; the last row gives z^(tau) in R^{|S| mu / R}.
+if a round had ended there); an MLP embeds each, the two are concatenated, projected,
+position-encoded and passed through L_t transformer layers; the last row gives z^(tau) in
+R^{|S| mu / R}.
 """
 
 from __future__ import annotations
