@@ -43,11 +43,16 @@ from act2comm.mdp import cesaro_limit
 from act2comm.theory.erasure_codes import simplex_generator
 
 
+def every_start(code: torch.Tensor) -> torch.Tensor:
+    """The round code (V, S, n) played from every start state: (S_start, V, S, n)."""
+    return code[None].expand(code.shape[1], -1, -1, -1)
+
+
 def every_round(code: torch.Tensor, rounds: int) -> torch.Tensor:
     """One round code for every round and start: (V, S, n) -> (l, S_start, V, S, n), or a
     code per start state (S_start, V, S, n) -> (l, S_start, V, S, n)."""
     if code.dim() == 3:
-        code = code[None].expand(code.shape[1], -1, -1, -1)
+        code = every_start(code)
     return code[None].expand(rounds, -1, -1, -1, -1).clone()
 
 
@@ -106,29 +111,37 @@ def code_value(code: torch.Tensor, T: torch.Tensor, r: torch.Tensor, initial_sta
     S, n) played back to back: the union bound and the exact long-run reward, both from the
     round-start distribution of :func:`round_start` (they are linear in it, coder/bound.py)."""
     w = round_start(code, T, initial_state)
-    J, reward, _, _ = _value_and_gains(code, T, r, w)
-    return J, reward
+    U, s0, weight = _scored(code, w)
+    J = hard_bound(U, T, s0, bit_fractions(_mu(code)).to(T.dtype))
+    return float(weight @ J), float(weight @ reward_gains(U, T, r, s0)[0])
+
+
+def _scored(code: torch.Tensor, w: torch.Tensor):
+    """What J and the reward of ``code`` at the start distribution w are summed from:
+    (codebooks (A, V, S, n), their starts, weights (A,)). A round code is scored once from w
+    itself (both are linear in it); a code per start state from each start s_tau with
+    w(s_tau) > 0, weighted by w(s_tau)."""
+    if code.dim() == 3:
+        return code[None], w[None], torch.ones(1, dtype=w.dtype)
+    starts = torch.nonzero(w > 0)[:, 0]
+    return code[starts], starts, w[starts]
 
 
 def _value_and_gains(code: torch.Tensor, T: torch.Tensor, r: torch.Tensor, w: torch.Tensor):
     """J and the reward per step of ``code`` at the start distribution w, and their exact
-    changes (code's shape + (X,)) when one entry changes (coder/bound.py). A round code is
-    scored from w itself (both are linear in it); a code per start state is scored from each
-    start s_tau with w(s_tau) > 0, its changes weighted by w(s_tau) (zero elsewhere)."""
-    h = bit_fractions(_mu(code)).to(T.dtype)
+    changes (code's shape + (X,)) when one entry changes (coder/bound.py), each start's
+    weighted as in :func:`_scored` (zero at the starts it leaves out)."""
+    U, s0, weight = _scored(code, w)
+    J, dJ = flip_gains(U, T, s0, bit_fractions(_mu(code)).to(T.dtype))
+    reward, dR = reward_gains(U, T, r, s0)
+    weight = weight.to(T.dtype)
+    scale = weight[:, None, None, None, None]
     if code.dim() == 3:
-        J, dJ = flip_gains(code[None], T, w[None], h)
-        reward, dR = reward_gains(code[None], T, r, w[None])
-        return float(J), float(reward), dJ[0], dR[0]
-    starts = torch.nonzero(w > 0)[:, 0]
-    J, dJ_on = flip_gains(code[starts], T, starts, h)
-    reward, dR_on = reward_gains(code[starts], T, r, starts)
-    weight = w[starts].to(T.dtype)
-    dJ = torch.zeros(code.shape + (T.shape[1],), dtype=T.dtype)
-    dR = torch.zeros_like(dJ)
-    dJ[starts] = weight[:, None, None, None, None] * dJ_on
-    dR[starts] = weight[:, None, None, None, None] * dR_on
-    return float(weight @ J), float(weight @ reward), dJ, dR
+        return float(weight @ J), float(weight @ reward), (scale * dJ)[0], (scale * dR)[0]
+    full_dJ = torch.zeros(code.shape + (T.shape[1],), dtype=T.dtype)
+    full_dR = torch.zeros_like(full_dJ)
+    full_dJ[s0], full_dR[s0] = scale * dJ, scale * dR
+    return float(weight @ J), float(weight @ reward), full_dJ, full_dR
 
 
 def _mu(code: torch.Tensor) -> int:
@@ -181,8 +194,7 @@ def start_state_code(
     linear in the start distribution w: J = sum_s w(s) J_s(C_s), each start's copy scored
     from its own start. Returns (S_start, V, S, n), never worse in J than the round code at
     a met ``floor``."""
-    return greedy_search(code[None].expand(T.shape[0], -1, -1, -1).clone(), T, r, floor, flips,
-                         initial_state)  # fmt: skip
+    return greedy_search(every_start(code).clone(), T, r, floor, flips, initial_state)
 
 
 def search_from_draws(
