@@ -14,11 +14,26 @@ from pathlib import Path
 from omegaconf import OmegaConf
 
 from act2comm.allocator import keep_freed_memory
+from act2comm.envs import env_from_config
 from act2comm.errors import Act2CommError
 
 # ${pid:} in the run folders' names (conf/train.yaml): two runs started in the same second
 # get folders of their own; cached, so every job of a sweep resolves the parent's value
 OmegaConf.register_new_resolver("pid", os.getpid, replace=True, use_cache=True)
+SMALL_MDP_STATES = 4  # the mu = 6 search's flip gains cost 4^mu |S|^2 per step: <= 2^16 here
+
+
+def small_mdp(env, if_small, otherwise):
+    """``${small_mdp:${env},A,B}``: A where the run's MDP has at most ``SMALL_MDP_STATES``
+    states, else B (the trade-off recipe's block size and codes per start state)."""
+    try:
+        mdp = env_from_config(OmegaConf.to_container(env, resolve=True))
+    except Act2CommError:  # a bad env: building the run's problem says what is wrong with it
+        return otherwise
+    return if_small if mdp.n_states <= SMALL_MDP_STATES else otherwise
+
+
+OmegaConf.register_new_resolver("small_mdp", small_mdp, replace=True)
 _task_started = False
 
 

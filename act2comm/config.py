@@ -30,6 +30,7 @@ TRAIN_KEYS = {
     "code.mu": (_INT, 1, None),
     "code.min_reward?": (_FLOAT, None, None),
     "model.d": (_INT, 1, None),
+    "model.decoder_d?": (_INT, 1, None),
     "model.encoder_layers": (_INT, 1, None),
     "model.decoder_layers": (_INT, 1, None),
     "model.heads": (_INT, 1, None),
@@ -114,11 +115,12 @@ def check_keys(config: dict, table: dict) -> None:
     for key in ("env." + k for k in ENV_KEYS):
         if key in flat:
             _check_value(key, flat[key], *ENV_KEYS[key[4:]])
-    if "model.d" in flat and "model.heads" in flat and flat["model.d"] % flat["model.heads"]:
-        raise ConfigError(
-            f"model.heads must divide model.d, got d = {flat['model.d']}, "
-            f"heads = {flat['model.heads']}"
-        )
+    for width in ("model.d", "model.decoder_d"):
+        if flat.get(width) and "model.heads" in flat and flat[width] % flat["model.heads"]:
+            raise ConfigError(
+                f"model.heads must divide {width}, got {width[6:]} = {flat[width]}, "
+                f"heads = {flat['model.heads']}"
+            )
     devices = flat.get("trainer.devices")
     if isinstance(devices, int | float) and not isinstance(devices, bool) and devices < 1:
         raise ConfigError(f"trainer.devices must be >= 1 (or auto), got {devices}")
@@ -227,6 +229,7 @@ LATER_KEYS = {  # added later: what the checkpoints from before them ran
     "init_by_start": False,
     "start_feedback": False,
     "init_lr": None,
+    "decoder_d": None,
     "tail_optimizer": "resumed",
     "tail_from": "last",
     "fast_path": True,  # the same function as the reference; any checkpoint may use it

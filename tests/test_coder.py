@@ -7,6 +7,7 @@ import torch
 from scipy.stats import chisquare
 
 from act2comm.channel import EASChannel
+from act2comm.coder.build import model_config, networks, problem_from_config
 from act2comm.coder.critic import Critic
 from act2comm.coder.decoder import Decoder
 from act2comm.coder.encoder import Encoder, belief_map
@@ -24,6 +25,7 @@ from act2comm.envs import make_env
 from act2comm.errors import ConfigError
 from act2comm.training.lookahead import Lookahead
 from act2comm.training.metrics import BitErrorRate, BlockErrorRate
+from act2comm.training.run import compose_config
 
 PAPER_COUNTS = {"encoder": 32_244, "decoder": 50_536, "critic": 7_568}
 
@@ -255,3 +257,16 @@ def test_the_pairs_decoder_input_is_a_linear_layer_on_one_hot_transitions():
     one_hot = torch.nn.functional.one_hot(key, steps * S**3).float()
     linear = (one_hot @ keyed.embed.weight).reshape(64, spec.rounds, steps, -1).sum(2)
     torch.testing.assert_close(keyed.round_rows(states), linear)
+
+
+@pytest.mark.parametrize("mu, decoder_d, width", [(3, None, 32), (6, None, 128), (6, 48, 48)])
+def test_the_decoder_is_wide_enough_for_the_scores_of_a_round_s_values(mu, decoder_d, width):
+    """model.decoder_d null: d, or 2^(mu + 1) where that is wider (a round's row holds the
+    scores of its 2^mu values; d = 32 holds 8 at mu = 3, not 64 at mu = 6); the encoder keeps
+    d."""
+    code = {"k": 12, "mu": mu, "rate": "1/4", "target": "optimal"}
+    problem = problem_from_config({"name": "lucky_wheel"}, code)
+    model = compose_config(f"code.mu={mu}", f"model.decoder_d={decoder_d or 'null'}")["model"]
+    encoder, decoder, _ = networks(problem, model_config(model))
+    assert decoder.head.in_features == width
+    assert encoder.head.in_features == 32

@@ -10,6 +10,8 @@ from pathlib import Path
 import pytest
 import torch
 
+from act2comm.training.run import compose_config
+
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = [
     "env=lucky_wheel",
@@ -602,3 +604,22 @@ def test_an_encoder_with_start_feedback_learns_a_code_per_start_state():
 
     assert agree(codewords(bits, starts, code, spec)) > 0.97
     assert agree(codewords(bits, torch.zeros_like(starts), code, spec)) < 0.8
+
+
+@pytest.mark.parametrize(
+    "env, mu, per_start, decoder_input",
+    [("lucky_wheel", 6, True, "start_pairs"), ("catch_ball", 3, False, "pairs"),
+     ("erratic_robot", 3, False, "pairs")],
+)  # fmt: skip
+def test_the_tradeoff_recipe_takes_codes_per_start_at_mu_6_on_an_mdp_of_few_states(
+    env, mu, per_start, decoder_input
+):
+    """${small_mdp:...}: the Lucky Wheel's 3 states get mu = 6 and codes per start state, the
+    larger MDPs mu = 3 and one round code; an explicit override still wins."""
+    config = compose_config("+experiment=tradeoff", f"env={env}", "code.rate=1/4")
+    model = config["model"]
+    assert config["code"]["mu"] == mu
+    assert model["init_by_start"] is model["start_feedback"] is per_start
+    assert model["decoder_input"] == decoder_input
+    assert model["init_restarts"] == (2 if per_start else 8)
+    assert compose_config("+experiment=tradeoff", f"env={env}", "code.mu=4")["code"]["mu"] == 4

@@ -59,6 +59,7 @@ def networks(problem: Problem, model: dict) -> tuple[Encoder, Decoder, Critic]:
         spec, S, features, d, model["encoder_layers"], heads, model["feedback"],
         model["start_feedback"],
     )  # fmt: skip
-    decoder = Decoder(spec, features, d, model["decoder_layers"], heads, model["decoder_input"])
+    d_r = model["decoder_d"] or max(d, 2 ** (spec.mu + 1))  # a row carries 2^mu values' scores
+    decoder = Decoder(spec, features, d_r, model["decoder_layers"], heads, model["decoder_input"])
     encoder.transformer.fast = decoder.transformer.fast = bool(model["fast_path"])
     return encoder, decoder, Critic(spec, S, model["critic_hidden"])

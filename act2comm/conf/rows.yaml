@@ -201,21 +201,21 @@ rows:
   # paper's figures: only env, rate and level set; the recipe sizes its own training
   recipe_wheel_v15_r13:
     what: Lucky Wheel, V = 1.5, R = 1/3, the trade-off recipe
-    train: [+experiment=tradeoff, env=lucky_wheel, code.rate=1/3, code.min_reward=1.5, model.decoder_input=transitions]
+    train: [+experiment=tradeoff, env=lucky_wheel, code.rate=1/3, code.min_reward=1.5]
     paper: 4.5e-2
     budget: []
     map: false
     random_code_messages: 5000
   recipe_wheel_v15_r15:
     what: Lucky Wheel, V = 1.5, R = 1/5, the trade-off recipe
-    train: [+experiment=tradeoff, env=lucky_wheel, code.rate=1/5, code.min_reward=1.5, model.decoder_input=transitions]
+    train: [+experiment=tradeoff, env=lucky_wheel, code.rate=1/5, code.min_reward=1.5]
     paper: 8.0e-3
     budget: []
     map: false
     random_code_messages: 5000
   recipe_wheel_v20_r15:
     what: Lucky Wheel, V = 2.0, R = 1/5, the trade-off recipe
-    train: [+experiment=tradeoff, env=lucky_wheel, code.rate=1/5, code.min_reward=2.0, model.decoder_input=transitions]
+    train: [+experiment=tradeoff, env=lucky_wheel, code.rate=1/5, code.min_reward=2.0]
     paper: 3.5e-2
     budget: []
     map: false
@@ -229,14 +229,14 @@ rows:
     random_code_messages: 5000
   recipe_ball_p0_v16_r15:
     what: Catch the Ball p = 0, V = 1.6, R = 1/5, the trade-off recipe
-    train: [+experiment=tradeoff, env=catch_ball, env.p=0, code.rate=1/5, code.min_reward=1.6, model.decoder_input=transitions]
+    train: [+experiment=tradeoff, env=catch_ball, env.p=0, code.rate=1/5, code.min_reward=1.6]
     paper: 1.0e-4
     budget: []
     map: false
     random_code_messages: 5000
   recipe_ball_p0_v128_r13:
     what: Catch the Ball p = 0, V = 1.28, R = 1/3, the trade-off recipe
-    train: [+experiment=tradeoff, env=catch_ball, env.p=0, code.rate=1/3, code.min_reward=1.28, model.decoder_input=transitions]
+    train: [+experiment=tradeoff, env=catch_ball, env.p=0, code.rate=1/3, code.min_reward=1.28]
     paper: 0.0
     budget: []
     map: false
@@ -264,21 +264,21 @@ rows:
     random_code_messages: 5000
   recipe_robot_v057_r15:
     what: Erratic Robot p = 0.2, V = 0.57, R = 1/5, the trade-off recipe
-    train: [+experiment=tradeoff, env=erratic_robot, code.rate=1/5, code.min_reward=0.57, model.decoder_input=transitions]
+    train: [+experiment=tradeoff, env=erratic_robot, code.rate=1/5, code.min_reward=0.57]
     paper: 2.0e-3
     budget: []
     map: false
     random_code_messages: 5000
   recipe_robot_v023_r13:
     what: Erratic Robot p = 0.2, V = 0.23, R = 1/3, the trade-off recipe
-    train: [+experiment=tradeoff, env=erratic_robot, code.rate=1/3, code.min_reward=0.23, model.decoder_input=transitions]
+    train: [+experiment=tradeoff, env=erratic_robot, code.rate=1/3, code.min_reward=0.23]
     paper: 0.0
     budget: []
     map: false
     random_code_messages: 5000
   recipe_robot_v012_r12:
     what: Erratic Robot p = 0.2, V = 0.12, R = 1/2, the trade-off recipe
-    train: [+experiment=tradeoff, env=erratic_robot, code.rate=1/2, code.min_reward=0.12, model.decoder_input=transitions]
+    train: [+experiment=tradeoff, env=erratic_robot, code.rate=1/2, code.min_reward=0.12]
     paper: 0.0
     budget: []
     map: false
@@ -286,7 +286,7 @@ rows:
   # --- the recipe at points outside the paper's figures, run untuned (only env, rate, level)
   recipe_ball_p02_v08_r15:
     what: Catch the Ball p = 0.2, V = 0.8, R = 1/5, the trade-off recipe (untuned point)
-    train: [+experiment=tradeoff, env=catch_ball, env.p=0.2, code.rate=1/5, code.min_reward=0.8, model.decoder_input=transitions]
+    train: [+experiment=tradeoff, env=catch_ball, env.p=0.2, code.rate=1/5, code.min_reward=0.8]
     paper: null
     budget: []
     map: false
@@ -300,14 +300,14 @@ rows:
     random_code_messages: 5000
   recipe_wheel_v18_r14:
     what: Lucky Wheel, V = 1.8, R = 1/4, the trade-off recipe (untuned point)
-    train: [+experiment=tradeoff, env=lucky_wheel, code.rate=1/4, code.min_reward=1.8, model.decoder_input=transitions]
+    train: [+experiment=tradeoff, env=lucky_wheel, code.rate=1/4, code.min_reward=1.8]
     paper: null
     budget: []
     map: false
     random_code_messages: 5000
   recipe_robot_v035_r13:
     what: Erratic Robot p = 0.2, V = 0.35, R = 1/3, the trade-off recipe (untuned point)
-    train: [+experiment=tradeoff, env=erratic_robot, code.rate=1/3, code.min_reward=0.35, model.decoder_input=transitions]
+    train: [+experiment=tradeoff, env=erratic_robot, code.rate=1/3, code.min_reward=0.35]
     paper: null
     budget: []
     map: false

@@ -20,20 +20,29 @@
 #    where 200 decoder-only iterations with the optimizer's training state left it at 2.9e-4.
 #    Where the last validation before the tail missed the reward level, the tail starts from
 #    the networks of the best validation that met it (model.tail_from=best_met).
+# 4. On an MDP of at most 4 states (the Lucky Wheel) the blocks are mu = 6 bits and the code is
+#    one round code per start state s_tau (model.init_by_start), which the encoder sees in its
+#    feedback (model.start_feedback) and the decoder keys its pairs by (start_pairs); 2 searches
+#    instead of 8 keep the 4^6-value search to minutes. At the wheel's V = 1.8, R = 1/4 this took
+#    the neural BER from 2.2e-2 (mu = 3, one round code) to 9.3e-3. Larger MDPs keep mu = 3:
+#    their mu = 6 search would take hours (its cost grows as 4^mu |S|^2).
 code:
   target: capacity
+  mu: ${small_mdp:${env},6,3}
 model:
   encoder_init: random_code
   init_lr: 3.0e-3
   init_draws: 8
   init_search: 3000    # flips at most; each search stops after 50 without a better code
-  init_restarts: 8     # searches; their local optima differ widely
+  init_restarts: ${small_mdp:${env},2,8}  # searches; their local optima differ widely
+  init_by_start: ${small_mdp:${env},true,false}
+  start_feedback: ${small_mdp:${env},true,false}
   init_steps: 1000     # at 300 the robot's 5-action fit reached 96.7% and missed V by 0.03
   encoder_loss: search
   search_messages: 4
   search_anchor: 1.0
   decoder_steps: 4
-  decoder_input: pairs
+  decoder_input: ${small_mdp:${env},start_pairs,pairs}
   control_on: played
   lam: 0.1
   lam_update: dual

@@ -1,5 +1,7 @@
 # Networks (the paper's App. E sizes) and training weights.
 d: 32
+decoder_d: null       # the decoder's width (null: d, or 2^(mu+1) where wider: a round's row
+                      # carries the scores of its 2^mu values; docs/tradeoff.md)
 encoder_layers: 2     # L_t
 decoder_layers: 4     # L_r
 heads: 4
