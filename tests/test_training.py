@@ -449,8 +449,8 @@ def test_best_ckpt_is_the_lowest_validation_ber_among_those_that_meet_the_reward
 
 
 def test_a_searched_code_run_stops_at_the_first_validation_below_stop_below(tmp_path):
-    """encoder_init=random_code with init_search fits the searched code (here one per start
-    state, init_by_start); with
+    """encoder_init=random_code with init_search fits the searched code (here the trade-off
+    recipe's form on the Lucky Wheel: mu = 6, one code per start state, start_pairs); with
     callbacks.stop_below above every possible val/select (1 + BER < 2) the run ends at its
     first validation. The expected wall time is printed after iterations 3-5 and again after
     that validation, counting the minutes the search and fit took."""
@@ -459,8 +459,9 @@ def test_a_searched_code_run_stops_at_the_first_validation_below_stop_below(tmp_
         "model.encoder_init=random_code", "model.init_search=40", "model.init_restarts=2",
         "model.init_draws=2", "model.init_steps=5", "model.encoder_loss=search",
         "model.search_anchor=1", "model.search_messages=2", "callbacks.stop_below=2.0",
-        "model.start_feedback=true", "model.init_by_start=true",
-        "iterations=12", "val_every=6", f"hydra.run.dir={tmp_path}",
+        "model.start_feedback=true", "model.init_by_start=true", "code.mu=6",
+        "model.decoder_input=start_pairs", "iterations=12", "val_every=6",
+        f"hydra.run.dir={tmp_path}",
     )  # fmt: skip
     out, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
@@ -473,6 +474,7 @@ def test_a_searched_code_run_stops_at_the_first_validation_below_stop_below(tmp_
     assert len(tensorboard_scalars(tmp_path)["val/select"]) == 1
     last = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=True)
     assert int(last["state_dict"]["iteration"]) == 6
+    assert last["state_dict"]["decoder.head.weight"].shape == (64, 128)  # 2^mu x 2^(mu+1)
 
 
 def test_validation_slots_send_the_evaluator_s_burn_in_before_they_count():
