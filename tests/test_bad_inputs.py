@@ -101,6 +101,7 @@ def _cases(d):
         ["model.heads=3"],
         ["model.decoder_d=34"],
         ["model.decoder_d=0"],
+        ["model.d=48", "model.heads=3", "code.mu=6"],  # the derived decoder width, 128
         ["model.s_in=0"],
         ["model.feedback=maybe"],
         ["model.lookahead_alpha=0"],
@@ -228,6 +229,7 @@ def test_the_errors_name_what_is_wrong(outcomes):
         "data.batch_size=2.5": "data.batch_size must be an integer, got 2.5",
         "model.heads=3": "model.heads must divide model.d",
         "model.decoder_d=34": "model.heads must divide model.decoder_d",
+        "code.mu=6": "model.heads must divide the decoder's width 2^(code.mu + 1) = 128",
         "nan.ckpt": "non-finite weights",
         "payload.ckpt": "refused by the safe loader",
         "code.rate=1/5": "contradicts the checkpoint's code.rate",

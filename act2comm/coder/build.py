@@ -60,6 +60,11 @@ def networks(problem: Problem, model: dict) -> tuple[Encoder, Decoder, Critic]:
         model["start_feedback"],
     )  # fmt: skip
     d_r = model["decoder_d"] or max(d, 2 ** (spec.mu + 1))  # a row carries 2^mu values' scores
+    if d_r % heads:  # only a derived width gets here: config.check_keys checks the ones set
+        raise ConfigError(
+            f"model.heads must divide the decoder's width 2^(code.mu + 1) = {d_r}, got heads = "
+            f"{heads} (or set model.decoder_d)"
+        )
     decoder = Decoder(spec, features, d_r, model["decoder_layers"], heads, model["decoder_input"])
     encoder.transformer.fast = decoder.transformer.fast = bool(model["fast_path"])
     return encoder, decoder, Critic(spec, S, model["critic_hidden"])
