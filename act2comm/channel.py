@@ -8,8 +8,28 @@ rules. Everything is vectorized over a batch of B messages and seeded by a torch
 from __future__ import annotations
 
 import torch
+from numba import njit, prange
 
+from act2comm.compiled import threads
 from act2comm.mdp import TabularMDP
+
+
+@njit(parallel=True, cache=True)
+def _play(cdf_rows, U, u, states, actions):  # pragma: no cover (compiled)
+    """The loop of :meth:`EASChannel.rollout`, compiled (numba), messages in parallel: the
+    same comparisons as :meth:`EASChannel.step`, so the same states for the same uniforms."""
+    B, S, n = U.shape
+    X = cdf_rows.shape[0] // S
+    for b in prange(B):
+        s = states[b, 0]
+        for t in range(n):
+            x = U[b, s, t]  # x_t = U[s_t, t]
+            actions[b, t] = x
+            cdf, v, s_next = cdf_rows[s * X + x], u[b, t], 0
+            for j in range(S):
+                if v >= cdf[j]:
+                    s_next += 1
+            states[b, t + 1] = s = s_next
 
 
 class EASChannel:
@@ -41,11 +61,9 @@ class EASChannel:
         actions = torch.empty(B, n, dtype=torch.long)
         states[:, 0] = s0
         u = torch.rand(B, n, generator=gen, dtype=torch.float64)
-        rows = torch.arange(B)
-        for t in range(n):  # a loop over time only; messages are a batch
-            x = U[rows, states[:, t], t]
-            actions[:, t] = x
-            states[:, t + 1] = self.step(states[:, t], x, u[:, t])
+        threads()
+        _play(self.cdf_rows.numpy(), U.contiguous().numpy(), u.numpy(), states.numpy(),
+              actions.numpy())  # fmt: skip
         return states, actions
 
     def rewards(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:

@@ -126,15 +126,23 @@ def test_the_fast_decoders_decode_the_bits_of_the_reference(point):
             assert torch.equal(ll[0], ll[1])
 
 
-def test_posterior_matching_keeps_the_reference_posteriors_bit_for_bit():
+@pytest.mark.parametrize("order", ["posterior", "index"])
+def test_posterior_matching_keeps_the_reference_posteriors_bit_for_bit(order):
+    """The compiled loops against the tensor form: the same states, actions and posteriors,
+    also where messages drop out (the columns shrink) and from the states alone."""
     mdp, spec = make_env("catch_ball", p=0.2), CodeSpec.create(9, 3, "1/4")
     policy = capacity(mdp, 0.8).policy
-    posts = []
+    runs = []
     for cls in (ReferencePosteriorMatching, PosteriorMatching):
-        scheme = cls(mdp, spec, policy, seed=1)
-        _send(scheme, batch=64)
-        posts.append(scheme._last[2])
-    assert torch.equal(posts[0], posts[1])
+        scheme = cls(mdp, spec, policy, seed=1, order=order)
+        sent, _ = _send(scheme, batch=64)
+        states, u, post = scheme._last
+        runs.append((sent.actions, post, scheme.posterior(states, u)))
+    (actions_a, post_a, again_a), (actions_b, post_b, again_b) = runs
+    assert torch.equal(actions_a, actions_b)
+    assert torch.equal(post_a, post_b) and torch.equal(again_a, again_b)
+    assert torch.equal(post_b, again_b)
+    assert int((post_b > 0).sum(1).max()) < 2**9 // 2  # messages did drop out
 
 
 def test_bitwise_map_breaks_an_exact_tie_at_random():
@@ -150,3 +158,26 @@ def test_bitwise_map_breaks_an_exact_tie_at_random():
     ll[torch.nonzero(bit1 == 1)[-7:, 0]] = 0.0
     decided = decoder.bitwise_map(ll.expand(200, -1).clone())[:, 1]
     assert 0 < int(decided.sum()) < 200
+
+
+@pytest.mark.parametrize("env", ["lucky_wheel", "catch_ball", "erratic_robot"])
+def test_the_compiled_rollout_is_the_step_by_step_channel(env):
+    """EASChannel.rollout (a compiled loop) against EASChannel.step applied step by step to
+    the same uniforms: the same states and actions."""
+    from act2comm.channel import EASChannel
+
+    mdp = make_env(env, p=0.2)
+    channel, gen = EASChannel(mdp), torch.Generator().manual_seed(5)
+    B, n = 300, 17
+    U = torch.randint(0, mdp.n_actions, (B, mdp.n_states, n), generator=gen)
+    s0 = torch.randint(0, mdp.n_states, (B,), generator=gen)
+    states, actions = channel.rollout(s0, U, torch.Generator().manual_seed(9))
+    again = torch.Generator().manual_seed(9)
+    u = torch.rand(B, n, generator=again, dtype=torch.float64)
+    s = s0
+    for t in range(n):
+        x = U[torch.arange(B), s, t]
+        assert torch.equal(actions[:, t], x)
+        s = channel.step(s, x, u[:, t])
+        assert torch.equal(states[:, t + 1], s)
+    assert torch.equal(states[:, 0], s0)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import torch
 
+from act2comm.coder.system import Transmission
 from act2comm.schemes.map_decoder import CodebookDecoder, MapDecoder
 from act2comm.schemes.posterior_matching import PosteriorMatching
 from act2comm.schemes.random_code import RandomCode
@@ -48,12 +49,16 @@ class ReferenceRandomCode(RandomCode):
 
 
 class ReferencePosteriorMatching(PosteriorMatching):
+    """The tensor form: every step sorts the posteriors (torch's stable float sort), lays
+    out the points, groups them and updates all batch x 2^k posteriors."""
+
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
+        self.T = torch.tensor(self.mdp.T, dtype=torch.float64)
         self.receiver.bitwise_map = bitwise_map.__get__(self.receiver)
 
     def _points(self, post: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-        """torch's stable float sort, descending."""
+        """theta_m = F_m + u p_m, in the order (posterior descending, ties by index)."""
         if self.order == "index":
             return post.cumsum(1) - post + u[:, None] * post
         p_sorted, order = torch.sort(post, dim=1, descending=True, stable=True)
@@ -65,7 +70,8 @@ class ReferencePosteriorMatching(PosteriorMatching):
         return torch.searchsorted(cuts, theta.contiguous(), right=True)
 
     def _update(self, cand, post, x, s, s_next):
-        """Bayes by a three-way gather of T, new tensors at every step."""
+        """Bayes by a three-way gather of T, new tensors at every step; the messages of
+        posterior 0 are dropped once they are half the columns."""
         post = post * self.T[s[:, None], x, s_next[:, None]]
         post = post / post.sum(1, keepdim=True)
         alive = post > 0
@@ -75,3 +81,44 @@ class ReferencePosteriorMatching(PosteriorMatching):
             keep = keep[:, :width]
             cand, post = cand.gather(1, keep), post.gather(1, keep)
         return cand, post
+
+    def _start(self, batch: int):
+        self._check_batch(batch)
+        cand = torch.arange(self.M).expand(batch, -1).clone()
+        return cand, torch.full((batch, self.M), 1.0 / self.M, dtype=torch.float64)
+
+    def _full(self, cand, post) -> torch.Tensor:
+        return torch.zeros(post.shape[0], self.M, dtype=torch.float64).scatter_(1, cand, post)
+
+    @torch.no_grad()
+    def transmit(self, bits: torch.Tensor, slots: torch.Tensor, gen: torch.Generator):
+        B, n, S = bits.shape[0], self.spec.n, self.mdp.n_states
+        cand, post = self._start(B)
+        true = (bits * self.weights).sum(1)
+        rows = torch.arange(B)
+        u = torch.rand(B, n, generator=self.shared, dtype=torch.float64)
+        noise = torch.rand(B, n, generator=gen, dtype=torch.float64)
+        states = torch.empty(B, n + 1, dtype=torch.long)
+        actions = torch.empty(B, n, dtype=torch.long)
+        U = torch.empty(B, S, n, dtype=torch.long)
+        states[:, 0] = slots
+        for t in range(n):
+            s = states[:, t]
+            theta = self._points(post, u[:, t])
+            x_all = self._group(self.inner_cuts[s], theta)
+            at = (cand == true[:, None]).int().argmax(1)  # the true message's column
+            U[:, :, t] = self._group(self.inner_cuts, theta[rows, at].expand(S, B)).T
+            actions[:, t] = x_all[rows, at]
+            states[:, t + 1] = self.channel.step(s, actions[:, t], noise[:, t])
+            cand, post = self._update(cand, post, x_all, s, states[:, t + 1])
+        self._last = (states, u, self._full(cand, post))
+        return Transmission(None, U, states, actions, None)
+
+    @torch.no_grad()
+    def posterior(self, states: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        cand, post = self._start(states.shape[0])
+        for t in range(self.spec.n):
+            s = states[:, t]
+            x_all = self._group(self.inner_cuts[s], self._points(post, u[:, t]))
+            cand, post = self._update(cand, post, x_all, s, states[:, t + 1])
+        return self._full(cand, post)

@@ -19,8 +19,10 @@ import torch
 from act2comm.bits import all_values
 from act2comm.coder.encoder import Encoder
 from act2comm.coder.quantizer import quantize
+from act2comm.compiled import threads
 from act2comm.errors import ConfigError
 from act2comm.mdp import TabularMDP
+from act2comm.schemes import kernels
 
 MAX_K = 16
 MAP_DECODERS = ("ml", "ml_bitwise")  # block MAP, bitwise MAP
@@ -66,17 +68,15 @@ class MapDecoder:
         return self.message_bits[best]
 
     def bitwise_map(self, ll: torch.Tensor) -> torch.Tensor:
-        """Each bit's most likely value under the message posterior: bits (B, k). Message m's
-        bits are its binary digits, so bit j's two marginals are sums over the other axes of
-        the posterior viewed as (B, 2^j, 2, 2^(k-j-1)). The posterior is exp(ll - max), taken
-        once; the two halves of a bit are summed in the same order, so a tie (the same
-        masses on both sides) compares equal and is broken at random (log-sums of each half,
-        the form before, missed such ties by a rounding of 1e-15 and ran 6x slower)."""
-        B = ll.shape[0]
+        """Each bit's most likely value under the message posterior: bits (B, k). The
+        posterior is exp(ll - max), taken once; bit j's two marginals are its sums over the
+        messages whose bit j is 0 and 1, both halves in message order (kernels.bit_marginals),
+        so a tie (the same masses on both sides) compares equal and is broken at random
+        (log-sums of each half, the first form, missed such ties by a rounding of 1e-15)."""
         p = (ll - ll.max(1, keepdim=True).values).exp_()  # the posterior times a constant
-        sums = torch.stack(
-            [p.view(B, 2**j, 2, 2 ** (self.k - j - 1)).sum(3).sum(1) for j in range(self.k)], 1
-        )  # (B, k, 2): P(bit j = 0), P(bit j = 1), up to the same constant
+        sums = torch.empty(ll.shape[0], self.k, 2, dtype=torch.float64)
+        threads()
+        kernels.bit_marginals(p.numpy(), sums.numpy())  # P(bit j = 0), P(bit j = 1)
         zero, one = sums[..., 0], sums[..., 1]
         tie = torch.rand(one.shape, generator=self.bitwise_gen) < 0.5
         return torch.where(one == zero, tie, one > zero).long()
@@ -91,30 +91,21 @@ class MapDecoder:
 class CodebookDecoder(MapDecoder):
     """Scores received state sequences against all 2^k codewords ``codebook`` (M, S, n)."""
 
-    CELLS = 1 << 23  # table entries per block of codewords (64 MiB of float64)
-    ROWS = 256  # received sequences summed together
-
     def __init__(self, mdp: TabularMDP, codebook: torch.Tensor, k: int, seed: int = 0):
         super().__init__(k, seed)
         self.codebook, self.log_T = codebook, log_transitions(mdp)
+        self._rules = None  # the codebook as the compiled loop reads it, made on first use
 
     def log_likelihood(self, states: torch.Tensor) -> torch.Tensor:
-        """sum_t log T(s_{t+1} | s_t, U_m[s_t, t]) for every m, summed over t in order from
-        tables L_t[s, s', m] built once per block of codewords; a block of received
-        sequences is summed over all t before the next (so it stays in the cache)."""
-        M, S, n = self.codebook.shape
-        pair = states[:, :-1] * S + states[:, 1:]  # (B, n): the row (s_t, s_{t+1}) of L_t
-        out = torch.empty(states.shape[0], M, dtype=torch.float64)
-        width = max(1, self.CELLS // (n * S * S))
-        for m in range(0, M, width):
-            block = self.codebook[m : m + width].permute(2, 1, 0)  # (n, S, width): U_m[s, t]
-            tables = self.log_T[torch.arange(S)[:, None], block]  # (n, S, width, S')
-            tables = tables.permute(0, 1, 3, 2).reshape(n, S * S, -1)  # L_t[s S + s', m]
-            for b in range(0, len(pair), self.ROWS):
-                total, rows = out[b : b + self.ROWS, m : m + width], pair[b : b + self.ROWS]
-                total.copy_(tables[0][rows[:, 0]])
-                for t in range(1, n):
-                    total += tables[t][rows[:, t]]
+        """sum_t log T(s_{t+1} | s_t, U_m[s_t, t]) for every m, summed over t in order, in a
+        compiled loop (schemes/kernels.py) over the received sequences in parallel."""
+        if self._rules is None:
+            self._rules = kernels.as_rules(self.codebook)
+        out = torch.empty(states.shape[0], self.codebook.shape[0], dtype=torch.float64)
+        threads()
+        kernels.codebook_log_likelihood(
+            self.log_T.numpy(), self._rules, states.contiguous().numpy(), out.numpy()
+        )
         return out
 
 

@@ -26,22 +26,15 @@ from act2comm.bits import bit_weights
 from act2comm.channel import EASChannel
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import Transmission
+from act2comm.compiled import threads
 from act2comm.errors import ConfigError
 from act2comm.mdp import TabularMDP
+from act2comm.schemes import kernels
 from act2comm.schemes.map_decoder import MAP_DECODERS, MapDecoder
 
 MAX_K = 20  # exact posteriors over 2^k messages
 ORDERS = ("posterior", "index")  # how messages are laid on [0, 1) at each step
 MAX_CELLS = 1 << 26  # batch x 2^k posterior entries held at once (float64: 512 MiB)
-
-
-def descending_order(post: torch.Tensor) -> torch.Tensor:
-    """The permutation that sorts each row of ``post`` (B, M), >= 0, descending, ties by
-    index: torch.sort(post, 1, descending=True, stable=True).indices, computed as numpy's
-    stable sort of the negated float64 bit patterns (for numbers >= 0 the bit pattern orders
-    as the value), which ran 5-8x faster than torch's float sort here."""
-    keys = -post.contiguous().view(torch.int64).numpy()
-    return torch.from_numpy(np.argsort(keys, axis=1, kind="stable"))
 
 
 class PosteriorMatching:
@@ -65,102 +58,69 @@ class PosteriorMatching:
         self.M, self.weights = 2**spec.k, bit_weights(spec.k)
         cdf = torch.tensor(self.target, dtype=torch.float64).cumsum(1)
         self.inner_cuts = cdf[:, :-1].contiguous()  # (S, X - 1): the group boundaries
-        self.T = torch.tensor(mdp.T, dtype=torch.float64)
+        self.cuts = self.inner_cuts.numpy()
+        self.T = np.ascontiguousarray(mdp.T, dtype=np.float64)
+        self.cdf_rows = self.channel.cdf_rows.numpy()  # the channel's inverse CDF, as it steps
         self.shared = torch.Generator().manual_seed(seed + 7919)  # the common randomness
         self.receiver = _Receiver(self, seed)
         self._last = None  # (states, shared uniforms, posterior) of the last transmission
 
-    def _points(self, post: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-        """theta_m = F_m + u p_m for every message, F_m the mass of the messages ordered
-        before m (by posterior, descending, ties by index; or by index): (B, M)."""
-        if self.order == "index":
-            return post.cumsum(1) - post + u[:, None] * post
-        order = descending_order(post)
-        p_sorted = post.gather(1, order)
-        theta_sorted = p_sorted.cumsum(1).sub_(p_sorted).add_(u[:, None] * p_sorted)
-        return torch.empty_like(post).scatter_(1, order, theta_sorted)
-
-    @staticmethod
-    def _group(cuts: torch.Tensor, theta: torch.Tensor) -> torch.Tensor:
-        """The group (action) of each point: the number of cuts at or below it. ``cuts``
-        (R, X - 1) row by row against ``theta`` (R, N) (one comparison per cut: |X| is small,
-        where a binary search per point cost more)."""
-        cuts = cuts.unbind(1)
-        group = (cuts[0][:, None] <= theta).long()
-        for cut in cuts[1:]:
-            group += cut[:, None] <= theta
-        return group
-
-    def _groups(self, theta: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
-        """The group of each point under pi(.|s) for its slot's state s: (B, M) actions."""
-        return self._group(self.inner_cuts[s], theta)
-
-    def _update(self, cand, post, x, s, s_next):
-        """Bayes in place on ``post``, p_m <- p_m T(s_{t+1} | s_t, x_m) / Z, then drop the
-        messages of posterior 0 once they are half the columns (exact: they keep posterior 0
-        and add no mass before anyone; the survivors keep their index order, so ties still
-        break by index)."""
-        post = post.mul_(self.T[s, :, s_next].gather(1, x))  # T(s_{t+1} | s_t, x_m), row by row
-        post = post.div_(post.sum(1, keepdim=True))
-        width = int(post.count_nonzero(1).max())
-        if width <= post.shape[1] // 2:
-            alive = (post > 0).to(torch.int8)
-            keep = torch.sort(alive, dim=1, descending=True, stable=True).indices
-            keep = keep[:, :width]
-            cand, post = cand.gather(1, keep), post.gather(1, keep)
-        return cand, post
-
-    def _start(self, batch: int):
-        """Every message a candidate, uniform prior: candidate ids and posteriors (B, M)."""
+    def _check_batch(self, batch: int) -> None:
         if batch * self.M > MAX_CELLS:
             raise ConfigError(
                 f"posterior matching holds batch x 2^k = {batch} x {self.M} probabilities; "
                 f"use batch_size <= {MAX_CELLS // self.M}"
             )
-        cand = torch.arange(self.M).expand(batch, -1).clone()
-        return cand, torch.full((batch, self.M), 1.0 / self.M, dtype=torch.float64)
 
-    def _full(self, cand, post) -> torch.Tensor:
-        """The posterior over all 2^k messages: (B, M)."""
-        return torch.zeros(post.shape[0], self.M, dtype=torch.float64).scatter_(1, cand, post)
+    def _run(self, states, u, noise, true, send: bool):
+        """Posterior matching over a batch, step by step in compiled loops
+        (schemes/kernels.py): the final posteriors (B, M) and, with ``send``, the drawn
+        states (in place), the actions and the decision rules. The normaliser Z is torch's
+        sum over the same (B, W) columns as the tensor form (those of posterior 0 dropped
+        once they are half of them), so every posterior is the same to the last bit."""
+        B, n, S, M, X = states.shape[0], self.spec.n, self.mdp.n_states, self.M, self.mdp.n_actions
+        self._check_batch(B)
+        post = torch.full((B, M), 1.0 / M, dtype=torch.float64)
+        cand = torch.arange(M).expand(B, -1).clone()
+        order, alive = np.tile(np.arange(M), (B, 1)), np.full(B, M)
+        x, groups = np.zeros((B, M), np.int64), np.empty((B, X, M), np.int64)
+        actions, U = np.zeros((B, n), np.int64), np.zeros((B, S, n), np.int64)
+        true_col, by_posterior = true.numpy().copy(), self.order == "posterior"
+        threads()
+        for t in range(n):
+            kernels.matching_step(
+                post.numpy(), order, alive, x, self.cuts, self.T, self.cdf_rows,
+                states.numpy(), u.numpy(), noise.numpy(), true_col, send, actions, U, t,
+            )  # fmt: skip
+            z = post.sum(1)  # Bayes' normaliser, summed as the tensor form sums it
+            kernels.matching_order(post.numpy(), order, alive, x, z.numpy(), groups, by_posterior)
+            width = int(alive.max())
+            if width <= post.shape[1] // 2:
+                new = torch.empty(B, width, dtype=torch.float64), torch.empty(B, width).long()
+                kernels.compact(post.numpy(), cand.numpy(), order, alive, true_col,
+                                *(a.numpy() for a in new))  # fmt: skip
+                post, cand = new
+        full = torch.zeros(B, M, dtype=torch.float64).scatter_(1, cand, post)
+        return full, torch.from_numpy(actions), torch.from_numpy(U)
 
     @torch.no_grad()
     def transmit(self, bits: torch.Tensor, slots: torch.Tensor, gen: torch.Generator):
-        B, n, S = bits.shape[0], self.spec.n, self.mdp.n_states
-        cand, post = self._start(B)
+        B, n = bits.shape[0], self.spec.n
         true = (bits * self.weights).sum(1)
-        rows = torch.arange(B)
         u = torch.rand(B, n, generator=self.shared, dtype=torch.float64)
         noise = torch.rand(B, n, generator=gen, dtype=torch.float64)
         states = torch.empty(B, n + 1, dtype=torch.long)
-        actions = torch.empty(B, n, dtype=torch.long)
-        U = torch.empty(B, S, n, dtype=torch.long)
         states[:, 0] = slots
-        at = true  # the true message's column (every message a column until some drop out)
-        for t in range(n):
-            s = states[:, t]
-            theta = self._points(post, u[:, t])
-            x_all = self._groups(theta, s)
-            # the true message's decision rule u_t(s) for every state s: its group under pi(.|s)
-            U[:, :, t] = self._group(self.inner_cuts, theta[rows, at].expand(S, B)).T
-            actions[:, t] = x_all[rows, at]
-            states[:, t + 1] = self.channel.step(s, actions[:, t], noise[:, t])
-            width = cand.shape[1]
-            cand, post = self._update(cand, post, x_all, s, states[:, t + 1])
-            if cand.shape[1] < width:
-                at = (cand == true[:, None]).int().argmax(1)
-        self._last = (states, u, self._full(cand, post))
+        post, actions, U = self._run(states, u, noise, true, send=True)
+        self._last = (states, u, post)
         return Transmission(None, U, states, actions, None)
 
     @torch.no_grad()
     def posterior(self, states: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """The receiver's posterior after s_0 .. s_n, given the shared uniforms: (B, M)."""
-        cand, post = self._start(states.shape[0])
-        for t in range(self.spec.n):
-            s = states[:, t]
-            x_all = self._groups(self._points(post, u[:, t]), s)
-            cand, post = self._update(cand, post, x_all, s, states[:, t + 1])
-        return self._full(cand, post)
+        B = states.shape[0]
+        none = torch.full((B,), -1, dtype=torch.long)  # no true message: nothing is sent
+        return self._run(states.contiguous(), u, u, none, send=False)[0]
 
     def decode(self, states: torch.Tensor, rules=MAP_DECODERS) -> dict[str, torch.Tensor]:
         return self.receiver.decode(states, rules)
