@@ -129,6 +129,7 @@ def zoo_index(items: list[dict]) -> list[dict]:
         wall = train_wall(train)
         path = Path(report.get("checkpoint", {}).get("path") or e["folder"] / "last.ckpt")
         checkpoint = str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path)
+        kept = (e["folder"] / path.name).is_file()  # else its JSONs only (zoo_checkpoint)
         out.append(
             {
                 "name": e["row"] if e["seed"] == 0 else f"{e['row']}_s{e['seed']}",
@@ -139,7 +140,8 @@ def zoo_index(items: list[dict]) -> list[dict]:
                 "min_reward": level,
                 "kind": kind(config),
                 "encoder_init": fitted_to(config.get("model", {})),
-                "checkpoint": checkpoint,
+                "checkpoint": checkpoint if kept else None,
+                "superseded_by": e["spec"].get("superseded_by"),
                 "ber": report["ber"],
                 "ber_ci95": report["ber_ci95"],
                 "reward": report["reward"],
@@ -152,12 +154,23 @@ def zoo_index(items: list[dict]) -> list[dict]:
     return out
 
 
+def zoo_checkpoint(e: dict) -> str:
+    """The table's checkpoint cell: the file the zoo keeps for the entry, or why it keeps
+    none (a superseded row, a seed other than 0: their JSONs only; ``make reproduce`` makes
+    the checkpoint again)."""
+    kept = sorted(p.name for p in e["folder"].glob("*.ckpt"))
+    if kept:
+        return ", ".join(f"`{name}`" for name in kept)
+    superseded = e["spec"].get("superseded_by")
+    return f"— (superseded by {superseded})" if superseded else "— (seed 0 kept)"
+
+
 def table(items: list[dict]) -> str:
     head = (
         "| row | seed | paper BER | ours, neural BER [95%] (messages) | ours, MAP BER | "
         "random code BER | posterior matching BER | reward [95%] (target) | C(V) | R / C(V) | "
-        "iterations | wall |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "iterations | wall | checkpoint |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = []
     for e in items:
@@ -172,7 +185,8 @@ def table(items: list[dict]) -> str:
             f"{_ber(e['pm'], 'ml_bitwise')} | "
             f"{n['reward']:.3f} [{lo:.3f}, {hi:.3f}] ({_target(n)}) | "
             f"{n['capacity_bits_at_reward']:.4f} | {_ratio(n['rate_over_capacity'])} | "
-            f"{t.get('iterations', '—')} | {'—' if wall is None else f'{wall / 60:.0f} min'} |"
+            f"{t.get('iterations', '—')} | {'—' if wall is None else f'{wall / 60:.0f} min'} | "
+            f"{zoo_checkpoint(e)} |"
         )
     return head + "\n".join(lines) + "\n"
 
@@ -325,7 +339,9 @@ def write(zoo: Path, out: Path, rows: dict[str, dict]) -> Path:
         "(`conf/rows.yaml`); `python evaluate.py ckpt_path=checkpoints/ROW/best.ckpt` "
         "re-checks a checkpoint (`last.ckpt` for rows trained before `best.ckpt` was chosen "
         "by validation BER among validations meeting the reward level; each evaluation "
-        "JSON's `checkpoint` says which and why); `zoo.json` indexes the rows. BER "
+        "JSON's `checkpoint` says which and why). The zoo keeps the checkpoint of each row's "
+        "seed 0; a superseded row (`superseded_by`: the same point and kind at a lower BER) and "
+        "the other seeds keep their JSONs. `zoo.json` indexes the rows. BER "
         "intervals are 95% over messages (the count in brackets); a zero-error BER is "
         "given with its upper end. MAP, random code and posterior matching "
         "(`results/posterior_matching/`, same env, k, R and reward "

@@ -108,3 +108,32 @@ def test_a_resumed_run_s_learning_curve_does_not_count_the_pause(tmp_path):
     curve = learning_curve(tmp_path)
     assert [p["iteration"] for p in curve] == [50, 100, 150, 200, 250]
     assert [p["wall_s"] for p in curve] == [0.0, 10.0, 30.0, 40.0, 50.0]
+
+
+def test_the_table_says_which_checkpoints_the_zoo_keeps(tmp_path):
+    from act2comm.results import zoo_checkpoint
+
+    for name in ("kept", "old", "kept_s1"):
+        (tmp_path / name).mkdir()
+    (tmp_path / "kept" / "best.ckpt").write_bytes(b"")
+
+    def entry(folder, spec):
+        return {"folder": tmp_path / folder, "spec": spec}
+
+    assert zoo_checkpoint(entry("kept", {})) == "`best.ckpt`"
+    assert zoo_checkpoint(entry("old", {"superseded_by": "new"})) == "— (superseded by new)"
+    assert zoo_checkpoint(entry("kept_s1", {})) == "— (seed 0 kept)"
+
+
+def test_every_superseded_row_names_a_row_at_its_point():
+    """conf/rows.yaml: superseded_by names a row that exists and is not superseded itself;
+    the committed zoo keeps no checkpoint of a superseded row."""
+    from act2comm.reproduce import ROOT, load_rows, row_dir_name
+
+    rows = load_rows()
+    zoo = ROOT / "checkpoints"
+    for name, row in rows.items():
+        newer = row.get("superseded_by")
+        if newer:
+            assert newer in rows and not rows[newer].get("superseded_by"), name
+            assert not list((zoo / row_dir_name(name, 0)).glob("*.ckpt")), name

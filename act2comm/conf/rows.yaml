@@ -4,6 +4,8 @@
 #   budget:  overrides that size the training for 2 CPU cores (appended to train)
 #   map:     also evaluate with decoder=ml (exact MAP) on map_messages messages
 #   paper:   the paper's BER at this point (null: not in the paper)
+#   superseded_by: a row at the same point and of the same kind with a lower BER; the zoo
+#            keeps this row's JSONs, not its checkpoint (as for every seed but 0)
 # Every row is also evaluated against the random-coding baseline at the same env, k, R and
 # reward level (scheme=random_code, code.target=capacity at the row's min_reward, or the
 # unconstrained capacity-achieving policy for lambda = 0 rows).
@@ -54,6 +56,7 @@ rows:
     messages: 200000
   wheel_r13_search:
     what: Lucky Wheel, lambda = 0, R = 1/3, union-bound search encoder
+    superseded_by: wheel_r13_search_xl  # the same point and kind, a lower BER: JSONs only
     train: [+experiment=wheel, model.encoder_loss=search, model.bound_gamma=20,
             model.decoder_steps=4]
     paper: 1.06e-3
@@ -61,6 +64,7 @@ rows:
     messages: 200000
   wheel_r13_search_long:
     what: Lucky Wheel, lambda = 0, R = 1/3, union-bound search encoder, 2000 iterations
+    superseded_by: wheel_r13_search_xl  # the same point and kind, a lower BER: JSONs only
     train: [+experiment=wheel, model.encoder_loss=search, model.bound_gamma=20,
             model.decoder_steps=4]
     paper: 1.06e-3
@@ -68,6 +72,7 @@ rows:
     messages: 200000
   wheel_r15_search:
     what: Lucky Wheel, lambda = 0, R = 1/5, union-bound search encoder
+    superseded_by: wheel_r15_search_xl  # the same point and kind, a lower BER: JSONs only
     train: [+experiment=wheel, code.rate=1/5, model.encoder_loss=search, model.bound_gamma=20,
             model.decoder_steps=4]
     paper: 2.84e-5
@@ -75,6 +80,7 @@ rows:
     messages: 200000
   wheel_r15_search_ft:
     what: wheel_r15_search, then 1000 iterations of its decoder alone (rate decayed by cosine)
+    superseded_by: wheel_r15_search_xl  # the same point and kind, a lower BER: JSONs only
     train: [+experiment=wheel, code.rate=1/5, model.encoder_loss=search, model.bound_gamma=20,
             model.decoder_steps=4, model.encoder_iterations=600]
     paper: 2.84e-5
@@ -113,6 +119,7 @@ rows:
     messages: 200000
   wheel_r15_simplex:
     what: Lucky Wheel, lambda = 0, R = 1/5, encoder fitted to the simplex (15, 3) code, decoder trained
+    superseded_by: wheel_r15_simplex_12000  # the same point and kind, a lower BER: JSONs only
     train: [+experiment=wheel, code.rate=1/5, model.encoder_init=simplex,
             model.encoder_iterations=0, model.decoder_steps=4]
     paper: 2.84e-5
@@ -120,6 +127,7 @@ rows:
     messages: 400000
   wheel_r15_simplex_long:
     what: wheel_r15_simplex with a 5000-iteration budget (the decoder's curve was still falling)
+    superseded_by: wheel_r15_simplex_12000  # the same point and kind, a lower BER: JSONs only
     train: [+experiment=wheel, code.rate=1/5, model.encoder_init=simplex,
             model.encoder_iterations=0, model.decoder_steps=4]
     paper: 2.84e-5
@@ -127,6 +135,7 @@ rows:
     messages: 400000
   wheel_r15_simplex_8000:
     what: wheel_r15_simplex_long seed 0 resumed to 8000 iterations (its cosine goes on from 5000 of 8000)
+    superseded_by: wheel_r15_simplex_12000  # the same point and kind, a lower BER: JSONs only
     train: [+experiment=wheel, code.rate=1/5, model.encoder_init=simplex,
             model.encoder_iterations=0, model.decoder_steps=4]
     paper: 2.84e-5
@@ -158,42 +167,50 @@ rows:
   # --- trade-off points (the paper's trade-off figures): target pi*_V, lambda = 20
   wheel_v15_r13:
     what: Lucky Wheel, V = 1.5, R = 1/3
+    superseded_by: recipe_wheel_v15_r13  # the same point and kind, a lower BER: JSONs only
     train: [+experiment=wheel, code.target=capacity, code.min_reward=1.5, model.lam=20]
     paper: 4.5e-2
     budget: *tradeoff
   wheel_v15_r15:
     what: Lucky Wheel, V = 1.5, R = 1/5
+    superseded_by: recipe_wheel_v15_r15  # the same point and kind, a lower BER: JSONs only
     train: [+experiment=wheel, code.rate=1/5, code.target=capacity, code.min_reward=1.5,
             model.lam=20]
     paper: 8.0e-3
     budget: *tradeoff
   ball_p0_v15_r15:
     what: Catch the Ball p = 0, V = 1.5, R = 1/5
+    superseded_by: recipe_ball_p0_v15_r15  # the same point and kind, a lower BER: JSONs only
     train: [+experiment=paper/ball_p0]
     paper: 0.0
     budget: *tradeoff
   ball_p0_v128_r13:
     what: Catch the Ball p = 0, V = 1.28, R = 1/3
+    superseded_by: recipe_ball_p0_v128_r13  # the same point and kind, a lower BER: JSONs only
     train: [+experiment=paper/ball_p0, code.rate=1/3, code.min_reward=1.28]
     paper: 0.0
     budget: *tradeoff
   ball_p02_v08_r14:
     what: Catch the Ball p = 0.2, V = 0.8, R = 1/4
+    superseded_by: recipe_ball_p02_v08_r14  # the same point and kind, a lower BER: JSONs only
     train: [+experiment=paper/ball_p02]
     paper: 1.5e-2
     budget: *tradeoff
   ball_p02_v08_r15:
     what: Catch the Ball p = 0.2, V = 0.8, R = 1/5
+    superseded_by: recipe_ball_p02_v08_r15  # the same point and kind, a lower BER: JSONs only
     train: [+experiment=paper/ball_p02, code.rate=1/5]
     paper: null
     budget: *tradeoff
   robot_v045_r15:
     what: Erratic Robot p = 0.2, V = 0.45, R = 1/5
+    superseded_by: recipe_robot_v045_r15  # the same point and kind, a lower BER: JSONs only
     train: [+experiment=paper/robot_p02, model.gamma=10]
     paper: 0.0
     budget: *tradeoff
   robot_v023_r13:
     what: Erratic Robot p = 0.2, V = 0.23, R = 1/3
+    superseded_by: recipe_robot_v023_r13  # the same point and kind, a lower BER: JSONs only
     train: [+experiment=paper/robot_p02, code.rate=1/3, code.min_reward=0.23, model.gamma=10]
     paper: 0.0
     budget: *tradeoff
