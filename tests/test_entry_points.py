@@ -62,7 +62,7 @@ def test_the_played_control_loss_sees_what_the_codeword_frequencies_miss():
     losses = {}
     for on in ("codeword", "played"):
         module, _ = build(config(f"code.target={half}", f"model.control_on={on}"))
-        losses[on] = module._control_loss(Z, states).item()
+        losses[on] = module.control(Z, states, module.target).item()
     assert losses["codeword"] < 1e-6
     assert abs(losses["played"] - 0.25) < 1e-6
 
@@ -72,24 +72,22 @@ def test_dual_lambda_follows_the_reward_and_survives_a_checkpoint():
     module, _ = build(
         config(*target, "model.lam=10", "model.lam_update=dual", "model.lam_warmup=5")
     )
-    assert abs(module.reward_goal - 1.5) < 1e-3  # V(pi*_V) = V on the binding constraint
-    module.iteration.fill_(3)  # in the warm-up: lambda stays
-    module._update_lam(0.5)
-    assert module.lam_now == 10
-    module.iteration.fill_(6)
-    module._update_lam(module.reward_goal - 1.0)  # one unit short: lambda * e^(dual_lr)
-    assert abs(module.lam_now - 10 * np.exp(0.5)) < 1e-9
-    module._update_lam(module.reward_goal + 2.0)  # two units above: lambda * e^(-1)
-    assert abs(module.lam_now - 10 * np.exp(-0.5)) < 1e-9
+    lam = module.lam  # the LambdaSchedule strategy (training/strategies.py)
+    assert abs(lam.reward_goal - 1.5) < 1e-3  # V(pi*_V) = V on the binding constraint
+    lam.step(3, 0.5)  # in the warm-up: lambda stays
+    assert lam.value == 10 and abs(lam(3) - 6) < 1e-12  # ramped: 3 of 5 warm-up iterations
+    lam.step(6, lam.reward_goal - 1.0)  # one unit short: lambda * e^(dual_lr)
+    assert abs(lam.value - 10 * np.exp(0.5)) < 1e-9 and lam(6) == lam.value
+    lam.step(6, lam.reward_goal + 2.0)  # two units above: lambda * e^(-1)
+    assert abs(lam.value - 10 * np.exp(-0.5)) < 1e-9
     saved = {}
     module.on_save_checkpoint(saved)
     fresh, _ = build(config(*target, "model.lam=10", "model.lam_update=dual"))
     fresh.on_load_checkpoint(saved)
-    assert fresh.lam_now == module.lam_now
+    assert fresh.lam.value == lam.value
     fixed, _ = build(config(*target, "model.lam=10"))  # the paper's fixed lambda
-    fixed.iteration.fill_(6)
-    fixed._update_lam(0.0)
-    assert fixed.lam_now == 10
+    fixed.lam.step(6, 0.0)
+    assert fixed.lam.value == 10
 
 
 def test_target_policy_file(tmp_path):

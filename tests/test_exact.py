@@ -192,7 +192,7 @@ def test_the_played_control_loss_reads_z_at_the_state_each_action_was_played_in(
         visits[s] += 1
     f = sums / visits.clamp_min(1)[:, None]
     ref = ((visits / visits.sum())[:, None] * (f - module.target) ** 2).mean(1).sum()
-    assert module._control_loss(Z, states).item() == pytest.approx(ref.item(), rel=1e-6)
+    assert module.control(Z, states, module.target).item() == pytest.approx(ref.item(), rel=1e-6)
 
 
 def test_critic_steps_fit_the_frozen_decoder_on_the_neighbours():

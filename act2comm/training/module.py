@@ -31,26 +31,15 @@ from lightning.pytorch.utilities import rank_zero_info
 from act2comm.coder.bound import encoder_objective
 from act2comm.coder.build import model_config, networks, problem_from_config
 from act2comm.coder.encoder import belief_map
-from act2comm.coder.quantizer import (
-    hard_frequencies,
-    played_counts,
-    played_mse,
-    quantize,
-    soft_actions,
-    soft_frequencies,
-)
+from act2comm.coder.quantizer import hard_frequencies, quantize
 from act2comm.coder.system import block_labels, labels_to_bits, message_blocks
-from act2comm.coder.warm_start import (
-    fit_to_code,
-    random_round_code,
-    searched_round_code,
-    simplex_code,
-)
+from act2comm.coder.warm_start import fit_to_code
 from act2comm.config import LATER_KEYS, REWARD_SLACK
 from act2comm.errors import Act2CommError
 from act2comm.schemes.neural import NeuralScheme
 from act2comm.training.lookahead import Lookahead
 from act2comm.training.metrics import BitErrorRate, BlockErrorRate
+from act2comm.training.strategies import ControlLoss, LambdaSchedule, warm_start_code
 
 
 def optimizer_steps(model: dict, iterations: int) -> int:
@@ -86,8 +75,10 @@ class Act2CommModule(L.LightningModule):
         self.validated_at = -1  # the iteration of the last validation
         self.validation: dict = {}  # its numbers, saved with every checkpoint
         self.best_met: dict = {}  # tail_from=best_met: the best validation that met V, its nets
-        self.lam_now = float(model["lam"])  # lambda before the warm-up ramp; moves if dual
-        self.reward_goal = self.mdp.average_reward(pi)  # V(pi): what lam_update=dual aims at
+        self.lam = LambdaSchedule(model, self.mdp.average_reward(pi))  # lambda (strategies.py)
+        self.control = ControlLoss(
+            model["control_on"], model["gamma"], self.mdp.n_states, self.mdp.n_actions
+        )
         self.encoder, self.decoder, self.critic = networks(self.problem, model)
         self.train_ber, self.train_bler = BitErrorRate(), BlockErrorRate()
         self.val_ber, self.val_bler = BitErrorRate(), BlockErrorRate()
@@ -165,7 +156,7 @@ class Act2CommModule(L.LightningModule):
         reward = self.trainer.strategy.reduce(  # the mean over DDP's ranks (as one if not)
             self.channel.rewards(sent.states, sent.actions).mean(), reduce_op="mean"
         )
-        self._update_lam(float(reward))
+        self.lam.step(int(self.iteration), float(reward))
         decoded = labels_to_bits(logits.argmax(-1), self.spec)
         self.train_ber(decoded, bits)
         self.train_bler(decoded, bits)
@@ -175,8 +166,8 @@ class Act2CommModule(L.LightningModule):
                 "train/ber": self.train_ber,
                 "train/bler": self.train_bler,
                 "train/reward": reward,
-                "train/lam": self._lam(),
-                "train/control_mse": self._control_mse(sent),
+                "train/lam": self.lam(int(self.iteration)),
+                "train/control_mse": self.control.hard(sent, self.target),
                 "train/decoder_loss": decoder_loss.detach(),
                 "step": self.iteration.float(),  # TensorBoard's x-axis: iterations
             },
@@ -202,11 +193,11 @@ class Act2CommModule(L.LightningModule):
             L_com, logged["train/J"] = encoder_objective(
                 self.encoder, self.T, message, main.feedback, main.states, mode,
                 self.cfg["bound_gamma"], int(self.cfg["search_flips"]),
-                float(self.cfg["search_weight"]), self.r, self._lam(),
+                float(self.cfg["search_weight"]), self.r, self.lam(int(self.iteration)),
                 self.cfg["search_messages"], float(self.cfg["search_anchor"]),
             )  # fmt: skip
-        L_cont = self._control_loss(Z, main.states)
-        self._step(opt_encoder, L_com + self._lam() * L_cont, "encoder")  # L_all
+        L_cont = self.control(Z, main.states, self.target)
+        self._step(opt_encoder, L_com + self.lam(int(self.iteration)) * L_cont, "encoder")  # L_all
         self.untoggle_optimizer(opt_encoder)
         return {**logged, "train/L_com": L_com.detach(), "train/L_cont": L_cont.detach()}
 
@@ -260,25 +251,6 @@ class Act2CommModule(L.LightningModule):
         limit = self.cfg["encoder_iterations"]
         return limit is not None and int(self.iteration) >= int(limit)
 
-    def _lam(self) -> float:
-        """lambda, ramped up linearly over the first ``lam_warmup`` iterations (our addition:
-        the code learns to communicate before the control loss pulls its rows to pi)."""
-        warmup = int(self.cfg["lam_warmup"])
-        ramp = 1.0 if warmup <= 0 else min(1.0, float(self.iteration) / warmup)
-        return self.lam_now * ramp
-
-    def _update_lam(self, reward: float) -> None:
-        """``lam_update=dual`` (our addition, in place of a lambda search): after every
-        iteration log(lambda) += dual_lr (V(pi) - reward of the iteration's rollout), clipped
-        to [lam_min, 1e4], a multiplicative dual-ascent step on the constraint reward >= V(pi);
-        lambda grows while the code earns too little and shrinks while it earns more.
-        ``lam_min`` (1e-3 by default) keeps the reward in the search encoder's flips: at
-        lambda 0.04 they traded it for J until the code missed V (docs/tradeoff.md)."""
-        if self.cfg["lam_update"] == "dual" and int(self.iteration) > int(self.cfg["lam_warmup"]):
-            step = self.cfg["dual_lr"] * (self.reward_goal - reward)
-            lam = self.lam_now * np.exp(step)
-            self.lam_now = float(np.clip(lam, self.cfg["lam_min"], 1e4))
-
     def on_fit_start(self) -> None:
         """``encoder_init=simplex|random_code`` (ours): a fresh run's encoder first fits a
         designed round code (coder/warm_start.py); a resumed run (iteration > 0) keeps its
@@ -287,28 +259,8 @@ class Act2CommModule(L.LightningModule):
         if init is None or int(self.iteration) > 0:
             return
         config, seed = self.hparams.config, int(self.hparams.config["seed"])
-        if init == "simplex":
-            code = simplex_code(self.spec, self.mdp.n_states)
-        elif self.cfg["init_search"]:  # one round code, drawn, then searched on the table
-            T, r = torch.tensor(self.mdp.T), torch.tensor(self.mdp.r)
-            level = config["code"].get("min_reward")
-            if level is not None:  # aim above V: the fit and the flips may lose a little
-                level = float(level) + REWARD_SLACK / 2
-            rank_zero_info(
-                f"encoder_init={init}: searching one round code ({self.cfg['init_restarts']} "
-                f"searches of at most {self.cfg['init_search']} flips)"
-                + (", then one per start state" if self.cfg["init_by_start"] else "")
-                + f", then fitting the encoder to it ({self.cfg['init_steps']} steps)"
-            )
-            code = searched_round_code(
-                self.spec, self.target.double().cpu(), T, r, level, int(self.cfg["init_draws"]),
-                int(self.cfg["init_search"]), int(self.cfg["init_restarts"]),
-                self.mdp.initial_state, seed, bool(self.cfg["init_by_start"]),
-            )  # fmt: skip
-        else:  # drawn from the target policy, the best of init_draws by the union bound
-            T = self.T.double().cpu()
-            target = self.target.double().cpu()
-            code = random_round_code(self.spec, target, T, int(self.cfg["init_draws"]), seed)
+        pi = self.target.double().cpu()
+        code = warm_start_code(self.cfg, config, self.spec, self.mdp, pi)
         adam = self.optimizers()[1].optimizer.inner  # the encoder's (inside Lookahead)
         agreement = fit_to_code(
             self.encoder, self.channel, code, int(self.cfg["init_steps"]),
@@ -318,13 +270,13 @@ class Act2CommModule(L.LightningModule):
         rank_zero_info(f"encoder_init={init}: {agreement:.4%} of the codeword entries agree")
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:
-        checkpoint["lam_now"] = self.lam_now  # a resumed dual run goes on from its lambda
+        checkpoint["lam_now"] = self.lam.value  # a resumed dual run goes on from its lambda
         checkpoint["validation"] = dict(self.validation)  # what best.ckpt was chosen by
         if self.best_met:
             checkpoint["best_met"] = self.best_met  # tail_from=best_met, on resume
 
     def on_load_checkpoint(self, checkpoint: dict) -> None:
-        self.lam_now = float(checkpoint.get("lam_now", self.cfg["lam"]))
+        self.lam.value = float(checkpoint.get("lam_now", self.cfg["lam"]))
         self.validation = dict(checkpoint.get("validation", {}))
         self.best_met = checkpoint.get("best_met", {})
 
@@ -357,33 +309,6 @@ class Act2CommModule(L.LightningModule):
             f"checkpoint saved to {path}"
         )
 
-    def _control_loss(self, Z: torch.Tensor, states: torch.Tensor) -> torch.Tensor:
-        """L_cont = MSE(pi, f_hat) (Sec. 5 (4)) on the codeword's frequencies (the paper), or
-        with ``control_on=played`` (our addition) on the frequencies of the soft actions at
-        the entries the rollout played: a code can match f_U to pi in every row and still
-        play other actions on the path (on Catch the Ball p = 0 at V = 1.5 a zoo code had
-        MSE(f_U, pi) = 6e-4 but 2.7e-2 on the played actions, and reward 1.0)."""
-        X, gamma = self.mdp.n_actions, self.cfg["gamma"]
-        if self.cfg["control_on"] == "codeword":
-            f_hat = soft_frequencies(Z, X, gamma)  # eq. for f_hat, Sec. 5 (4)
-            return F.mse_loss(f_hat, self.target.expand_as(f_hat))  # L_cont = MSE(pi, f_hat)
-        B, n = states.shape[0], states.shape[1] - 1
-        z = Z[torch.arange(B)[:, None], states[:, :-1], torch.arange(n)]  # Z[s_t, t]: (B, n)
-        return self._played_mse(soft_actions(z, X, gamma), states)
-
-    def _played_mse(self, A: torch.Tensor, states: torch.Tensor) -> torch.Tensor:
-        """sum_s w(s) mean_x (f(x|s) - pi(x|s))^2 over the played frequencies f."""
-        return played_mse(*played_counts(A, states[:, :-1], self.mdp.n_states), self.target)
-
-    def _control_mse(self, sent) -> torch.Tensor:
-        """The hard counterpart of L_cont: f_U (or the played actions' frequencies) against pi."""
-        if self.cfg["control_on"] == "played":
-            return self._played_mse(
-                F.one_hot(sent.actions, self.mdp.n_actions).float(), sent.states
-            )
-        f = hard_frequencies(sent.U, self.mdp.n_actions)
-        return F.mse_loss(f, self.target.expand_as(f))
-
     # --- validation: a fixed message set, hard rollouts -----------------------------------
 
     def on_validation_epoch_start(self) -> None:
@@ -408,7 +333,7 @@ class Act2CommModule(L.LightningModule):
         self.val_ber(decoded, bits)
         self.val_bler(decoded, bits)
         self._val_reward.append(self.channel.rewards(sent.states, sent.actions).mean())
-        self._val_mse.append(self._control_mse(sent))
+        self._val_mse.append(self.control.hard(sent, self.target))
         self._val_freq.append(hard_frequencies(sent.U, self.mdp.n_actions).mean(0))
         self.val_frequencies = torch.stack(self._val_freq).mean(0)  # f_U, for PolicyFigure
         self.log_dict({"val/ber": self.val_ber, "val/bler": self.val_bler}, on_epoch=True)

@@ -1,0 +1,117 @@
+"""Our additions to Algorithm 1, each a named strategy that the LightningModule's iteration
+(training/module.py) calls in one place. Each one's default is the paper's setting:
+
+* :class:`LambdaSchedule` -- the weight lambda of L_all = L_com + lambda L_cont: fixed (the
+  paper), ramped up over a warm-up, or moved by dual ascent on the reward (``lam_update``);
+* :class:`ControlLoss` -- L_cont on the codeword's frequencies f_U (the paper) or on the
+  actions the rollout played (``control_on=played``), and its hard counterpart, the
+  control MSE that is logged;
+* :func:`warm_start_code` -- the designed round code a fresh run's encoder is first fitted
+  to (``encoder_init``; none in the paper).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from lightning.pytorch.utilities import rank_zero_info
+
+from act2comm.coder.quantizer import (
+    hard_frequencies,
+    played_counts,
+    played_mse,
+    soft_actions,
+    soft_frequencies,
+)
+from act2comm.coder.system import Transmission
+from act2comm.coder.warm_start import random_round_code, searched_round_code, simplex_code
+from act2comm.config import REWARD_SLACK
+
+
+class LambdaSchedule:
+    """lambda at each iteration. ``value`` is lambda before the warm-up ramp; with
+    ``lam_update=dual`` it moves after every iteration (and is saved with the checkpoint)."""
+
+    def __init__(self, model: dict, reward_goal: float):
+        self.value = float(model["lam"])
+        self.warmup, self.update = int(model["lam_warmup"]), model["lam_update"]
+        self.dual_lr, self.floor = float(model["dual_lr"]), float(model["lam_min"])
+        self.reward_goal = reward_goal  # V(pi): what lam_update=dual aims at
+
+    def __call__(self, iteration: int) -> float:
+        """lambda, ramped up linearly over the first ``lam_warmup`` iterations (ours: the
+        code learns to communicate before the control loss pulls its rows to pi)."""
+        ramp = 1.0 if self.warmup <= 0 else min(1.0, iteration / self.warmup)
+        return self.value * ramp
+
+    def step(self, iteration: int, reward: float) -> None:
+        """``lam_update=dual`` (ours, in place of a lambda search): after every iteration
+        log(lambda) += dual_lr (V(pi) - reward of the iteration's rollout), clipped to
+        [lam_min, 1e4], a multiplicative dual-ascent step on the constraint reward >= V(pi);
+        lambda grows while the code earns too little and shrinks while it earns more.
+        ``lam_min`` (1e-3 by default) keeps the reward in the search encoder's flips: at
+        lambda 0.04 they traded it for J until the code missed V (docs/tradeoff.md)."""
+        if self.update == "dual" and iteration > self.warmup:
+            lam = self.value * np.exp(self.dual_lr * (self.reward_goal - reward))
+            self.value = float(np.clip(lam, self.floor, 1e4))
+
+
+class ControlLoss:
+    """L_cont = MSE(pi, f_hat) (Sec. 5 (4)) on the codeword's frequencies (the paper), or
+    with ``control_on=played`` (ours) on the frequencies of the soft actions at the entries
+    the rollout played: a code can match f_U to pi in every row and still play other
+    actions on the path (on Catch the Ball p = 0 at V = 1.5 a zoo code had MSE(f_U, pi) =
+    6e-4 but 2.7e-2 on the played actions, and reward 1.0)."""
+
+    def __init__(self, on: str, gamma: float, n_states: int, n_actions: int):
+        self.on, self.gamma, self.n_states, self.n_actions = on, gamma, n_states, n_actions
+
+    def __call__(self, Z: torch.Tensor, states: torch.Tensor, pi: torch.Tensor) -> torch.Tensor:
+        X = self.n_actions
+        if self.on == "codeword":
+            f_hat = soft_frequencies(Z, X, self.gamma)  # eq. for f_hat, Sec. 5 (4)
+            return F.mse_loss(f_hat, pi.expand_as(f_hat))  # L_cont = MSE(pi, f_hat)
+        B, n = states.shape[0], states.shape[1] - 1
+        z = Z[torch.arange(B)[:, None], states[:, :-1], torch.arange(n)]  # Z[s_t, t]: (B, n)
+        return self._played(soft_actions(z, X, self.gamma), states, pi)
+
+    def hard(self, sent: Transmission, pi: torch.Tensor) -> torch.Tensor:
+        """The hard counterpart of L_cont: f_U (or the played actions' frequencies) against
+        pi, what ``train/control_mse`` and ``val/control_mse`` log."""
+        if self.on == "played":
+            return self._played(F.one_hot(sent.actions, self.n_actions).float(), sent.states, pi)
+        f = hard_frequencies(sent.U, self.n_actions)
+        return F.mse_loss(f, pi.expand_as(f))
+
+    def _played(self, A: torch.Tensor, states: torch.Tensor, pi: torch.Tensor) -> torch.Tensor:
+        """sum_s w(s) mean_x (f(x|s) - pi(x|s))^2 over the played frequencies f."""
+        return played_mse(*played_counts(A, states[:, :-1], self.n_states), pi)
+
+
+def warm_start_code(model: dict, config: dict, spec, mdp, pi: torch.Tensor) -> torch.Tensor:
+    """``encoder_init=simplex|random_code`` (ours, coder/warm_start.py): the round code a
+    fresh run's encoder is first fitted to -- the simplex code, one drawn from the target
+    policy pi (the best of ``init_draws`` by the union bound), or with ``init_search`` one
+    drawn and then searched on the exact bound and long-run reward (per start state with
+    ``init_by_start``)."""
+    init, seed = model["encoder_init"], int(config["seed"])
+    T = torch.tensor(mdp.T)
+    if init == "simplex":
+        return simplex_code(spec, mdp.n_states)
+    if not model["init_search"]:
+        return random_round_code(spec, pi, T.float().double(), int(model["init_draws"]), seed)
+    level = config["code"].get("min_reward")
+    if level is not None:  # aim above V: the fit and the flips may lose a little
+        level = float(level) + REWARD_SLACK / 2
+    rank_zero_info(
+        f"encoder_init={init}: searching one round code ({model['init_restarts']} "
+        f"searches of at most {model['init_search']} flips)"
+        + (", then one per start state" if model["init_by_start"] else "")
+        + f", then fitting the encoder to it ({model['init_steps']} steps)"
+    )
+    return searched_round_code(
+        spec, pi, T, torch.tensor(mdp.r), level, int(model["init_draws"]),
+        int(model["init_search"]), int(model["init_restarts"]), mdp.initial_state, seed,
+        bool(model["init_by_start"]),
+    )  # fmt: skip
