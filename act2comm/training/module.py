@@ -28,7 +28,6 @@ import torch
 import torch.nn.functional as F
 from lightning.pytorch.utilities import rank_zero_info
 
-from act2comm.coder.bound import encoder_objective
 from act2comm.coder.build import model_config, networks, problem_from_config
 from act2comm.coder.encoder import belief_map
 from act2comm.coder.quantizer import hard_frequencies, quantize
@@ -39,7 +38,12 @@ from act2comm.errors import Act2CommError
 from act2comm.schemes.neural import NeuralScheme
 from act2comm.training.lookahead import Lookahead
 from act2comm.training.metrics import BitErrorRate, BlockErrorRate
-from act2comm.training.strategies import ControlLoss, LambdaSchedule, warm_start_code
+from act2comm.training.strategies import (
+    CommunicationLoss,
+    ControlLoss,
+    LambdaSchedule,
+    warm_start_code,
+)
 
 
 def optimizer_steps(model: dict, iterations: int) -> int:
@@ -76,6 +80,7 @@ class Act2CommModule(L.LightningModule):
         self.validation: dict = {}  # its numbers, saved with every checkpoint
         self.best_met: dict = {}  # tail_from=best_met: the best validation that met V, its nets
         self.lam = LambdaSchedule(model, self.mdp.average_reward(pi))  # lambda (strategies.py)
+        self.com = CommunicationLoss(model)  # L_com: through the critic, or the bound
         self.control = ControlLoss(
             model["control_on"], model["gamma"], self.mdp.n_states, self.mdp.n_actions
         )
@@ -182,29 +187,24 @@ class Act2CommModule(L.LightningModule):
         Returns what they log."""
         if self._decoder_only():
             return {}
-        mode, logged = self.cfg["encoder_loss"], {}
-        if mode == "critic":
+        logged = {}
+        if self.com.uses_critic:
             logged["train/critic_loss"] = self._critic_steps(opt_critic, main.Z, data)
         self.toggle_optimizer(opt_encoder)  # the critic is frozen: no gradients for it
         Z = belief_map(self.encoder.beliefs(message, main.feedback, list(range(self.spec.rounds))))
-        if mode == "critic":
-            L_com = F.cross_entropy(self.critic(Z).flatten(0, 1), labels.flatten())
-        else:  # our addition: the rounds' union-Bhattacharyya bound J (coder/bound.py)
-            L_com, logged["train/J"] = encoder_objective(
-                self.encoder, self.T, message, main.feedback, main.states, mode,
-                self.cfg["bound_gamma"], int(self.cfg["search_flips"]),
-                float(self.cfg["search_weight"]), self.r, self.lam(int(self.iteration)),
-                self.cfg["search_messages"], float(self.cfg["search_anchor"]),
-            )  # fmt: skip
+        lam = self.lam(int(self.iteration))
+        L_com, more = self.com(Z, labels, self.critic, self.encoder, self.T, self.r, message,
+                               main, lam)  # fmt: skip
+        logged.update(more)
         L_cont = self.control(Z, main.states, self.target)
-        self._step(opt_encoder, L_com + self.lam(int(self.iteration)) * L_cont, "encoder")  # L_all
+        self._step(opt_encoder, L_com + lam * L_cont, "encoder")  # L_all
         self.untoggle_optimizer(opt_encoder)
         return {**logged, "train/L_com": L_com.detach(), "train/L_cont": L_cont.detach()}
 
     def _stepped(self) -> tuple[bool, bool, bool]:
         """Which of the critic, encoder and decoder optimizers step this iteration."""
         encoder = not self._decoder_only()
-        return encoder and self.cfg["encoder_loss"] == "critic", encoder, True
+        return encoder and self.com.uses_critic, encoder, True
 
     def _tail_starts(self) -> bool:
         """This is the first decoder-only iteration."""

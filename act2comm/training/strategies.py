@@ -6,6 +6,9 @@
 * :class:`ControlLoss` -- L_cont on the codeword's frequencies f_U (the paper) or on the
   actions the rollout played (``control_on=played``), and its hard counterpart, the
   control MSE that is logged;
+* :class:`CommunicationLoss` -- L_com of the encoder step: through the critic (the paper)
+  or, with ``encoder_loss=bound|search``, the rounds' union-Bhattacharyya bound from the
+  known T (coder/bound.py), which needs no critic;
 * :func:`warm_start_code` -- the designed round code a fresh run's encoder is first fitted
   to (``encoder_init``; none in the paper).
 """
@@ -17,6 +20,7 @@ import torch
 import torch.nn.functional as F
 from lightning.pytorch.utilities import rank_zero_info
 
+from act2comm.coder.bound import encoder_objective
 from act2comm.coder.quantizer import (
     hard_frequencies,
     played_counts,
@@ -87,6 +91,29 @@ class ControlLoss:
     def _played(self, A: torch.Tensor, states: torch.Tensor, pi: torch.Tensor) -> torch.Tensor:
         """sum_s w(s) mean_x (f(x|s) - pi(x|s))^2 over the played frequencies f."""
         return played_mse(*played_counts(A, states[:, :-1], self.n_states), pi)
+
+
+class CommunicationLoss:
+    """L_com = CE(critic(Z), labels) (the paper: the critic stands in for channel and
+    decoder), or (ours) the union-Bhattacharyya bound J of the rounds on the known T:
+    ``bound`` descends its gradient, ``search`` makes greedy flips on it that the encoder
+    fits (``search_*``: how many flips, their weight, the messages scored, the anchor)."""
+
+    def __init__(self, model: dict):
+        self.mode, self.uses_critic = model["encoder_loss"], model["encoder_loss"] == "critic"
+        self.gamma, self.flips = float(model["bound_gamma"]), int(model["search_flips"])
+        self.weight, self.anchor = float(model["search_weight"]), float(model["search_anchor"])
+        self.messages = model["search_messages"]
+
+    def __call__(self, Z, labels, critic, encoder, T, r, message, sent, lam: float) -> tuple:
+        """(L_com, what it logs) for belief maps Z of the rollout ``sent``."""
+        if self.uses_critic:
+            return F.cross_entropy(critic(Z).flatten(0, 1), labels.flatten()), {}
+        loss, J = encoder_objective(
+            encoder, T, message, sent.feedback, sent.states, self.mode, self.gamma,
+            self.flips, self.weight, r, lam, self.messages, self.anchor,
+        )  # fmt: skip
+        return loss, {"train/J": J}
 
 
 def warm_start_code(model: dict, config: dict, spec, mdp, pi: torch.Tensor) -> torch.Tensor:
