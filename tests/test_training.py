@@ -553,23 +553,23 @@ def test_the_tail_starts_from_the_best_code_that_met_the_reward_level():
 
     met = {"iteration": 2, "ber": 0.1, "reward": 1.01, "meets_reward": True}
     module.validation = met
-    module._keep_best_met()
+    module.tail.keep(module.validation, *nets)
     kept = weights()
     move()
     module.validation = {**met, "iteration": 3, "ber": 0.2}  # met, but worse: not kept
-    module._keep_best_met()
+    module.tail.keep(module.validation, *nets)
     module.validation = {**met, "iteration": 4, "ber": 0.05, "reward": 0.9, "meets_reward": False}
-    module._keep_best_met()  # better, but missed V: not kept
-    assert module.best_met["iteration"] == 2
+    module.tail.keep(module.validation, *nets)  # better, but missed V: not kept
+    assert module.tail.best["iteration"] == 2
     opt = Lookahead(torch.optim.Adam(module.decoder.parameters()))
     opt.slow = [p.detach().clone() for p in module.decoder.parameters()]
-    module._tail_from_best(opt)
+    module.tail.restore(module.validation, *nets, opt)
     assert same(weights(), kept)
     assert opt.slow is None  # the decoder's optimizer starts anew
     module.validation = {**met, "iteration": 4}  # the last validation met V
     move()
     before = weights()
-    module._tail_from_best(opt)
+    module.tail.restore(module.validation, *nets, opt)
     assert same(weights(), before)
 
 

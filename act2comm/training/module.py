@@ -41,6 +41,7 @@ from act2comm.training.metrics import BitErrorRate, BlockErrorRate
 from act2comm.training.strategies import (
     CommunicationLoss,
     ControlLoss,
+    DecoderTail,
     LambdaSchedule,
     warm_start_code,
 )
@@ -78,7 +79,7 @@ class Act2CommModule(L.LightningModule):
         self.register_buffer("iteration", torch.tensor(0, dtype=torch.long))
         self.validated_at = -1  # the iteration of the last validation
         self.validation: dict = {}  # its numbers, saved with every checkpoint
-        self.best_met: dict = {}  # tail_from=best_met: the best validation that met V, its nets
+        self.tail = DecoderTail(model)  # encoder_iterations, tail_from (strategies.py)
         self.lam = LambdaSchedule(model, self.mdp.average_reward(pi))  # lambda (strategies.py)
         self.com = CommunicationLoss(model)  # L_com: through the critic, or the bound
         self.control = ControlLoss(
@@ -137,12 +138,13 @@ class Act2CommModule(L.LightningModule):
         opt_critic, opt_encoder, opt_decoder = self.optimizers()
         data = self.trainer.datamodule  # the channel: it sends from the slots it holds
         message, labels = message_blocks(bits, self.spec), block_labels(bits, self.spec)
-        if self._tail_starts():
-            self._tail_from_best(opt_decoder.optimizer)
+        i = int(self.iteration)
+        if self.tail.starts(i):  # ours: from here on the decoder trains alone
+            self.tail.restore(self.validation, self.encoder, self.decoder, opt_decoder.optimizer)
         main = data.send(self.encoder, message)
 
         logged = self._encoder_phase(opt_critic, opt_encoder, message, labels, main, data)
-        if self._tail_starts() and self.cfg["tail_optimizer"] == "fresh":
+        if self.tail.starts(i) and self.tail.fresh_optimizer:
             opt_decoder.optimizer.reset()  # ours: the decoder polishes the fixed code afresh
 
         for _ in range(int(self.cfg["decoder_steps"])):  # App. D: two per encoder step
@@ -185,7 +187,7 @@ class Act2CommModule(L.LightningModule):
         """Steps 2-3: the critic's inner steps and one encoder step (none after
         ``encoder_iterations``, ours: the decoder then trains alone on a fixed code).
         Returns what they log."""
-        if self._decoder_only():
+        if self.tail.decoder_only(int(self.iteration)):
             return {}
         logged = {}
         if self.com.uses_critic:
@@ -203,53 +205,8 @@ class Act2CommModule(L.LightningModule):
 
     def _stepped(self) -> tuple[bool, bool, bool]:
         """Which of the critic, encoder and decoder optimizers step this iteration."""
-        encoder = not self._decoder_only()
+        encoder = not self.tail.decoder_only(int(self.iteration))
         return encoder and self.com.uses_critic, encoder, True
-
-    def _tail_starts(self) -> bool:
-        """This is the first decoder-only iteration."""
-        limit = self.cfg["encoder_iterations"]
-        return limit is not None and int(self.iteration) == int(limit)
-
-    def _tail_from_best(self, decoder_optimizer: Lookahead) -> None:
-        """``tail_from=best_met`` (ours): where the last validation before the tail missed
-        the reward level, the encoder and decoder go back to those of the best validation
-        that met it, so the tail polishes a code that can be chosen (the decoder's optimizer
-        starts anew: its state was that of the other weights). At Catch the Ball p =
-        0.2, V = 1.0, R = 1/4 the flips had spent the reward from 1.014 to 0.965 by the tail
-        (docs/tradeoff.md)."""
-        best = self.best_met
-        if self.cfg["tail_from"] != "best_met" or self.validation.get("meets_reward", True):
-            return
-        if not best:
-            rank_zero_info("tail_from=best_met: no validation met the reward level; the tail "
-                           "polishes the code as it stands")  # fmt: skip
-            return
-        self.encoder.load_state_dict(best["encoder"])
-        self.decoder.load_state_dict(best["decoder"])
-        decoder_optimizer.reset()
-        rank_zero_info(
-            f"tail_from=best_met: the code of iteration {best['iteration']} (reward "
-            f"{best['reward']:.4f}, BER {best['ber']:.3g}) replaces the last one (reward "
-            f"{self.validation['reward']:.4f}, below the level)"
-        )
-
-    def _keep_best_met(self) -> None:
-        """The networks of the best validation that met the reward level (``tail_from``)."""
-        v, best = self.validation, self.best_met
-        if self.cfg["tail_from"] != "best_met" or not v["meets_reward"]:
-            return
-        if best and best["ber"] <= v["ber"]:
-            return
-        kept = {key: v[key] for key in ("iteration", "ber", "reward")}
-        for name, net in (("encoder", self.encoder), ("decoder", self.decoder)):
-            kept[name] = {k: t.detach().clone() for k, t in net.state_dict().items()}
-        self.best_met = kept
-
-    def _decoder_only(self) -> bool:
-        """Past ``encoder_iterations``: the decoder trains alone."""
-        limit = self.cfg["encoder_iterations"]
-        return limit is not None and int(self.iteration) >= int(limit)
 
     def on_fit_start(self) -> None:
         """``encoder_init=simplex|random_code`` (ours): a fresh run's encoder first fits a
@@ -272,13 +229,13 @@ class Act2CommModule(L.LightningModule):
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         checkpoint["lam_now"] = self.lam.value  # a resumed dual run goes on from its lambda
         checkpoint["validation"] = dict(self.validation)  # what best.ckpt was chosen by
-        if self.best_met:
-            checkpoint["best_met"] = self.best_met  # tail_from=best_met, on resume
+        if self.tail.best:
+            checkpoint["best_met"] = self.tail.best  # tail_from=best_met, on resume
 
     def on_load_checkpoint(self, checkpoint: dict) -> None:
         self.lam.value = float(checkpoint.get("lam_now", self.cfg["lam"]))
         self.validation = dict(checkpoint.get("validation", {}))
-        self.best_met = checkpoint.get("best_met", {})
+        self.tail.best = checkpoint.get("best_met", {})
 
     def _critic_steps(self, opt, Z: torch.Tensor, data) -> torch.Tensor:
         """s_in inner steps on neighbours of Z; their targets come from one batched rollout
@@ -345,7 +302,7 @@ class Act2CommModule(L.LightningModule):
             int(self.iteration), float(self.val_ber.compute()), float(reward),
             self.hparams.config["code"].get("min_reward"),
         )  # fmt: skip
-        self._keep_best_met()
+        self.tail.keep(self.validation, self.encoder, self.decoder)
         self.log_dict(
             {
                 "val/reward": reward,

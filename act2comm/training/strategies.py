@@ -9,6 +9,8 @@
 * :class:`CommunicationLoss` -- L_com of the encoder step: through the critic (the paper)
   or, with ``encoder_loss=bound|search``, the rounds' union-Bhattacharyya bound from the
   known T (coder/bound.py), which needs no critic;
+* :class:`DecoderTail` -- after ``encoder_iterations`` the decoder trains alone on the code
+  as it stands, or on the best one that met the reward level (``tail_from=best_met``);
 * :func:`warm_start_code` -- the designed round code a fresh run's encoder is first fitted
   to (``encoder_init``; none in the paper).
 """
@@ -114,6 +116,65 @@ class CommunicationLoss:
             self.flips, self.weight, r, lam, self.messages, self.anchor,
         )  # fmt: skip
         return loss, {"train/J": J}
+
+
+class DecoderTail:
+    """``encoder_iterations`` (ours): critic and encoder train only that many iterations,
+    then the decoder alone polishes the fixed code, with its optimizer as it was
+    (``tail_optimizer=resumed``) or anew (``fresh``). ``best`` holds the networks of the best
+    validation that met the reward level (``tail_from=best_met``; saved with the
+    checkpoint)."""
+
+    def __init__(self, model: dict):
+        limit = model["encoder_iterations"]
+        self.limit = None if limit is None else int(limit)
+        self.fresh_optimizer = model["tail_optimizer"] == "fresh"
+        self.from_best = model["tail_from"] == "best_met"
+        self.best: dict = {}
+
+    def decoder_only(self, iteration: int) -> bool:
+        """Past ``encoder_iterations``: the decoder trains alone."""
+        return self.limit is not None and iteration >= self.limit
+
+    def starts(self, iteration: int) -> bool:
+        """This is the first decoder-only iteration."""
+        return self.limit is not None and iteration == self.limit
+
+    def keep(self, validation: dict, encoder, decoder) -> None:
+        """After a validation: its networks, if it met the reward level at a lower BER than
+        the best kept so far."""
+        best = self.best
+        if not self.from_best or not validation["meets_reward"]:
+            return
+        if best and best["ber"] <= validation["ber"]:
+            return
+        kept = {key: validation[key] for key in ("iteration", "ber", "reward")}
+        for name, net in (("encoder", encoder), ("decoder", decoder)):
+            kept[name] = {k: t.detach().clone() for k, t in net.state_dict().items()}
+        self.best = kept
+
+    def restore(self, validation: dict, encoder, decoder, decoder_optimizer) -> None:
+        """At the tail's start (``tail_from=best_met``): where the last validation missed
+        the reward level, the encoder and decoder go back to those of the best validation
+        that met it, so the tail polishes a code that can be chosen (the decoder's optimizer
+        starts anew: its state was that of the other weights). At Catch the Ball p = 0.2,
+        V = 1.0, R = 1/4 the flips had spent the reward from 1.014 to 0.965 by the tail
+        (docs/tradeoff.md)."""
+        best = self.best
+        if not self.from_best or validation.get("meets_reward", True):
+            return
+        if not best:
+            rank_zero_info("tail_from=best_met: no validation met the reward level; the tail "
+                           "polishes the code as it stands")  # fmt: skip
+            return
+        encoder.load_state_dict(best["encoder"])
+        decoder.load_state_dict(best["decoder"])
+        decoder_optimizer.reset()
+        rank_zero_info(
+            f"tail_from=best_met: the code of iteration {best['iteration']} (reward "
+            f"{best['reward']:.4f}, BER {best['ber']:.3g}) replaces the last one (reward "
+            f"{validation['reward']:.4f}, below the level)"
+        )
 
 
 def warm_start_code(model: dict, config: dict, spec, mdp, pi: torch.Tensor) -> torch.Tensor:
