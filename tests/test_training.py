@@ -625,3 +625,27 @@ def test_the_tradeoff_recipe_takes_codes_per_start_at_mu_6_on_an_mdp_of_few_stat
     assert model["decoder_input"] == decoder_input
     assert model["init_restarts"] == (2 if per_start else 8)
     assert compose_config("+experiment=tradeoff", f"env={env}", "code.mu=4")["code"]["mu"] == 4
+
+
+def test_a_stop_signal_before_any_save_lets_one_iteration_finish_and_be_saved(tmp_path):
+    """A signal before the first iteration (or after the last save) must not end the run
+    with a resume command naming a checkpoint that is missing or older than the stop."""
+    import signal as signals
+
+    import pytest
+
+    from act2comm.training.callbacks import RunCheckpoint, RunStopped
+
+    class Trainer:
+        saved = 0
+
+        def save_checkpoint(self, path, weights_only=False):
+            self.saved += 1
+
+    callback, trainer = RunCheckpoint(tmp_path / "last.ckpt", None), Trainer()
+    callback._on_signal(signals.SIGTERM, None)  # before the first batch
+    callback.on_train_batch_start(trainer, None, None, 0)  # runs: nothing saved yet
+    callback.on_train_batch_end(trainer, None, None, None, 0)
+    assert trainer.saved == 1
+    with pytest.raises(RunStopped):
+        callback.on_train_batch_start(trainer, None, None, 1)

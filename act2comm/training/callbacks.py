@@ -151,6 +151,7 @@ class RunCheckpoint(L.Callback):
     def __init__(self, path: Path, minutes: float | None):
         self.path, self.seconds = Path(path), None if minutes is None else 60.0 * minutes
         self.stop_signal: int | None = None
+        self.saved_since_signal = False  # last.ckpt holds the state the stop leaves
         self._last = time.monotonic()
         self._previous: dict = {}
 
@@ -175,11 +176,14 @@ class RunCheckpoint(L.Callback):
         if due or self.stop_signal is not None:
             trainer.save_checkpoint(self.path, weights_only=False)
             self._last = time.monotonic()
+            self.saved_since_signal = self.stop_signal is not None
 
     def on_train_batch_start(self, trainer: L.Trainer, module, batch, batch_idx) -> None:
         """The stop comes before the next step: the last one is logged (and validated, if
-        due) as in a run never stopped; last.ckpt was saved at its end."""
-        if self.stop_signal is not None:
+        due) as in a run never stopped; last.ckpt was saved at its end. A signal that came
+        after that save (or before the first iteration) lets one more iteration run and be
+        saved, so the resume command printed always names a checkpoint of this state."""
+        if self.stop_signal is not None and self.saved_since_signal:
             raise RunStopped(f"stopped by signal {self.stop_signal}")
 
 
