@@ -14,6 +14,16 @@ from act2comm.compiled import threads
 from act2comm.mdp import TabularMDP
 
 
+@njit(cache=True)
+def next_state(cdf, v):  # pragma: no cover (compiled)
+    """s' = min{j : v < CDF(j)} for one CDF row: the comparisons of :meth:`EASChannel.step`."""
+    s_next = 0
+    for j in range(cdf.shape[0]):
+        if v >= cdf[j]:
+            s_next += 1
+    return s_next
+
+
 @njit(parallel=True, cache=True)
 def _play(cdf_rows, U, u, states, actions):  # pragma: no cover (compiled)
     """The loop of :meth:`EASChannel.rollout`, compiled (numba), messages in parallel: the
@@ -25,11 +35,7 @@ def _play(cdf_rows, U, u, states, actions):  # pragma: no cover (compiled)
         for t in range(n):
             x = U[b, s, t]  # x_t = U[s_t, t]
             actions[b, t] = x
-            cdf, v, s_next = cdf_rows[s * X + x], u[b, t], 0
-            for j in range(S):
-                if v >= cdf[j]:
-                    s_next += 1
-            states[b, t + 1] = s = s_next
+            states[b, t + 1] = s = next_state(cdf_rows[s * X + x], u[b, t])
 
 
 class EASChannel:

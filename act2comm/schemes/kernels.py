@@ -6,11 +6,10 @@ messages still alive, and keeps each message's arrays in the cache. The messages
 are independent, so the loops run over them in parallel (``prange``; as many threads as
 torch uses, :func:`act2comm.compiled.threads`).
 
-Both compute the same IEEE operations in the same order as the tensor forms they replace,
-with one exception, named where it happens: posterior matching's normaliser Z is summed in
-the order of the messages' posteriors rather than in torch's vectorised order, which can
-move a posterior by a rounding (1e-16 relative). ``tests/test_kernels.py`` checks that the
-decoded bits, states and actions are those of the tensor forms.
+They compute the same IEEE operations in the same order as the tensor forms they replace;
+posterior matching's normaliser Z is left to torch's ``sum`` (the caller's), whose
+vectorised order a loop does not reproduce. ``tests/test_fast_paths.py`` checks that
+posteriors, states, actions and decoded bits are those of the tensor forms.
 """
 
 from __future__ import annotations
@@ -18,6 +17,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 from numba import njit, prange
+
+from act2comm.channel import next_state
 
 
 @njit(parallel=True, cache=True)
@@ -110,11 +111,7 @@ def matching_step(
                 rules[b, s_rule, t] = _group(cuts[s_rule], theta_true)
             a = x[b, true_col[b]]
             actions[b, t] = a
-            cdf, v, s_next = cdf_rows[s * X + a], noise[b, t], 0
-            for j in range(S):  # s' = min{j : v < CDF(j | s, x)}, as EASChannel.step
-                if v >= cdf[j]:
-                    s_next += 1
-            states[b, t + 1] = s_next
+            states[b, t + 1] = next_state(cdf_rows[s * X + a], noise[b, t])
         s_next = states[b, t + 1]
         for i in range(alive[b]):  # Bayes' numerator p_m T(s' | s, x_m)
             c = order[b, i]
