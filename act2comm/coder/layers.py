@@ -9,6 +9,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from act2comm.coder.attention import self_attention
 from act2comm.errors import ConfigError
 
 STATE_REPRS = ("index", "onehot", "vector")
@@ -35,7 +36,8 @@ class Transformer(nn.TransformerEncoder):
     :func:`post_norm_layer` when ``fast`` is set (``model.fast_path``, the default) and by
     torch's own layers otherwise (the reference). The two compute the same function; the
     coder's sequences have one row per coding round (4 at k = 12, mu = 3), where torch's
-    fused attention kernel spent more time than the layers' matrix products."""
+    attention (its fused kernel, or batched products and a softmax over 4 keys) spent more
+    time than the layers' matrix products."""
 
     fast = True
 
@@ -52,20 +54,14 @@ def post_norm_layer(
 ) -> torch.Tensor:
     """One encoder layer (Vaswani et al.): x = LN(x + MHA(x)), x = LN(x + FF(x)), FF =
     W_2 relu(W_1 x), attention over keys not ``hidden`` (N, L) -- torch's
-    TransformerEncoderLayer (post-norm, ReLU, no dropout) written out on its parameters."""
-    attention, (N, L, d) = layer.self_attn, x.shape
-    h = attention.num_heads
-    q, k, v = (
-        F.linear(x, attention.in_proj_weight, attention.in_proj_bias)
-        .view(N, L, 3, h, d // h)
-        .permute(2, 0, 3, 1, 4)
-    )  # each (N, h, L, d / h)
-    scores = (q * (d // h) ** -0.5) @ k.transpose(-1, -2)  # (N, h, L, L)
-    if hidden is not None:
-        scores = scores.masked_fill(hidden[:, None, None, :], float("-inf"))
-    o = (scores.softmax(-1) @ v).transpose(1, 2).reshape(N, L, d)
+    TransformerEncoderLayer (post-norm, ReLU, no dropout) written out on its parameters, the
+    attention as one compiled loop (coder/attention.py) and the ReLU in place (the first
+    feed-forward product's output is not needed for its gradient)."""
+    attention = layer.self_attn
+    qkv = F.linear(x, attention.in_proj_weight, attention.in_proj_bias)  # (N, L, 3d)
+    o = self_attention(qkv, attention.num_heads, hidden)  # (N, L, d), compiled
     x = layer.norm1(x + attention.out_proj(o))
-    return layer.norm2(x + layer.linear2(F.relu(layer.linear1(x))))
+    return layer.norm2(x + layer.linear2(F.relu(layer.linear1(x), inplace=True)))
 
 
 def transformer(d: int, layers: int, heads: int) -> Transformer:

@@ -97,8 +97,8 @@ class Act2CommModule(L.LightningModule):
     def configure_optimizers(self):
         m = self.cfg
 
-        def make(params, lr):
-            adam = torch.optim.Adam(params, lr=lr)
+        def make(params, lr):  # fast_path: torch's fused Adam, the same update in one kernel
+            adam = torch.optim.Adam(params, lr=lr, fused=bool(m["fast_path"]) or None)
             return Lookahead(adam, k=m["lookahead_k"], alpha=m["lookahead_alpha"])
 
         optimizers = [

@@ -6,8 +6,9 @@ encoder_layers: 2     # L_t
 decoder_layers: 4     # L_r
 heads: 4
 critic_hidden: 48
-fast_path: true       # the transformers' arithmetic written out (docs/benchmarks.md) | false: torch's
-                      # own layers, the reference; the same function, checkpoints load either way
+fast_path: true       # the transformers written out with a compiled attention, and fused Adam
+                      # (docs/benchmarks.md) | false: torch's own layers and Adam, the reference;
+                      # the same function, checkpoints load either way
 feedback: true        # false: the Markov variant (message blocks only)
 start_feedback: false # true: the first round's feedback C^(1) holds the state the message starts
                       # in, where the paper's is 0 (ours), so every round's rules may depend on
