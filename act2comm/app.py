@@ -11,9 +11,12 @@ import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
+from hydra.errors import HydraException
 from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 from act2comm.allocator import keep_freed_memory
+from act2comm.config import explain
 from act2comm.envs import env_from_config
 from act2comm.errors import Act2CommError
 
@@ -82,16 +85,42 @@ def exit_on_error(fn):
 
 
 @contextmanager
-def hydra_exit_codes():
-    """Hydra reports a bad command line (an unknown key, a malformed override) in its own
-    words with exit code 1; it becomes 2, as for every other bad input. A failure inside the
-    task, once it started, keeps its code."""
+def hydra_exit_codes(schema=None):
+    """A bad command line (a value of the wrong type, an unknown key, a malformed override),
+    which Hydra finds while it composes the config, becomes one ``error: ...`` line (in the
+    words of :func:`act2comm.config.explain` for the dataclass ``schema``) and exit code 2,
+    as for every other bad input. A failure inside the task, once it started, keeps its
+    code."""
+    saved = os.environ.get("HYDRA_FULL_ERROR")
+    os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra raises what it finds, so it is ours to report
     try:
         yield
+    except (HydraException, OmegaConfBaseException) as e:
+        if _task_started:
+            raise
+        print(f"error: {composition_error(e, schema)}", file=sys.stderr)
+        sys.exit(2)
     except SystemExit as e:
         if e.code == 1 and not _task_started:
             sys.exit(2)
         raise
+    finally:
+        if saved is None:
+            os.environ.pop("HYDRA_FULL_ERROR", None)
+        else:
+            os.environ["HYDRA_FULL_ERROR"] = saved
+
+
+def composition_error(error: Exception, schema) -> str:
+    """What Hydra refused, in one line: the setting and the value for a typed one, else the
+    first lines of Hydra's and OmegaConf's messages."""
+    cause = error if isinstance(error, OmegaConfBaseException) else error.__cause__
+    if isinstance(cause, OmegaConfBaseException) and schema is not None:
+        return explain(cause, schema)
+    lines = [str(error).strip().splitlines()[0]]
+    if cause is not None and str(cause).strip():
+        lines.append(str(cause).strip().splitlines()[0])
+    return " ".join(lines)
 
 
 def prepare_output(path: str | Path) -> Path:

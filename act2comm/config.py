@@ -1,150 +1,419 @@
-"""The type and range of every setting of ``train.py`` and ``evaluate.py``, checked before any
-work, and the small helpers on nested config dicts that resuming and evaluation share.
+"""The one typed schema of ``train.py`` and ``evaluate.py`` (Hydra structured configs): every
+setting's type, default and allowed values, written once here and registered in Hydra's
+ConfigStore, where ``conf/train.yaml`` and ``conf/evaluate.yaml`` compose them with the
+environments and experiments. Also the one place that upgrades an older checkpoint's config
+(:func:`upgrade`) and the small helpers on nested config dicts that resuming shares.
 
-A bad value is a ``ConfigError`` naming the key (``error: code.k must be an integer, got
-'abc'``); nothing is truncated or coerced silently (``data.batch_size=2.5`` is refused).
+Checked before any work (:func:`validate`): a bad value is a ``ConfigError`` naming the key
+(``error: code.k must be an integer, got 'abc'``); nothing is truncated (``data.batch_size=2.5``
+is refused). Booleans are read as OmegaConf reads them (true/false, yes/no, on/off).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field, fields, is_dataclass
 from fractions import Fraction
 from pathlib import Path
+from typing import Any, get_type_hints
 
 import yaml
+from hydra.core.config_store import ConfigStore
+from omegaconf import OmegaConf
+from omegaconf.errors import ConfigKeyError, OmegaConfBaseException, ValidationError
 
 from act2comm.errors import Act2CommError, ConfigError
 
 CONF_DIR = Path(__file__).resolve().parent / "conf"  # Hydra's configs, shipped in the package
-
-# key: (kind, low, high) with kind int | float | bool | str | any; None bounds are open;
-# a key ending in "?" may be null. Ranges are inclusive.
-_INT, _FLOAT, _BOOL, _STR = "an integer", "a finite number", "true or false", "a string"
-TRAIN_KEYS = {
-    "seed": (_INT, 0, None),
-    "iterations": (_INT, 1, None),
-    "val_every": (_INT, 1, None),
-    "checkpoint_minutes?": (_FLOAT, 0.0, None),
-    "ckpt_path?": (_STR, None, None),
-    "code.k": (_INT, 1, None),
-    "code.mu": (_INT, 1, None),
-    "code.min_reward?": (_FLOAT, None, None),
-    "model.d": (_INT, 1, None),
-    "model.decoder_d?": (_INT, 1, None),
-    "model.encoder_layers": (_INT, 1, None),
-    "model.decoder_layers": (_INT, 1, None),
-    "model.heads": (_INT, 1, None),
-    "model.critic_hidden": (_INT, 1, None),
-    "model.feedback": (_BOOL, None, None),
-    "model.fast_path": (_BOOL, None, None),
-    "model.init_by_start": (_BOOL, None, None),
-    "model.start_feedback": (_BOOL, None, None),
-    "model.lam": (_FLOAT, 0.0, None),
-    "model.dual_lr": (_FLOAT, 0.0, None),
-    "model.lam_min": (_FLOAT, 0.0, None),
-    "model.lam_warmup": (_INT, 0, None),
-    "model.gamma": (_FLOAT, 0.0, None),
-    "model.bound_gamma": (_FLOAT, 0.0, None),
-    "model.search_flips": (_INT, 1, None),
-    "model.search_weight": (_FLOAT, 0.0, None),
-    "model.search_messages?": (_INT, 1, None),
-    "model.search_anchor": (_FLOAT, 0.0, None),
-    "model.decoder_steps": (_INT, 1, None),
-    "model.encoder_iterations?": (_INT, 0, None),
-    "model.tail_optimizer": (_STR, None, None),
-    "model.tail_from": (_STR, None, None),
-    "model.init_steps": (_INT, 1, None),
-    "model.init_draws": (_INT, 1, None),
-    "model.init_search": (_INT, 0, None),
-    "model.init_restarts": (_INT, 1, None),
-    "model.init_lr?": (_FLOAT, 0.0, None),
-    "model.s_in": (_INT, 1, None),
-    "model.sigma_w2": (_FLOAT, 0.0, None),
-    "model.lr_encoder": (_FLOAT, 0.0, None),
-    "model.lr_decoder": (_FLOAT, 0.0, None),
-    "model.lr_critic": (_FLOAT, 0.0, None),
-    "model.lr_min_ratio": (_FLOAT, 0.0, 1.0),
-    "model.lookahead_k": (_INT, 1, None),
-    "model.lookahead_alpha": (_FLOAT, 0.0, 1.0),
-    "callbacks.stop_below?": (_FLOAT, 0.0, None),
-    "data.batch_size": (_INT, 1, None),
-    "data.val_messages": (_INT, 1, None),
-    "data.val_batch_size": (_INT, 1, None),
-    "trainer.num_nodes": (_INT, 1, None),
-    "trainer.log_every_n_steps": (_INT, 1, None),
-    "trainer.enable_progress_bar": (_BOOL, None, None),
-    "trainer.threads?": (_INT, 1, None),
-}
 REWARD_SLACK = 0.02  # a reward level V counts as met by a reward >= V - this (zoo, best.ckpt)
-POSITIVE = {  # > rather than >= their low bound
-    "model.init_lr",
-    "model.gamma",
-    "model.bound_gamma",
-    "model.lr_encoder",
-    "model.lr_decoder",
-    "model.lr_critic",
-    "model.lookahead_alpha",
-    "checkpoint_minutes",
-}
-EVALUATE_KEYS = {
-    "seed": (_INT, 0, None),
-    "n_messages": (_INT, 1, None),
-    "batch_size": (_INT, 1, None),
-    "burn_in?": (_INT, 0, None),
-    "target_errors?": (_INT, 1, None),
-    "max_messages?": (_INT, 1, None),
-    "threads?": (_INT, 1, None),
-    "code.k": (_INT, 1, None),
-    "code.mu": (_INT, 1, None),
-    "code.min_reward?": (_FLOAT, None, None),
-    "ckpt_path?": (_STR, None, None),
-}
-ENV_KEYS = {"p": (_FLOAT, 0.0, 1.0), "reward": (_FLOAT, None, None), "path": (_STR, None, None)}
-_MISSING = object()
+
+MODES = ("continuous", "reset")
+STATE_REPRS = ("index", "onehot", "vector")
+DECODER_INPUTS = ("transitions", "states", "pairs", "start_pairs")
+ENCODER_LOSSES = ("critic", "bound", "search")
+SCHEMES = ("act2comm", "random_code", "posterior_matching")
 
 
-def check_keys(config: dict, table: dict) -> None:
-    """Check every key of ``table`` that ``config`` has (and those it must have)."""
-    flat = flatten(config)
-    for name, (kind, low, high) in table.items():
-        key, nullable = name.rstrip("?"), name.endswith("?")
-        value = flat.get(key, _MISSING)
-        if value is _MISSING or (value is None and nullable):
+def setting(default, low=None, high=None, *, above=None, choices=None):
+    """A field with its allowed values: ``low <= value <= high``, ``value > above``, or one
+    of ``choices``; numbers must be finite. A mutable default is copied per config."""
+    meta = {"low": low, "high": high, "above": above, "choices": choices}
+    if isinstance(default, dict | list):
+        return field(default_factory=lambda: type(default)(default), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def _check_fields(config, prefix: str) -> None:
+    """Each field of the dataclass instance ``config`` against its :func:`setting`."""
+    for f in fields(config):
+        value, key, meta = getattr(config, f.name), f"{prefix}{f.name}", f.metadata
+        if value is None or not meta:
             continue
-        _check_value(key, value, kind, low, high)
-    for key in ("env." + k for k in ENV_KEYS):
-        if key in flat:
-            _check_value(key, flat[key], *ENV_KEYS[key[4:]])
-    for width in ("model.d", "model.decoder_d"):
-        if flat.get(width) and "model.heads" in flat and flat[width] % flat["model.heads"]:
+        if meta["choices"] is not None and value not in meta["choices"]:
+            raise ConfigError(f"{key} must be one of {meta['choices']}, got {value!r}")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ConfigError(f"{key} must be a finite number, got {value!r}")
+        low, high, above = meta["low"], meta["high"], meta["above"]
+        if above is not None and not value > above:
+            raise ConfigError(f"{key} must be > {above}, got {value!r}")
+        if low is not None and value < low:
+            raise ConfigError(f"{key} must be >= {low}, got {value!r}")
+        if high is not None and value > high:
+            raise ConfigError(f"{key} must be <= {high}, got {value!r}")
+
+
+class _Checked:
+    """A dataclass whose fields are checked when OmegaConf builds it (:func:`validate`)."""
+
+    _prefix = ""
+
+    def __post_init__(self) -> None:
+        _check_fields(self, self._prefix)
+        self.check()
+
+    def check(self) -> None:
+        """Checks across fields (none by default)."""
+
+
+@dataclass
+class CodeConfig(_Checked):
+    _prefix = "code."
+    k: int = setting(12, 1)  # message bits
+    mu: int = setting(3, 1)  # bits per block: a coding round sends 2^mu values
+    rate: Any = "1/3"  # R = k / n, a fraction (1/3) or a decimal
+    target: Any = "optimal"  # the policy the code aims at: optimal (pi*) | capacity (pi*_V,
+    # with min_reward V) | a policy file (.npy, .json, .yaml) | a matrix [[...], ...] (S x X)
+    min_reward: float | None = setting(None)  # V: the reward level of the trade-off
+
+
+@dataclass
+class ModelConfig(_Checked):
+    """Networks (the paper's App. E sizes), losses, optimizers and the project's variants."""
+
+    _prefix = "model."
+    d: int = setting(32, 1)
+    decoder_d: int | None = setting(None, 1)  # the decoder's width (null: d, or 2^(mu+1)
+    # where wider: a round's row carries the scores of its 2^mu values; docs/tradeoff.md)
+    encoder_layers: int = setting(2, 1)  # L_t
+    decoder_layers: int = setting(4, 1)  # L_r
+    heads: int = setting(4, 1)
+    critic_hidden: int = setting(48, 1)
+    fast_path: bool = True  # the transformers written out with a compiled attention, and
+    # fused Adam (docs/benchmarks.md) | false: torch's own layers and Adam, the reference; the
+    # same function, checkpoints load either way
+    feedback: bool = True  # false: the Markov variant (message blocks only)
+    start_feedback: bool = False  # true: the first round's feedback C^(1) holds the state the
+    # message starts in, where the paper's is 0 (ours), so every round's rules may depend on
+    # the round's start state (needs feedback)
+    decoder_input: str = setting("transitions", choices=DECODER_INPUTS)  # transitions
+    # (s_t, s_{t+1}) | states (the paper's literal input) | pairs: a learned vector per (step
+    # of the round, s_t, s_{t+1}), summed over the round (ours; the form of a round's
+    # log-likelihood) | start_pairs: keyed by the round's start state too (for init_by_start)
+    state_repr: str = setting("onehot", choices=STATE_REPRS)  # how states (and actions) enter
+    # the networks: onehot, index (the paper's literal scalar indices, which learn far slower:
+    # on Catch the Ball p = 0, R = 1/5, 60 iterations gave validation BER 0.30 with index,
+    # 0.05 with onehot) or vector ([board, ball])
+    lam: float = setting(0.0, 0.0)  # lambda, the weight of the control loss
+    control_on: str = setting("codeword", choices=("codeword", "played"))  # L_cont on the
+    # codeword rows f_U (the paper) | played: on the actions played
+    lam_update: str = setting("none", choices=("none", "dual"))  # none (the paper) | dual:
+    # lambda follows the reward (log-lambda += dual_lr (V(pi) - reward) per iteration, after
+    # the warm-up)
+    dual_lr: float = setting(0.5, 0.0)
+    lam_min: float = setting(1.0e-3, above=0.0)  # the floor of the dual lambda (<= lam)
+    lam_warmup: int = setting(0, 0)  # iterations over which lambda ramps up from 0 (0: none)
+    gamma: float = setting(50.0, above=0.0)  # temperature of f_hat
+    encoder_loss: str = setting("critic", choices=ENCODER_LOSSES)  # critic (the paper) |
+    # bound: the gradient of the rounds' union-Bhattacharyya bound on BER from the known T |
+    # search: greedy flips on that bound, fitted by the encoder (both ours, no critic:
+    # coder/bound.py)
+    bound_gamma: float = setting(5.0, above=0.0)  # bound: temperature of the soft actions
+    search_flips: int = setting(1, 1)  # search: greedy flips per codebook and iteration
+    search_weight: float = setting(1.0, 0.0)  # search: weight of the flip term (times the drop
+    # of the bound it promises)
+    search_messages: int | None = setting(None, 1)  # bound, search: score the code on this
+    # many of the batch's messages (null: all; the cost grows with messages 4^mu steps |S|^2)
+    search_anchor: float = setting(0.0, 0.0)  # search: weight of a cross-entropy holding every
+    # entry at the flipped code (ours; keeps a warm-started code while its flipped entries move)
+    decoder_steps: int = setting(2, 1)  # decoder steps per iteration (the paper: 2)
+    encoder_iterations: int | None = setting(None, 0)  # set: critic and encoder train only
+    # this many iterations, then the decoder alone (ours)
+    tail_optimizer: str = setting("resumed", choices=("resumed", "fresh"))  # the decoder-only
+    # phase goes on with the decoder's optimizer state | fresh: Adam's moments and the
+    # Lookahead slow weights start anew there
+    tail_from: str = setting("last", choices=("last", "best_met"))  # the decoder-only phase
+    # polishes the code as it stands | best_met: where the last validation missed the reward
+    # level, the encoder and decoder of the best validation that met it (ours)
+    encoder_init: str | None = setting(None, choices=("simplex", "random_code"))  # null
+    # (the paper: random) | simplex: first fit the encoder to the linear code of the cycled
+    # nonzero mu-bit columns in every state (ours, coder/warm_start.py; binary actions only) |
+    # random_code: to a round code drawn from the target policy
+    init_steps: int = setting(300, 1)  # encoder_init: the fit's Adam steps
+    init_draws: int = setting(16, 1)  # random_code: codes drawn; the lowest union bound is fitted
+    init_search: int = setting(0, 0)  # random_code: > 0 fits one round code for every round,
+    # improved first by up to this many greedy flips of its exact bound and long-run reward
+    # (ours, coder/warm_start.py: searched_round_code)
+    init_restarts: int = setting(1, 1)  # init_search: independent searches, each from its best
+    # of init_draws; the lowest bound that meets the level is fitted
+    init_by_start: bool = False  # init_search: then search that code further as one round code
+    # per start state s_tau, which the encoder sees in its feedback (ours; needs
+    # start_feedback; coder/warm_start.py: start_state_code)
+    init_lr: float | None = setting(None, above=0.0)  # the fit's learning rate (null: lr_encoder)
+    s_in: int = setting(20, 1)  # critic inner steps per iteration
+    sigma_w2: float = setting(0.1, 0.0)  # variance of the critic's neighbour noise
+    lr_encoder: float = setting(1.0e-3, above=0.0)
+    lr_decoder: float = setting(1.0e-3, above=0.0)
+    lr_critic: float = setting(1.0e-3, above=0.0)
+    lr_schedule: str = setting("constant", choices=("constant", "cosine"))  # constant (the
+    # paper) | cosine: decay over `iterations` to lr_min_ratio
+    lr_min_ratio: float = setting(0.05, 0.0, 1.0)
+    lookahead_k: int = setting(5, 1)
+    lookahead_alpha: float = setting(0.5, 0.0, 1.0, above=0.0)
+
+    def check(self) -> None:
+        for width in ("d", "decoder_d"):
+            value = getattr(self, width)
+            if value and value % self.heads:
+                raise ConfigError(
+                    f"model.heads must divide model.{width}, got {width} = {value}, "
+                    f"heads = {self.heads}"
+                )
+        if self.lam_update == "dual" and not (self.lam > 0 and self.dual_lr > 0):
+            raise ConfigError("model.lam_update=dual needs model.lam > 0 and model.dual_lr > 0")
+        if not self.lam_min <= max(self.lam, 1e-3):
+            raise ConfigError(f"model.lam_min must be in (0, model.lam], got {self.lam_min}")
+        if self.start_feedback and not self.feedback:
+            raise ConfigError("model.start_feedback=true needs model.feedback=true")
+        if self.init_by_start and not (self.init_search and self.start_feedback):
             raise ConfigError(
-                f"model.heads must divide {width}, got {width[6:]} = {flat[width]}, "
-                f"heads = {flat['model.heads']}"
+                "model.init_by_start=true needs model.init_search > 0 and "
+                "model.start_feedback=true (the encoder must see every round's start state)"
             )
-    devices = flat.get("trainer.devices")
-    if isinstance(devices, int | float) and not isinstance(devices, bool) and devices < 1:
-        raise ConfigError(f"trainer.devices must be >= 1 (or auto), got {devices}")
 
 
-def _check_value(key: str, value, kind: str, low, high) -> None:
-    if kind == _BOOL:
-        if not isinstance(value, bool):
-            raise ConfigError(f"{key} must be {kind}, got {value!r}")
-        return
-    if kind == _STR:
-        if not isinstance(value, str):
-            raise ConfigError(f"{key} must be {kind}, got {value!r}")
-        return
-    number = isinstance(value, int | float) and not isinstance(value, bool)
-    if kind == _INT and not (number and isinstance(value, int)):
-        raise ConfigError(f"{key} must be {kind}, got {value!r}")
-    if kind == _FLOAT and not (number and math.isfinite(value)):
-        raise ConfigError(f"{key} must be {kind}, got {value!r}")
-    strict = key in POSITIVE
-    if low is not None and (value < low or (strict and value == low)):
-        raise ConfigError(f"{key} must be {'>' if strict else '>='} {low}, got {value!r}")
-    if high is not None and value > high:
-        raise ConfigError(f"{key} must be <= {high}, got {value!r}")
+@dataclass
+class DataConfig(_Checked):
+    _prefix = "data."
+    batch_size: int = setting(1024, 1)  # B messages per iteration
+    mode: str = setting("continuous", choices=MODES)  # continuous: each slot's next message
+    # starts where its last ended | reset: every message starts in s_0
+    val_messages: int = setting(4096, 1)  # the fixed validation set
+    val_batch_size: int = setting(1024, 1)
+
+
+@dataclass
+class TrainerConfig(_Checked):
+    """Lightning Trainer arguments (``threads`` is ours: torch's threads, null: the cores)."""
+
+    _prefix = "trainer."
+    accelerator: str = "cpu"
+    devices: Any = 1  # a count, or auto
+    num_nodes: int = setting(1, 1)
+    strategy: str = "auto"  # ddp_find_unused_parameters_true for trainer=ddp
+    precision: str = "32-true"
+    enable_progress_bar: bool = True
+    log_every_n_steps: int = setting(1, 1)
+    threads: int | None = setting(None, 1)
+
+    def check(self) -> None:
+        devices = self.devices
+        if isinstance(devices, int | float) and not isinstance(devices, bool) and devices < 1:
+            raise ConfigError(f"trainer.devices must be >= 1 (or auto), got {devices}")
+
+
+@dataclass
+class CheckpointConfig:
+    monitor: str = "val/select"  # best.ckpt: the lowest BER that meets the reward level
+    mode: str = "min"
+    save_last: bool = True
+
+
+@dataclass
+class CallbacksConfig(_Checked):
+    _prefix = "callbacks."
+    checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)
+    stop_below: float | None = setting(None, 0.0)  # end at the first validation whose
+    # val/select is below this (e.g. 1e-9: no bit error at a met reward level); null: never
+
+
+@dataclass
+class LoggerConfig:
+    name: str = "tb"  # TensorBoard's folder in the run folder
+
+
+def _check_env(env: dict) -> None:
+    """The environment's common settings (each environment checks the rest when built)."""
+    for key, low, high in (("p", 0.0, 1.0), ("reward", None, None)):
+        value = env.get(key)
+        if value is None:
+            continue
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"env.{key} must be a finite number, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"env.{key} must be a finite number, got {value!r}")
+        if low is not None and not low <= value <= high:
+            raise ConfigError(f"env.{key} must be in [{low}, {high}], got {value!r}")
+    if "path" in env and not isinstance(env["path"], str):
+        raise ConfigError(f"env.path must be a string, got {env['path']!r}")
+
+
+@dataclass
+class TrainConfig(_Checked):
+    """``python train.py``: conf/train.yaml picks the groups (env, experiment)."""
+
+    seed: int = setting(0, 0)
+    iterations: int = setting(1000, 1)  # the budget in Act2Comm iterations (s_in + 3 optimizer
+    # steps each)
+    val_every: int = setting(100, 1)  # iterations between validations (and checkpoints)
+    ckpt_path: str | None = None  # resume: ckpt_path=RUN/checkpoints/last.ckpt [iterations=N]
+    checkpoint_minutes: float | None = setting(10.0, above=0.0)  # also save last.ckpt every
+    # this many minutes of wall time (null: never)
+    env: dict[str, Any] = field(default_factory=dict)  # conf/env/*.yaml (open: any user MDP)
+    code: CodeConfig = field(default_factory=CodeConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+    trainer: TrainerConfig = field(default_factory=TrainerConfig)
+    logger: LoggerConfig = field(default_factory=LoggerConfig)
+    callbacks: CallbacksConfig = field(default_factory=CallbacksConfig)
+
+    def check(self) -> None:
+        _check_env(self.env)
+
+
+@dataclass
+class EvaluateConfig(_Checked):
+    """``python evaluate.py``: a checkpoint (scheme=act2comm) or a baseline scheme."""
+
+    scheme: str = setting("act2comm", choices=SCHEMES)  # act2comm needs ckpt_path
+    ckpt_path: str | None = None
+    n_messages: int = setting(100000, 1)
+    batch_size: int = setting(4096, 1)  # at most this many independent slots, each sending
+    # back to back
+    mode: str = setting("continuous", choices=MODES)  # reset: every message from s_0
+    burn_in: int | None = setting(None, 0)  # messages per slot sent before counting (null:
+    # the target policy's mixing time from the initial state, at least 1; 0 in reset mode)
+    target_errors: int | None = setting(None, 1)  # set: send until this many errors
+    # (target_unit) or max_messages
+    target_unit: str = setting("bit", choices=("bit", "block"))  # what target_errors counts
+    max_messages: int | None = setting(None, 1)  # the limit with target_errors (null:
+    # n_messages)
+    progress: bool | None = None  # a progress bar (null: when stderr is a terminal)
+    threads: int | None = setting(None, 1)  # torch threads (null: the cores this process
+    # may use)
+    decoder: str | None = None  # neural | ml | ml_bitwise; null: neural for act2comm, ml
+    # for random_code
+    seed: int = setting(0, 0)
+    order: str = "posterior"  # posterior_matching: lay messages out by posterior (ties by
+    # index) | index
+    output: str | None = None  # the JSON report (null: evaluation.json in the run folder)
+    env: dict[str, Any] = field(default_factory=dict)
+    code: CodeConfig = field(default_factory=CodeConfig)
+
+    def check(self) -> None:
+        _check_env(self.env)
+
+
+def _register() -> None:
+    """The schemas and their groups' defaults in Hydra's ConfigStore (the yaml files of
+    conf/ compose them)."""
+    store = ConfigStore.instance()
+    store.store(name="train_schema", node=TrainConfig)
+    store.store(name="evaluate_schema", node=EvaluateConfig)
+    for group, name, node in (
+        ("code", "default", CodeConfig),
+        ("model", "act2comm", ModelConfig),
+        ("data", "default", DataConfig),
+        ("trainer", "cpu", TrainerConfig),
+        ("logger", "tensorboard", LoggerConfig),
+        ("callbacks", "default", CallbacksConfig),
+    ):
+        store.store(group=group, name=name, node=node)
+
+
+_register()
+
+_KINDS = {int: "an integer", float: "a finite number", bool: "true or false", str: "a string"}
+
+
+def _field_type(schema, dotted: str):
+    """The declared type of ``dotted`` in the dataclass ``schema`` (None where open)."""
+    node = schema
+    for part in dotted.split("."):
+        hints = get_type_hints(node) if is_dataclass(node) else {}
+        if part not in hints:
+            return None
+        node = hints[part]
+    return node
+
+
+def explain(error: OmegaConfBaseException, schema=TrainConfig) -> str:
+    """An OmegaConf error (a value of the wrong type, an unknown key) in one line."""
+    key = error.full_key or error.key or "?"
+    if isinstance(error, ConfigKeyError):
+        return f"{key} is not a setting (see act2comm/config.py for the settings)"
+    if isinstance(error, ValidationError):
+        kind = _field_type(schema, key)
+        kind = next((words for t, words in _KINDS.items() if kind in (t, t | None)), None)
+        if kind is not None:
+            return f"{key} must be {kind}, got {error.value!r}"
+    return f"{key}: {error.msg.splitlines()[0]}"
+
+
+def validate(config: dict, schema=TrainConfig) -> dict:
+    """``config`` (plain containers) checked against ``schema``: the same dict with every
+    default the schema adds; ``ConfigError`` naming the first bad key."""
+    try:
+        typed = OmegaConf.merge(OmegaConf.structured(schema), config)
+        OmegaConf.to_object(typed)  # builds the dataclasses: their checks run
+    except OmegaConfBaseException as e:
+        raise ConfigError(explain(e, schema)) from None
+    return OmegaConf.to_container(typed, resolve=True)
+
+
+# --- older checkpoints --------------------------------------------------------------------
+
+ADDED_KEYS = {  # model.* settings added after the first checkpoints: what those ran
+    "lr_schedule": "constant",
+    "lr_min_ratio": 0.05,
+    "lam_warmup": 0,
+    "control_on": "codeword",
+    "lam_update": "none",
+    "dual_lr": 0.5,
+    "lam_min": 1e-3,
+    "encoder_loss": "critic",
+    "bound_gamma": 5.0,
+    "search_flips": 1,
+    "decoder_steps": 2,
+    "search_weight": 1.0,
+    "search_messages": None,
+    "search_anchor": 0.0,
+    "encoder_iterations": None,
+    "encoder_init": None,
+    "init_steps": 300,
+    "init_draws": 16,
+    "init_search": 0,
+    "init_restarts": 1,
+    "init_by_start": False,
+    "start_feedback": False,
+    "init_lr": None,
+    "decoder_d": None,
+    "tail_optimizer": "resumed",
+    "tail_from": "last",
+    "fast_path": True,  # the same function as the reference; any checkpoint may use it
+}
+
+
+def upgrade(config: dict) -> dict:
+    """A stored run config (a checkpoint's, of any age) as today's schema reads it: the
+    ``model.*`` settings it predates take what it ran (``ADDED_KEYS``), every other missing
+    setting today's default; checked (:func:`validate`)."""
+    config = {**config, "model": {**ADDED_KEYS, **config.get("model", {})}}
+    return validate(config)
+
+
+def model_settings(model: dict) -> dict:
+    """``model.*`` alone (a checkpoint's, or a test's few keys) upgraded and checked."""
+    return upgrade({"model": model})["model"]
 
 
 def flatten(config: dict, prefix: str = "") -> dict:
@@ -201,107 +470,3 @@ def load_yaml(text: str, what: str):
     except yaml.YAMLError as e:
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise Act2CommError(f"{what}: cannot parse YAML ({first})") from None
-
-
-# --- model.*: the keys added later, and the checks on their values ---------------------
-
-LATER_KEYS = {  # added later: what the checkpoints from before them ran
-    "lr_schedule": "constant",
-    "lr_min_ratio": 0.05,
-    "lam_warmup": 0,
-    "control_on": "codeword",
-    "lam_update": "none",
-    "dual_lr": 0.5,
-    "lam_min": 1e-3,
-    "encoder_loss": "critic",
-    "bound_gamma": 5.0,
-    "search_flips": 1,
-    "decoder_steps": 2,
-    "search_weight": 1.0,
-    "search_messages": None,
-    "search_anchor": 0.0,
-    "encoder_iterations": None,
-    "encoder_init": None,
-    "init_steps": 300,
-    "init_draws": 16,
-    "init_search": 0,
-    "init_restarts": 1,
-    "init_by_start": False,
-    "start_feedback": False,
-    "init_lr": None,
-    "decoder_d": None,
-    "tail_optimizer": "resumed",
-    "tail_from": "last",
-    "fast_path": True,  # the same function as the reference; any checkpoint may use it
-}
-TAIL_OPTIMIZERS = ("resumed", "fresh")
-TAIL_FROM = ("last", "best_met")
-CONTROL_ON = ("codeword", "played")
-LAM_UPDATES = ("none", "dual")
-ENCODER_LOSSES = ("critic", "bound", "search")
-ENCODER_INITS = (None, "simplex", "random_code")
-
-
-def check_model_config(model: dict) -> None:
-    """The project's own checks on ``model.*`` (before any training); keys it lacks take
-    their ``LATER_KEYS`` defaults."""
-    model = {**LATER_KEYS, **model}
-    if model["lam"] < 0:
-        raise ConfigError(f"model.lam must be >= 0, got {model['lam']}")
-    if int(model["lam_warmup"]) < 0:
-        raise ConfigError(f"model.lam_warmup must be >= 0, got {model['lam_warmup']}")
-    choices = {
-        "control_on": CONTROL_ON,
-        "lam_update": LAM_UPDATES,
-        "encoder_loss": ENCODER_LOSSES,
-        "tail_optimizer": TAIL_OPTIMIZERS,
-        "tail_from": TAIL_FROM,
-    }
-    for key, options in choices.items():
-        if model[key] not in options:
-            raise ConfigError(f"model.{key} must be one of {options}, got {model[key]!r}")
-    if model["lam_update"] == "dual" and not (model["lam"] > 0 and model["dual_lr"] > 0):
-        raise ConfigError("model.lam_update=dual needs model.lam > 0 and model.dual_lr > 0")
-    if not 0 < model["lam_min"] <= max(model["lam"], 1e-3):
-        raise ConfigError(f"model.lam_min must be in (0, model.lam], got {model['lam_min']}")
-    if model["encoder_init"] not in ENCODER_INITS:
-        raise ConfigError(
-            f"model.encoder_init must be null, simplex or random_code, "
-            f"got {model['encoder_init']!r}"
-        )
-    if int(model["init_steps"]) < 1:
-        raise ConfigError(f"model.init_steps must be >= 1, got {model['init_steps']}")
-    if model["start_feedback"] and not model["feedback"]:
-        raise ConfigError("model.start_feedback=true needs model.feedback=true")
-    if model["init_by_start"] and not (model["init_search"] and model["start_feedback"]):
-        raise ConfigError(
-            "model.init_by_start=true needs model.init_search > 0 and "
-            "model.start_feedback=true (the encoder must see every round's start state)"
-        )
-    if model["bound_gamma"] <= 0:
-        raise ConfigError(f"model.bound_gamma must be > 0, got {model['bound_gamma']}")
-    if model["encoder_iterations"] is not None and int(model["encoder_iterations"]) < 0:
-        raise ConfigError(
-            f"model.encoder_iterations must be >= 0 or null, got {model['encoder_iterations']}"
-        )
-    if int(model["decoder_steps"]) < 1:
-        raise ConfigError(f"model.decoder_steps must be >= 1, got {model['decoder_steps']}")
-    if model["search_weight"] < 0:
-        raise ConfigError(f"model.search_weight must be >= 0, got {model['search_weight']}")
-    if int(model["search_flips"]) < 1:
-        raise ConfigError(f"model.search_flips must be >= 1, got {model['search_flips']}")
-    if model["gamma"] <= 0:
-        raise ConfigError(f"model.gamma must be > 0, got {model['gamma']}")
-    if model["sigma_w2"] < 0:
-        raise ConfigError(f"model.sigma_w2 must be >= 0, got {model['sigma_w2']}")
-    if int(model["s_in"]) < 1:
-        raise ConfigError(f"model.s_in must be >= 1, got {model['s_in']}")
-    if model["lr_schedule"] not in ("constant", "cosine"):
-        raise ConfigError(
-            f"model.lr_schedule must be constant or cosine, got {model['lr_schedule']!r}"
-        )
-    if not 0 <= model["lr_min_ratio"] <= 1:
-        raise ConfigError(f"model.lr_min_ratio must be in [0, 1], got {model['lr_min_ratio']}")
-    for key in ("lr_encoder", "lr_decoder", "lr_critic"):
-        if model[key] <= 0:
-            raise ConfigError(f"model.{key} must be > 0, got {model[key]}")

@@ -21,7 +21,7 @@ from act2comm.coder.layers import StateFeatures
 from act2comm.coder.quantizer import quantize
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import message_blocks, transmit
-from act2comm.config import check_model_config
+from act2comm.config import model_settings
 from act2comm.envs import make_env
 from act2comm.errors import ConfigError
 from act2comm.training.module import optimizer_steps
@@ -252,7 +252,7 @@ def test_encoder_loss_config():
             "lr_decoder": 1e-3, "lr_critic": 1e-3, "encoder_loss": "critic",
             "bound_gamma": 5.0, "search_flips": 1, "search_weight": 1.0,
             "decoder_steps": 2, "encoder_iterations": None}  # fmt: skip
-    check_model_config(base)
+    base = model_settings(base)
     assert optimizer_steps(base, 10) == 10 * 23  # s_in + 1 + 2
     assert optimizer_steps({**base, "encoder_loss": "search"}, 10) == 10 * 3
     assert optimizer_steps({**base, "decoder_steps": 5}, 10) == 10 * 26
@@ -264,7 +264,7 @@ def test_encoder_loss_config():
                   ("init_steps", 0), ("init_by_start", True))  # fmt: skip
     for key, bad in bad_values:
         with pytest.raises(ConfigError, match=key):
-            check_model_config({**base, key: bad})
+            model_settings({**base, key: bad})
 
 
 def _expanded_chain_reward(code, mdp):

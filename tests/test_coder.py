@@ -7,7 +7,7 @@ import torch
 from scipy.stats import chisquare
 
 from act2comm.channel import EASChannel
-from act2comm.coder.build import model_config, networks, problem_from_config
+from act2comm.coder.build import networks, problem_from_config
 from act2comm.coder.critic import Critic
 from act2comm.coder.decoder import Decoder
 from act2comm.coder.encoder import Encoder, belief_map
@@ -267,6 +267,6 @@ def test_the_decoder_is_wide_enough_for_the_scores_of_a_round_s_values(mu, decod
     code = {"k": 12, "mu": mu, "rate": "1/4", "target": "optimal"}
     problem = problem_from_config({"name": "lucky_wheel"}, code)
     model = compose_config(f"code.mu={mu}", f"model.decoder_d={decoder_d or 'null'}")["model"]
-    encoder, decoder, _ = networks(problem, model_config(model))
+    encoder, decoder, _ = networks(problem, model)
     assert decoder.head.in_features == width
     assert encoder.head.in_features == 32

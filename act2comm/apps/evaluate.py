@@ -16,7 +16,7 @@ from act2comm.app import (
     threads_for,
     write_atomic,
 )
-from act2comm.config import CONF_DIR, EVALUATE_KEYS, check_keys
+from act2comm.config import CONF_DIR, EvaluateConfig, validate
 from act2comm.errors import ConfigError
 from act2comm.evaluation.evaluate import (
     format_table,
@@ -31,8 +31,9 @@ from act2comm.evaluation.evaluate import (
 def main(cfg: DictConfig) -> None:
     config = OmegaConf.to_container(cfg, resolve=True)
     config.pop("hydra", None)
-    check_keys(config, EVALUATE_KEYS)
-    out = prepare_output(cfg.output)  # before any work: an unwritable output is found now
+    config = validate(config, EvaluateConfig)
+    out = prepare_output(cfg.output or f"{HydraConfig.get().runtime.output_dir}/evaluation.json")
+    # (before any work: an unwritable output is found now)
     torch.set_num_threads(threads_for(cfg.threads))
     common = (cfg.n_messages, cfg.batch_size, cfg.seed, cfg.mode)
     sampling = {k: config[k] for k in ("burn_in", "target_errors", "max_messages", "target_unit")}
@@ -58,5 +59,5 @@ def main(cfg: DictConfig) -> None:
 
 def run() -> None:
     """The console script ``act2comm-evaluate`` and ``python evaluate.py``."""
-    with hydra_exit_codes():
+    with hydra_exit_codes(EvaluateConfig):
         main()

@@ -10,7 +10,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from act2comm.app import exit_on_error, hydra_exit_codes
-from act2comm.config import CONF_DIR
+from act2comm.config import CONF_DIR, TrainConfig
 from act2comm.training.checkpoint import resume_arguments
 from act2comm.training.run import train
 
@@ -42,5 +42,5 @@ def command() -> str:
 def run() -> None:
     """The console script ``act2comm-train`` and ``python train.py``."""
     sys.argv[1:] = resume_arguments(sys.argv[1:])  # a resumed run writes into its own folder
-    with hydra_exit_codes():
+    with hydra_exit_codes(TrainConfig):
         main()

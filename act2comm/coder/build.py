@@ -15,7 +15,6 @@ from act2comm.coder.encoder import Encoder
 from act2comm.coder.layers import StateFeatures
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.target import target_policy
-from act2comm.config import LATER_KEYS, check_model_config
 from act2comm.envs import env_from_config
 from act2comm.errors import ConfigError
 from act2comm.mdp import TabularMDP
@@ -38,15 +37,9 @@ def problem_from_config(env: dict, code: dict) -> Problem:
     return Problem(mdp, spec, EASChannel(mdp), np.asarray(pi, dtype=float))
 
 
-def model_config(model: dict) -> dict:
-    """``model.*`` with the keys a config from before them lacks (``LATER_KEYS``), checked."""
-    model = {**LATER_KEYS, **model}
-    check_model_config(model)
-    return model
-
-
 def networks(problem: Problem, model: dict) -> tuple[Encoder, Decoder, Critic]:
-    """The encoder, decoder and critic of ``model`` (a :func:`model_config`) for ``problem``."""
+    """The encoder, decoder and critic of ``model`` (a whole ``model.*``, as
+    :func:`act2comm.config.validate` gives it) for ``problem``."""
     mdp, spec = problem.mdp, problem.spec
     if model["encoder_init"] == "simplex" and mdp.n_actions != 2:
         raise ConfigError(
@@ -60,7 +53,7 @@ def networks(problem: Problem, model: dict) -> tuple[Encoder, Decoder, Critic]:
         model["start_feedback"],
     )  # fmt: skip
     d_r = model["decoder_d"] or max(d, 2 ** (spec.mu + 1))  # a row carries 2^mu values' scores
-    if d_r % heads:  # only a derived width gets here: config.check_keys checks the ones set
+    if d_r % heads:  # only a derived width gets here: the schema checks the ones set
         raise ConfigError(
             f"model.heads must divide the decoder's width 2^(code.mu + 1) = {d_r}, got heads = "
             f"{heads} (or set model.decoder_d)"

@@ -23,9 +23,8 @@ from torch import nn
 
 from act2comm.coder.layers import PositionalEncoding, StateFeatures, transformer
 from act2comm.coder.spec import CodeSpec
+from act2comm.config import DECODER_INPUTS
 from act2comm.errors import ConfigError
-
-DECODER_INPUTS = ("transitions", "states", "pairs", "start_pairs")
 
 
 class Decoder(nn.Module):

@@ -10,9 +10,8 @@ import torch.nn.functional as F
 from torch import nn
 
 from act2comm.coder.attention import self_attention
+from act2comm.config import STATE_REPRS
 from act2comm.errors import ConfigError
-
-STATE_REPRS = ("index", "onehot", "vector")
 
 
 class PositionalEncoding(nn.Module):

@@ -1,19 +1,11 @@
-# Act2Comm training: python train.py +experiment=NAME [overrides]
+# Act2Comm training: python train.py +experiment=NAME [overrides]. Every setting with its
+# type, default and allowed values: act2comm/config.py (TrainConfig, registered as
+# train_schema); the groups below pick the environment and the Lightning trainer.
 defaults:
+  - train_schema
   - env: lucky_wheel
-  - code: default
-  - model: act2comm
-  - data: default
-  - trainer: cpu
-  - logger: tensorboard
-  - callbacks: default
+  - trainer: cpu      # cpu (TrainerConfig) | ddp (conf/trainer/ddp.yaml)
   - _self_
-
-seed: 0
-iterations: 1000      # training budget in Act2Comm iterations (s_in + 3 optimizer steps each)
-val_every: 100        # iterations between validations (and checkpoints)
-ckpt_path: null       # resume: python train.py ckpt_path=RUN/checkpoints/last.ckpt [iterations=N]
-checkpoint_minutes: 10  # also save last.ckpt every this many minutes of wall time (null: never)
 
 hydra:
   run:

@@ -26,7 +26,7 @@ import act2comm
 from act2comm.coder.build import problem_from_config
 from act2comm.coder.quantizer import hard_frequencies, played_counts, played_mse
 from act2comm.coder.system import burn_in as burn_in_slots
-from act2comm.config import REWARD_SLACK, same
+from act2comm.config import MODES, REWARD_SLACK, same
 from act2comm.errors import ConfigError
 from act2comm.evaluation.stats import ber_interval, clopper_pearson, mean_interval
 from act2comm.schemes.map_decoder import MAP_DECODERS, check_enumerable
@@ -35,7 +35,6 @@ from act2comm.schemes.posterior_matching import PosteriorMatching
 from act2comm.schemes.random_code import RandomCode
 from act2comm.theory import capacity, solve_optimum
 
-MODES = ("continuous", "reset")
 CAPACITY_TOL = 1e-6  # bits: the C(V) solvers' accuracy; a smaller C(V) is reported as 0
 
 

@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from act2comm.coder.build import Problem, model_config, networks, problem_from_config
+from act2comm.coder.build import Problem, networks, problem_from_config
 from act2comm.coder.decoder import Decoder
 from act2comm.coder.encoder import Encoder, belief_map
 from act2comm.coder.quantizer import quantize
 from act2comm.coder.system import labels_to_bits, message_blocks, transmit
-from act2comm.config import TRAIN_KEYS, check_keys
+from act2comm.config import upgrade
 from act2comm.errors import Act2CommError
 from act2comm.schemes.map_decoder import (
     MAP_DECODERS,
@@ -104,9 +104,9 @@ def load_coder(path: str | Path, seed: int = 0) -> tuple[NeuralScheme, dict]:
     ckpt = read_checkpoint(path)
     config = ckpt["hyper_parameters"]["config"]
     try:
-        check_keys(config, TRAIN_KEYS)
+        config = upgrade(config)
         problem = problem_from_config(config["env"], config["code"])
-        encoder, decoder, _ = networks(problem, model_config(config["model"]))
+        encoder, decoder, _ = networks(problem, config["model"])
     except Act2CommError as e:
         raise Act2CommError(f"ckpt_path: {path}: its stored config is invalid ({e})") from None
     except (KeyError, TypeError, AttributeError, ValueError) as e:

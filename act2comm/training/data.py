@@ -27,9 +27,8 @@ from torch.utils.data import DataLoader, IterableDataset
 from act2comm.channel import EASChannel
 from act2comm.coder.encoder import Encoder
 from act2comm.coder.system import Transmission, burn_in, message_blocks, transmit
+from act2comm.config import MODES
 from act2comm.errors import ConfigError
-
-MODES = ("continuous", "reset")
 
 
 class _RandomMessages(IterableDataset):

@@ -20,20 +20,18 @@ TensorBoard's x-axis are iterations.
 
 from __future__ import annotations
 
-import math
-
 import lightning as L
 import numpy as np
 import torch
 import torch.nn.functional as F
 from lightning.pytorch.utilities import rank_zero_info
 
-from act2comm.coder.build import model_config, networks, problem_from_config
+from act2comm.coder.build import networks, problem_from_config
 from act2comm.coder.encoder import belief_map
 from act2comm.coder.quantizer import hard_frequencies, quantize
 from act2comm.coder.system import block_labels, labels_to_bits, message_blocks
 from act2comm.coder.warm_start import fit_to_code
-from act2comm.config import LATER_KEYS, REWARD_SLACK
+from act2comm.config import REWARD_SLACK, upgrade
 from act2comm.errors import Act2CommError
 from act2comm.schemes.neural import NeuralScheme
 from act2comm.training.lookahead import Lookahead
@@ -43,6 +41,7 @@ from act2comm.training.strategies import (
     ControlLoss,
     DecoderTail,
     LambdaSchedule,
+    LearningRates,
     warm_start_code,
 )
 
@@ -50,8 +49,8 @@ from act2comm.training.strategies import (
 def optimizer_steps(model: dict, iterations: int) -> int:
     """Lightning steps in ``iterations`` Act2Comm iterations: per iteration s_in
     critic steps (none without the critic), one encoder step and the decoder steps (two in
-    the paper); after ``encoder_iterations`` (ours) the decoder steps alone."""
-    model = {**LATER_KEYS, **model}
+    the paper); after ``encoder_iterations`` (ours) the decoder steps alone. ``model``: a
+    whole ``model.*`` (validated)."""
     critic = int(model["s_in"]) if model["encoder_loss"] == "critic" else 0
     decoder = int(model["decoder_steps"])
     limit = model["encoder_iterations"]
@@ -65,9 +64,10 @@ class Act2CommModule(L.LightningModule):
 
     def __init__(self, config: dict):
         super().__init__()
+        config = upgrade(config)  # checked; a checkpoint's from before some settings: filled
         self.save_hyperparameters({"config": config})
         self.automatic_optimization = False
-        model = model_config(config["model"])  # checkpoints from before some keys: defaults
+        model = config["model"]
         self.problem = problem_from_config(config["env"], config["code"])
         problem = self.problem
         self.mdp, self.spec, self.channel = problem.mdp, problem.spec, problem.channel
@@ -106,29 +106,10 @@ class Act2CommModule(L.LightningModule):
             make(self.encoder.parameters(), m["lr_encoder"]),
             make(self.decoder.parameters(), m["lr_decoder"]),
         ]
-        total, floor, limit = int(self.hparams.config["iterations"]), m["lr_min_ratio"], None
-        if m["encoder_iterations"] is not None:
-            limit = int(m["encoder_iterations"])
-        if m["lr_schedule"] == "constant" and limit is None:  # the paper's setting
+        rates = LearningRates(m, self.hparams.config["iterations"], lambda: self.iteration)
+        if rates.constant:  # the paper's setting
             return optimizers
-
-        def cosine(start: int):
-            """1 until iteration ``start``, then a cosine decay to lr_min_ratio at the end of
-            the budget (read from the module's iteration, so a resumed run stays on it)."""
-            span = max(1, total - start)
-
-            def factor(_) -> float:
-                done = min(max(int(self.iteration) - start, 0), span)
-                return floor + (1 - floor) * 0.5 * (1 + math.cos(math.pi * done / span))
-
-            return factor
-
-        # ours: lr_schedule=cosine decays every rate over the budget; the decoder-only phase
-        # after encoder_iterations decays the decoder's over what is left
-        factors = [cosine(0) if m["lr_schedule"] == "cosine" else (lambda _: 1.0)] * 3
-        if limit is not None:
-            factors[2] = cosine(limit)
-        pairs = zip(optimizers, factors, strict=True)
+        pairs = zip(optimizers, rates.factors(), strict=True)
         schedulers = [torch.optim.lr_scheduler.LambdaLR(o, f) for o, f in pairs]
         return optimizers, schedulers
 

@@ -14,13 +14,15 @@ import lightning as L
 import numpy as np
 import torch
 from hydra import compose, initialize_config_dir
+from hydra.errors import HydraException
 from lightning.fabric.utilities.exceptions import MisconfigurationException
 from lightning.pytorch.callbacks import EarlyStopping
 from lightning.pytorch.loggers import TensorBoardLogger
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
-from act2comm.app import quiet_lightning, threads_for
-from act2comm.config import CONF_DIR, TRAIN_KEYS, check_keys
+from act2comm.app import composition_error, quiet_lightning, threads_for
+from act2comm.config import CONF_DIR, TrainConfig, upgrade, validate
 from act2comm.errors import ConfigError
 from act2comm.schemes.stored import read_checkpoint, resumable
 from act2comm.training.callbacks import (
@@ -38,9 +40,13 @@ from act2comm.training.module import Act2CommModule, optimizer_steps
 
 
 def compose_config(*overrides: str) -> dict:
-    """conf/train.yaml with Hydra overrides, outside a Hydra app (benchmarks, tests)."""
+    """conf/train.yaml with Hydra overrides, outside a Hydra app (benchmarks, tests); what
+    Hydra refuses is a ConfigError, as in the app."""
     with initialize_config_dir(version_base="1.3", config_dir=str(CONF_DIR)):
-        return plain_config(compose("train", overrides=list(overrides)))
+        try:
+            return plain_config(compose("train", overrides=list(overrides)))
+        except (HydraException, OmegaConfBaseException) as e:
+            raise ConfigError(composition_error(e, TrainConfig)) from None
 
 
 def plain_config(cfg: DictConfig) -> dict:
@@ -52,7 +58,7 @@ def plain_config(cfg: DictConfig) -> dict:
 
 def build(config: dict, iterations_done: int = 0) -> tuple[Act2CommModule, MessageDataModule]:
     """Validate the config (ConfigError before any training) and build module and data."""
-    check_keys(config, TRAIN_KEYS)
+    config = validate(config)
     L.seed_everything(int(config["seed"]), verbose=False)
     module = Act2CommModule(config)
     data = config["data"]
@@ -135,8 +141,8 @@ def train(
             )
         defaults = plain_config(default) if default is not None else config
         done = int(resume["state_dict"]["iteration"])
-        config = resumed_config(stored_config(resume), config, defaults, done)
-    check_keys(config, TRAIN_KEYS)
+        config = resumed_config(upgrade(stored_config(resume)), config, defaults, done)
+    config = validate(config)
     done = int(resume["state_dict"]["iteration"]) if resume else 0
     if done > int(config["iterations"]):
         raise ConfigError(

@@ -11,11 +11,15 @@
   known T (coder/bound.py), which needs no critic;
 * :class:`DecoderTail` -- after ``encoder_iterations`` the decoder trains alone on the code
   as it stands, or on the best one that met the reward level (``tail_from=best_met``);
+* :class:`LearningRates` -- constant rates (the paper), a cosine decay over the budget
+  (``lr_schedule=cosine``), and the decoder's own decay over the decoder-only tail;
 * :func:`warm_start_code` -- the designed round code a fresh run's encoder is first fitted
   to (``encoder_init``; none in the paper).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import torch
@@ -61,6 +65,41 @@ class LambdaSchedule:
         if self.update == "dual" and iteration > self.warmup:
             lam = self.value * np.exp(self.dual_lr * (self.reward_goal - reward))
             self.value = float(np.clip(lam, self.floor, 1e4))
+
+
+class LearningRates:
+    """The factors on the critic's, encoder's and decoder's learning rates at each iteration:
+    1 throughout (the paper's setting), or with ``lr_schedule=cosine`` (ours) a cosine decay
+    to ``lr_min_ratio`` over the budget; after ``encoder_iterations`` the decoder's decays
+    over what is left. The iteration is read from ``iteration()`` (the module's count), so a
+    resumed run stays on its schedule."""
+
+    def __init__(self, model: dict, iterations: int, iteration):
+        self.cosine, self.floor = model["lr_schedule"] == "cosine", float(model["lr_min_ratio"])
+        limit = model["encoder_iterations"]
+        self.limit = None if limit is None else int(limit)
+        self.total, self.iteration = int(iterations), iteration
+
+    @property
+    def constant(self) -> bool:
+        return not self.cosine and self.limit is None
+
+    def factors(self) -> list:
+        """One factor function per optimizer (critic, encoder, decoder), for LambdaLR."""
+        factors = [self._cosine(0) if self.cosine else (lambda _: 1.0)] * 3
+        if self.limit is not None:
+            factors[2] = self._cosine(self.limit)
+        return factors
+
+    def _cosine(self, start: int):
+        """1 until iteration ``start``, then a cosine decay to the floor at the budget's end."""
+        span = max(1, self.total - start)
+
+        def factor(_) -> float:
+            done = min(max(int(self.iteration()) - start, 0), span)
+            return self.floor + (1 - self.floor) * 0.5 * (1 + math.cos(math.pi * done / span))
+
+        return factor
 
 
 class ControlLoss:
