@@ -29,6 +29,7 @@ from act2comm.coder.system import burn_in as burn_in_slots
 from act2comm.config import MODES, REWARD_SLACK, same
 from act2comm.errors import ConfigError
 from act2comm.evaluation.stats import ber_interval, clopper_pearson, mean_interval
+from act2comm.schemes import Scheme
 from act2comm.schemes.map_decoder import MAP_DECODERS, check_enumerable
 from act2comm.schemes.neural import load_coder
 from act2comm.schemes.posterior_matching import PosteriorMatching
@@ -89,7 +90,7 @@ class _Sampler:
 
 @torch.no_grad()
 def evaluate(
-    scheme,
+    scheme: Scheme,
     n_messages: int,
     batch_size: int,
     seed: int,

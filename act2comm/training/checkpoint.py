@@ -7,7 +7,7 @@ import copy
 import time
 from pathlib import Path
 
-from act2comm.config import flatten, same, set_key
+from act2comm.config import flatten, same, set_key, upgrade, validate
 from act2comm.errors import Act2CommError, ConfigError
 from act2comm.schemes.stored import read_checkpoint, resumable
 
@@ -68,6 +68,30 @@ def resumed_config(stored: dict, composed: dict, default: dict, done: int = 0) -
             set_key(config, key, asked.get(key))
     config["ckpt_path"] = composed["ckpt_path"]
     return config
+
+
+def run_config(config: dict, default: dict | None = None) -> tuple[dict, int]:
+    """The validated config a run trains with and the iterations it has done: ``config``
+    itself and 0 for a fresh run; with ``ckpt_path``, the checkpoint's own config (upgraded,
+    :func:`resumed_config` with ``default``, the config with no overrides, or ``config``)
+    and the checkpoint's iteration, which ``iterations`` may not lie below."""
+    if not config.get("ckpt_path"):
+        return validate(config), 0
+    ckpt = read_checkpoint(config["ckpt_path"])
+    if not resumable(ckpt):
+        raise ConfigError(
+            f"ckpt_path: {config['ckpt_path']} holds no optimizer state (a zoo checkpoint, "
+            "for evaluation): resume from the run's own checkpoints/last.ckpt"
+        )
+    done = int(ckpt["state_dict"]["iteration"])
+    stored = upgrade(stored_config(ckpt))
+    config = validate(resumed_config(stored, config, default or config, done))
+    if done > int(config["iterations"]):
+        raise ConfigError(
+            f"the checkpoint is at iteration {done}: iterations must be >= {done}, "
+            f"got {config['iterations']}"
+        )
+    return config, done
 
 
 def resume_arguments(argv: list[str]) -> list[str]:

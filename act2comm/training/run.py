@@ -22,9 +22,8 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from act2comm.app import composition_error, quiet_lightning, threads_for
-from act2comm.config import CONF_DIR, TrainConfig, upgrade, validate
+from act2comm.config import CONF_DIR, TrainConfig, validate
 from act2comm.errors import ConfigError
-from act2comm.schemes.stored import read_checkpoint, resumable
 from act2comm.training.callbacks import (
     BestCheckpoint,
     IterationProgressBar,
@@ -34,7 +33,7 @@ from act2comm.training.callbacks import (
     RunStopped,
     WallTimeEstimate,
 )
-from act2comm.training.checkpoint import resumed_config, stored_config
+from act2comm.training.checkpoint import run_config
 from act2comm.training.data import MessageDataModule
 from act2comm.training.module import Act2CommModule, optimizer_steps
 
@@ -131,31 +130,15 @@ def train(
     ``jobs``: the jobs a sweep runs at once, sharing the cores when ``trainer.threads`` is
     null."""
     quiet_lightning()
-    config, resume = plain_config(cfg), None
-    if config.get("ckpt_path"):
-        resume = read_checkpoint(config["ckpt_path"])
-        if not resumable(resume):
-            raise ConfigError(
-                f"ckpt_path: {config['ckpt_path']} holds no optimizer state (a zoo checkpoint, "
-                "for evaluation): resume from the run's own checkpoints/last.ckpt"
-            )
-        defaults = plain_config(default) if default is not None else config
-        done = int(resume["state_dict"]["iteration"])
-        config = resumed_config(upgrade(stored_config(resume)), config, defaults, done)
-    config = validate(config)
-    done = int(resume["state_dict"]["iteration"]) if resume else 0
-    if done > int(config["iterations"]):
-        raise ConfigError(
-            f"the checkpoint is at iteration {done}: iterations must be >= {done}, "
-            f"got {config['iterations']}"
-        )
+    defaults = plain_config(default) if default is not None else None
+    config, done = run_config(plain_config(cfg), defaults)
     devices = config["trainer"].get("devices", 1)
     if config["trainer"].get("accelerator") == "cpu" and isinstance(devices, int):
         jobs *= devices  # CPU DDP: the processes share the cores too
     torch.set_num_threads(threads_for(config["trainer"].get("threads"), jobs))
     module, datamodule = build(config, done)
     out = Path(out_dir)
-    check_run_folder(out, resume is not None)
+    check_run_folder(out, resuming=bool(config.get("ckpt_path")))
     trainer = make_trainer(config, out, done)
     try:  # the checkpoint was read safely above; Lightning reads it again, as safely
         trainer.fit(module, datamodule, ckpt_path=config.get("ckpt_path"), weights_only=True)
