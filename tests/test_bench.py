@@ -30,14 +30,16 @@ def test_decode_compare_times_both_forms_and_finds_the_same_bits(tmp_path):
     out = tmp_path / "compare.json"
     args = ["decode", "--compare", "--points", "wheel", "--repeats", "1", "--output", str(out)]
     assert main(args) == 0
-    rows = json.loads(out.read_text())["rows"]
+    result = json.loads(out.read_text())
+    assert result["gemm_gflops"] > 0
+    rows = result["rows"]
     assert {r["scheme"] for r in rows} == {"random code (codebook MAP)", "posterior matching"}
     for r in rows:
         assert r["bits_differing"] == {"ml": 0, "ml_bitwise": 0}
         assert r["speedup"] == r["msg_per_s"] / r["reference_msg_per_s"] > 0
 
 
-def test_train_compare_writes_the_issue_s_fields(tmp_path):
+def test_train_compare_writes_its_fields(tmp_path):
     out = tmp_path / "train.json"
     args = ["train", "--compare", "--experiments", "wheel", "--batch-sizes", "8",
             "--iterations", "1", "--repeats", "1", "--output", str(out)]  # fmt: skip

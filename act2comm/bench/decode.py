@@ -183,7 +183,9 @@ def compare(args) -> dict:
                 "bits_differing": {r: int((ref_bits[r] != new_bits[r]).sum()) for r in ref_bits},
             }
         )
-    print(f"freed memory kept for the second and third columns: {kept}")
+    peak = matmul_gflops()  # beside the table, as bench train gives it
+    print(f"float32 matmul (1024^3) on this machine, same run: {peak:.1f} GFLOP/s; "
+          f"freed memory kept for the second and third columns: {kept}")  # fmt: skip
     print(
         f"{'point':<9} {'scheme':<27} {'batch':>5} {'reference':>10} {'ref, kept':>10} "
         f"{'fast':>9} {'speedup':>8} {'same alloc':>10}  bits differing"
@@ -201,5 +203,6 @@ def compare(args) -> dict:
         "machine": platform.machine(),
         "threads": torch.get_num_threads(),
         "allocator_kept": kept,
+        "gemm_gflops": peak,
         "rows": rows,
     }
