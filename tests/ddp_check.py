@@ -17,7 +17,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from act2comm.coder.system import labels_to_bits, message_blocks  # noqa: E402
 from act2comm.training.metrics import BitErrorRate  # noqa: E402
-from act2comm.training.run import build, compose_config  # noqa: E402
+from act2comm.training.run import build, compose_config, end_process_group  # noqa: E402
 
 
 def main(out: str, *overrides: str) -> None:
@@ -61,6 +61,7 @@ def main(out: str, *overrides: str) -> None:
                 }
             )
         )
+    end_process_group()  # as train does at exit
 
 
 if __name__ == "__main__":

@@ -304,6 +304,19 @@ def test_ddp_on_two_cpu_processes_keeps_ranks_in_step(tmp_path):
     assert result["rank_bers"][0] != result["rank_bers"][1]
 
 
+def test_the_train_app_runs_ddp_on_two_cpu_processes(tmp_path):
+    """python train.py trainer=ddp: the second process starts in the run folder the first
+    has begun (no "already holds a run"), the validation reward is reduced over the ranks,
+    both checkpoints are written and the processes exit cleanly."""
+    out = finish(
+        train(
+            *SMALL[:-1], "trainer=ddp", "iterations=2", "val_every=2", f"hydra.run.dir={tmp_path}"
+        )  # fmt: skip
+    )
+    assert "done: iterations = 2" in out
+    assert {p.name for p in (tmp_path / "checkpoints").iterdir()} == {"best.ckpt", "last.ckpt"}
+
+
 def test_a_gymnasium_frozen_lake_trains_and_evaluates(tmp_path):
     from conftest import run_python, tiny_checkpoint
 

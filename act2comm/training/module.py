@@ -278,7 +278,9 @@ class Act2CommModule(L.LightningModule):
 
     def on_validation_epoch_end(self) -> None:
         self.validated_at = int(self.iteration)
-        reward = self.trainer.strategy.reduce(torch.stack(self._val_reward).mean(), "mean")
+        reward = self.trainer.strategy.reduce(
+            torch.stack(self._val_reward).mean(), reduce_op="mean"
+        )
         self.validation = selection(
             int(self.iteration), float(self.val_ber.compute()), float(reward),
             self.hparams.config["code"].get("min_reward"),

@@ -8,6 +8,7 @@ and ends bit-identical to the same run never stopped.
 
 from __future__ import annotations
 
+import atexit
 from pathlib import Path
 
 import lightning as L
@@ -18,6 +19,7 @@ from hydra.errors import HydraException
 from lightning.fabric.utilities.exceptions import MisconfigurationException
 from lightning.pytorch.callbacks import EarlyStopping
 from lightning.pytorch.loggers import TensorBoardLogger
+from lightning.pytorch.utilities import rank_zero_only
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
@@ -130,6 +132,8 @@ def train(
     ``jobs``: the jobs a sweep runs at once, sharing the cores when ``trainer.threads`` is
     null."""
     quiet_lightning()
+    atexit.unregister(end_process_group)  # once, however many runs a process trains
+    atexit.register(end_process_group)
     defaults = plain_config(default) if default is not None else None
     config, done = run_config(plain_config(cfg), defaults)
     devices = config["trainer"].get("devices", 1)
@@ -155,6 +159,15 @@ def train(
     return metrics
 
 
+def end_process_group() -> None:
+    """Destroy DDP's process group while the interpreter is still whole. Lightning does so
+    at exit for NCCL only; a gloo group (DDP on CPU cores) left to the interpreter's teardown
+    can abort the process after a finished run ("terminate called without an active
+    exception", exit code -6)."""
+    if torch.distributed.is_available() and torch.distributed.is_initialized():
+        torch.distributed.destroy_process_group()
+
+
 def validate_unlogged(trainer: L.Trainer, module, datamodule) -> None:
     """Validate the final weights for the report and ``hp/*``, leaving the curves alone: a
     run extended later (``ckpt_path=... iterations=N``) then logs exactly the curves of the
@@ -168,8 +181,10 @@ def validate_unlogged(trainer: L.Trainer, module, datamodule) -> None:
 
 def check_run_folder(out: Path, resuming: bool) -> None:
     """A fresh run starts only in a folder that holds no run (Hydra's own ``.hydra`` and log
-    aside): it would overwrite that run's ``last.ckpt`` and keep its ``best.ckpt``."""
-    if resuming or not out.is_dir():
+    aside): it would overwrite that run's ``last.ckpt`` and keep its ``best.ckpt``. Only the
+    first process checks: under DDP the others start in the folder the first one has begun
+    to fill (its logs, ``train_ddp_process_1.log``)."""
+    if resuming or not out.is_dir() or rank_zero_only.rank > 0:
         return
     held = [p.name for p in out.iterdir() if p.name not in (".hydra", "train.log")]
     if held:
