@@ -309,9 +309,7 @@ def test_the_train_app_runs_ddp_on_two_cpu_processes(tmp_path):
     has begun (no "already holds a run"), the validation reward is reduced over the ranks,
     both checkpoints are written and the processes exit cleanly."""
     out = finish(
-        train(
-            *SMALL[:-1], "trainer=ddp", "iterations=2", "val_every=2", f"hydra.run.dir={tmp_path}"
-        )  # fmt: skip
+        train(*SMALL, "trainer=ddp", "iterations=2", "val_every=2", f"hydra.run.dir={tmp_path}")
     )
     assert "done: iterations = 2" in out
     assert {p.name for p in (tmp_path / "checkpoints").iterdir()} == {"best.ckpt", "last.ckpt"}
