@@ -1,5 +1,6 @@
 """Training end to end: it learns, it is reproducible, and a killed run resumes."""
 
+import os
 import shutil
 import signal
 import subprocess
@@ -121,6 +122,26 @@ def test_a_killed_run_resumed_from_its_checkpoint_alone_ends_bit_identical(tmp_p
     assert done < 12
     resumed = train(f"ckpt_path={tmp_path / 'cut' / 'checkpoints' / 'last.ckpt'}")
     assert f"run folder {tmp_path / 'cut'}" in finish(resumed)  # the run's own folder
+    finish(whole)
+    assert_same_run(tmp_path / "whole", tmp_path / "cut")
+
+
+@pytest.mark.parametrize("at", [5, 4], ids=["plain_iteration", "validating_iteration"])
+def test_a_run_killed_right_after_its_checkpoint_callback_resumes_with_every_curve_point(
+    tmp_path, at
+):
+    """The kill lands where Lightning has yet to log iteration ``at``'s metrics (and run its
+    validation, at 4): a last.ckpt of that iteration written there left the resumed run
+    without those points (the resume purges the events after it and skips its validation)."""
+    config = [*SMALL, "val_every=4", "seed=3", "iterations=8"]
+    whole = train(*config, f"hydra.run.dir={tmp_path / 'whole'}")
+    killed = subprocess.run(
+        [sys.executable, "tests/killed_at.py", *config, "checkpoint_minutes=1e-6",
+         f"hydra.run.dir={tmp_path / 'cut'}"],
+        cwd=ROOT, env={**os.environ, "KILL_AT": str(at)}, capture_output=True, text=True,
+    )  # fmt: skip
+    assert killed.returncode == 9, killed.stderr
+    finish(train(f"ckpt_path={tmp_path / 'cut' / 'checkpoints' / 'last.ckpt'}"))
     finish(whole)
     assert_same_run(tmp_path / "whole", tmp_path / "cut")
 
@@ -647,16 +668,26 @@ def test_a_stop_signal_before_any_save_lets_one_iteration_finish_and_be_saved(tm
 
     from act2comm.training.callbacks import RunCheckpoint, RunStopped
 
-    class Trainer:
+    class Trainer:  # the parts of Lightning's Trainer a save uses
         saved = 0
 
-        def save_checkpoint(self, path, weights_only=False):
+        def __init__(self):
+            self._checkpoint_connector = self.strategy = self
+
+        def dump_checkpoint(self, weights_only):
+            return {"state": 1}
+
+        def save_checkpoint(self, checkpoint, path):
             self.saved += 1
+
+        def barrier(self, name):
+            pass
 
     callback, trainer = RunCheckpoint(tmp_path / "last.ckpt", None), Trainer()
     callback._on_signal(signals.SIGTERM, None)  # before the first batch
     callback.on_train_batch_start(trainer, None, None, 0)  # runs: nothing saved yet
     callback.on_train_batch_end(trainer, None, None, None, 0)
-    assert trainer.saved == 1
+    assert trainer.saved == 0  # taken, written once the iteration is logged
     with pytest.raises(RunStopped):
         callback.on_train_batch_start(trainer, None, None, 1)
+    assert trainer.saved == 1

@@ -3,12 +3,13 @@ going through."""
 
 from __future__ import annotations
 
+import copy
 import signal
 import time
 from pathlib import Path
 
 import lightning as L
-from lightning.pytorch.callbacks import ModelCheckpoint, TQDMProgressBar
+from lightning.pytorch.callbacks import Checkpoint, ModelCheckpoint, TQDMProgressBar
 from lightning.pytorch.utilities import rank_zero_info, rank_zero_warn
 
 
@@ -138,15 +139,23 @@ class RunStopped(Exception):
     """Training stopped on Ctrl-C or SIGTERM, after saving ``last.ckpt``."""
 
 
-class RunCheckpoint(L.Callback):
+class RunCheckpoint(Checkpoint):
     """``last.ckpt`` between validations, every ``minutes`` of wall time; and a graceful
     stop on Ctrl-C or SIGTERM: the iteration under way finishes, ``last.ckpt`` is saved and
     :class:`RunStopped` ends the run (a second Ctrl-C interrupts at once).
 
-    Saves are taken at the end of a training batch, which Lightning's loops resume from
-    exactly (it counts that batch done and runs its validation if one was due). The stop is
-    not Lightning's ``should_stop``: that validates the weights on the spot, a validation
-    (and a best.ckpt candidate) the same run never stopped would not have."""
+    A save holds iteration i's state as it stood at the end of its training batch, which
+    Lightning's loops resume from exactly (they count that batch done and go on with the
+    next one), but it is written only once the iteration's curve points are on disk:
+    Lightning logs a batch's metrics after the callbacks' ``on_train_batch_end``, so a save
+    written there and a kill before the logging left a resumed run without iteration i's
+    points (the resume purges the events after i). The state is taken at the batch's end
+    and written at the next batch's start; an iteration that validates is taken and written
+    at the validation's end instead (after best.ckpt's update: Lightning runs checkpoint
+    callbacks last, in their order), which the loops resume from without validating again.
+
+    The stop is not Lightning's ``should_stop``: that validates the weights on the spot, a
+    validation (and a best.ckpt candidate) the same run never stopped would not have."""
 
     def __init__(self, path: Path, minutes: float | None):
         self.path, self.seconds = Path(path), None if minutes is None else 60.0 * minutes
@@ -154,6 +163,7 @@ class RunCheckpoint(L.Callback):
         self.saved_since_signal = False  # last.ckpt holds the state the stop leaves
         self._last = time.monotonic()
         self._previous: dict = {}
+        self._held: dict | None = None  # a state taken, not written yet
 
     def on_train_start(self, trainer: L.Trainer, module) -> None:
         """Installed after Lightning's own SIGTERM handler, which would raise mid-step."""
@@ -171,18 +181,38 @@ class RunCheckpoint(L.Callback):
             raise KeyboardInterrupt  # the second Ctrl-C
         self.stop_signal = signum
 
+    def _take(self, trainer: L.Trainer) -> None:
+        # Trainer.save_checkpoint's two halves (dump, write), split in time; a copy, as the
+        # state dicts hand out the live tensors
+        self._held = copy.deepcopy(trainer._checkpoint_connector.dump_checkpoint(False))
+
+    def _write(self, trainer: L.Trainer) -> None:
+        trainer.strategy.save_checkpoint(self._held, self.path)  # atomic (fsspec transaction)
+        trainer.strategy.barrier("RunCheckpoint")
+        self._held, self._last = None, time.monotonic()
+        self.saved_since_signal = self.stop_signal is not None
+
     def on_train_batch_end(self, trainer: L.Trainer, module, outputs, batch, batch_idx) -> None:
         due = self.seconds is not None and time.monotonic() - self._last >= self.seconds
         if due or self.stop_signal is not None:
-            trainer.save_checkpoint(self.path, weights_only=False)
-            self._last = time.monotonic()
-            self.saved_since_signal = self.stop_signal is not None
+            self._take(trainer)
+
+    def on_validation_end(self, trainer: L.Trainer, module) -> None:
+        if self._held is not None:  # this iteration's validation (fit writes all it holds)
+            self._take(trainer)
+            self._write(trainer)
+
+    def on_train_end(self, trainer: L.Trainer, module) -> None:
+        if self._held is not None:  # the last iteration's
+            self._write(trainer)
 
     def on_train_batch_start(self, trainer: L.Trainer, module, batch, batch_idx) -> None:
         """The stop comes before the next step: the last one is logged (and validated, if
-        due) as in a run never stopped; last.ckpt was saved at its end. A signal that came
-        after that save (or before the first iteration) lets one more iteration run and be
+        due) as in a run never stopped, and its state is written. A signal that came after
+        the last save (or before the first iteration) lets one more iteration run and be
         saved, so the resume command printed always names a checkpoint of this state."""
+        if self._held is not None:
+            self._write(trainer)
         if self.stop_signal is not None and self.saved_since_signal:
             raise RunStopped(f"stopped by signal {self.stop_signal}")
 
