@@ -1,5 +1,6 @@
 """Training end to end: it learns, it is reproducible, and a killed run resumes."""
 
+import contextlib
 import os
 import shutil
 import signal
@@ -334,6 +335,35 @@ def test_the_train_app_runs_ddp_on_two_cpu_processes(tmp_path):
     )
     assert "done: iterations = 2" in out
     assert {p.name for p in (tmp_path / "checkpoints").iterdir()} == {"best.ckpt", "last.ckpt"}
+
+
+def test_a_ddp_run_whose_second_process_alone_gets_sigterm_stops_whole_and_resumes(tmp_path):
+    """Every rank stops (and saves, a save ending in a barrier) when one rank is asked to:
+    a rank that stopped alone left the other waiting in the next collective."""
+    run = [*SMALL, "trainer=ddp", "iterations=400", "val_every=200"]
+    stopped = train(*run, f"hydra.run.dir={tmp_path}")
+    ranks, deadline = [], time.time() + 120
+    while not (tmp_path / "tb").exists() and stopped.poll() is None and time.time() < deadline:
+        time.sleep(0.05)
+    while not ranks and time.time() < deadline:  # rank 1: the process rank 0 started
+        ranks = subprocess.run(["pgrep", "-P", str(stopped.pid)], capture_output=True,
+                               text=True).stdout.split()  # fmt: skip
+    time.sleep(3.0)
+    assert len(ranks) == 1, ranks
+    os.kill(int(ranks[0]), signal.SIGTERM)
+    try:
+        out, err = stopped.communicate(timeout=300)
+    except subprocess.TimeoutExpired:  # a rank left waiting never ends by itself
+        for pid in (int(ranks[0]), stopped.pid):
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
+        raise
+    assert stopped.returncode == 130, err
+    last = tmp_path / "checkpoints" / "last.ckpt"
+    done = int(torch.load(last, weights_only=True)["state_dict"]["iteration"])
+    assert 0 < done < 400
+    resumed = finish(train(f"ckpt_path={last}", "iterations=" + str(done + 2)))
+    assert f"done: iterations = {done + 2}" in resumed
 
 
 def test_a_gymnasium_frozen_lake_trains_and_evaluates(tmp_path):
@@ -682,6 +712,9 @@ def test_a_stop_signal_before_any_save_lets_one_iteration_finish_and_be_saved(tm
 
         def barrier(self, name):
             pass
+
+        def reduce_boolean_decision(self, decision, all=True):
+            return decision
 
     callback, trainer = RunCheckpoint(tmp_path / "last.ckpt", None), Trainer()
     callback._on_signal(signals.SIGTERM, None)  # before the first batch

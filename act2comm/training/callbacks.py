@@ -194,7 +194,13 @@ class RunCheckpoint(Checkpoint):
 
     def on_train_batch_end(self, trainer: L.Trainer, module, outputs, batch, batch_idx) -> None:
         due = self.seconds is not None and time.monotonic() - self._last >= self.seconds
-        if due or self.stop_signal is not None:
+        # under DDP every rank saves (a save ends in a barrier) and stops as soon as one
+        # rank's clock or signal asks: ranks that decided alone left the others waiting
+        agree = trainer.strategy.reduce_boolean_decision
+        due, stop = agree(due, all=False), agree(self.stop_signal is not None, all=False)
+        if stop and self.stop_signal is None:
+            self.stop_signal = signal.SIGTERM  # another rank's
+        if due or stop:
             self._take(trainer)
 
     def on_validation_end(self, trainer: L.Trainer, module) -> None:
