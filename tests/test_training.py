@@ -259,7 +259,9 @@ def test_a_nonfinite_loss_stops_the_run_after_saving(tmp_path):
     module, _ = build(compose_config())
     saved = []
     module._trainer = SimpleNamespace(
-        default_root_dir=str(tmp_path), save_checkpoint=lambda path, **kw: saved.append(path)
+        default_root_dir=str(tmp_path),
+        save_checkpoint=lambda path, **kw: saved.append(path),
+        strategy=SimpleNamespace(reduce_boolean_decision=lambda decision, all: decision),
     )
     with pytest.raises(Act2CommError, match="encoder loss is nan at iteration 0"):
         module._step(None, torch.tensor(float("nan")), "encoder")

@@ -233,7 +233,10 @@ class Act2CommModule(L.LightningModule):
         return loss.detach()
 
     def _step(self, opt, loss: torch.Tensor, name: str) -> None:
-        if not torch.isfinite(loss):
+        finite = bool(torch.isfinite(loss))
+        # DDP: every rank stops when one rank's loss is not finite (the save ends in a
+        # barrier, and a rank stopped alone left the others waiting)
+        if not self.trainer.strategy.reduce_boolean_decision(finite, all=True):
             self._stop_on_nan(name, loss)
         opt.zero_grad()
         self.manual_backward(loss)
@@ -242,8 +245,9 @@ class Act2CommModule(L.LightningModule):
     def _stop_on_nan(self, name: str, loss: torch.Tensor) -> None:
         path = f"{self.trainer.default_root_dir}/nonfinite.ckpt"
         self.trainer.save_checkpoint(path, weights_only=False)
+        where = "" if not torch.isfinite(loss) else " (not finite on another DDP process)"
         raise Act2CommError(
-            f"the {name} loss is {loss.item()} at iteration {int(self.iteration)}; "
+            f"the {name} loss is {loss.item()}{where} at iteration {int(self.iteration)}; "
             f"checkpoint saved to {path}"
         )
 
