@@ -5,11 +5,13 @@ Each test here is written so that a small plausible bug in the code it covers ma
 sum, a critic fitted to the wrong targets, ...)."""
 
 import itertools
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F
+from lightning.pytorch.strategies import SingleDeviceStrategy
 from scipy.stats import binomtest
 from scipy.stats import t as student_t
 
@@ -174,8 +176,9 @@ def tiny_module(*overrides):
         *overrides,
     )  # fmt: skip
     module, data = build(config)
-    module.manual_backward = lambda loss: loss.backward()  # no Trainer here
+    module.manual_backward = lambda loss: loss.backward()  # no Trainer here: its parts
     module.toggle_optimizer = module.untoggle_optimizer = lambda opt: None
+    module._trainer = SimpleNamespace(strategy=SingleDeviceStrategy())
     return module, data
 
 
