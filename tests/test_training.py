@@ -189,19 +189,20 @@ def test_a_finished_run_given_a_decoder_only_tail_is_the_run_with_that_limit(tmp
 
 
 def test_sigterm_stops_after_the_iteration_saves_and_resumes_exactly(tmp_path):
+    """SIGTERM after the first validation (iteration 10) of a run planned for 300 iterations;
+    the resume, cut to the 30 iterations of the run it is compared with, ends as that run."""
     whole = train(*SMALL, "iterations=30", "val_every=10", f"hydra.run.dir={tmp_path / 'whole'}")
-    stopped = train(*SMALL, "iterations=30", "val_every=10", f"hydra.run.dir={tmp_path / 'cut'}")
-    kill_after = tmp_path / "cut" / "tb"
+    stopped = train(*SMALL, "iterations=300", "val_every=10", f"hydra.run.dir={tmp_path / 'cut'}")
+    kill_after = tmp_path / "cut" / "checkpoints" / "best.ckpt"
     while not kill_after.exists() and stopped.poll() is None:
         time.sleep(0.05)
-    time.sleep(3.0)
     stopped.send_signal(signal.SIGTERM)
     out, err = stopped.communicate(timeout=300)
-    if stopped.returncode == 0:
-        pytest.skip("the run finished before SIGTERM arrived")
     assert stopped.returncode == 130, err
     assert "; resume with: python train.py ckpt_path=" in err
-    finish(train(f"ckpt_path={tmp_path / 'cut' / 'checkpoints' / 'last.ckpt'}"))
+    last = tmp_path / "cut" / "checkpoints" / "last.ckpt"
+    assert 10 <= int(torch.load(last, weights_only=True)["state_dict"]["iteration"]) < 30
+    finish(train(f"ckpt_path={last}", "iterations=30"))
     finish(whole)
     assert_same_run(tmp_path / "whole", tmp_path / "cut")
 
