@@ -340,19 +340,19 @@ def test_the_train_app_runs_ddp_on_two_cpu_processes(tmp_path):
     assert {p.name for p in (tmp_path / "checkpoints").iterdir()} == {"best.ckpt", "last.ckpt"}
 
 
-def test_a_ddp_run_whose_second_process_alone_gets_sigterm_stops_whole_and_resumes(tmp_path):
-    """Every rank stops (and saves, a save ending in a barrier) when one rank is asked to:
-    a rank that stopped alone left the other waiting in the next collective."""
-    run = [*SMALL, "trainer=ddp", "iterations=400", "val_every=200"]
-    stopped = train(*run, f"hydra.run.dir={tmp_path}")
-    ranks, deadline = [], time.time() + 120
-    while not (tmp_path / "tb").exists() and stopped.poll() is None and time.time() < deadline:
-        time.sleep(0.05)
-    while not ranks and time.time() < deadline:  # rank 1: the process rank 0 started
-        ranks = subprocess.run(["pgrep", "-P", str(stopped.pid)], capture_output=True,
-                               text=True).stdout.split()  # fmt: skip
-    time.sleep(3.0)
-    assert len(ranks) == 1, ranks
+def test_a_ddp_run_whose_second_process_alone_gets_sigterm_stops_and_resumes_exactly(tmp_path):
+    """Every rank stops (and saves, a save ending in a barrier) when one rank is asked to (a
+    rank that stopped alone left the other waiting in the next collective), and the resume
+    ends as the run never stopped: each rank resumes its own slots and channel noise."""
+    run = [*SMALL, "trainer=ddp", "val_every=10"]
+    whole = train(*run, "iterations=30", f"hydra.run.dir={tmp_path / 'whole'}")
+    stopped = train(*run, "iterations=300", f"hydra.run.dir={tmp_path / 'cut'}")
+    ranks, deadline = [], time.time() + 300
+    while not (tmp_path / "cut" / "checkpoints" / "best.ckpt").exists() and time.time() < deadline:
+        time.sleep(0.05)  # after the first validation, at iteration 10
+    ranks = subprocess.run(["pgrep", "-P", str(stopped.pid)], capture_output=True,
+                           text=True).stdout.split()  # fmt: skip
+    assert len(ranks) == 1, ranks  # rank 1: the process rank 0 started
     os.kill(int(ranks[0]), signal.SIGTERM)
     try:
         out, err = stopped.communicate(timeout=300)
@@ -362,11 +362,11 @@ def test_a_ddp_run_whose_second_process_alone_gets_sigterm_stops_whole_and_resum
                 os.kill(pid, signal.SIGKILL)
         raise
     assert stopped.returncode == 130, err
-    last = tmp_path / "checkpoints" / "last.ckpt"
-    done = int(torch.load(last, weights_only=True)["state_dict"]["iteration"])
-    assert 0 < done < 400
-    resumed = finish(train(f"ckpt_path={last}", "iterations=" + str(done + 2)))
-    assert f"done: iterations = {done + 2}" in resumed
+    last = tmp_path / "cut" / "checkpoints" / "last.ckpt"
+    assert 10 <= int(torch.load(last, weights_only=True)["state_dict"]["iteration"]) < 30
+    finish(train(f"ckpt_path={last}", "iterations=30"))
+    finish(whole)
+    assert_same_run(tmp_path / "whole", tmp_path / "cut")
 
 
 def test_a_gymnasium_frozen_lake_trains_and_evaluates(tmp_path):

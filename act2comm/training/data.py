@@ -8,7 +8,8 @@ inside the training step) and the B slot states: in continuous operation slot b'
 message starts where its last one ended, in ``reset`` mode every message starts in the
 initial state. The iteration count, the channel generator and the slots are part of the
 checkpoint, so a resumed run continues the very same streams. Under DDP each process draws
-its own streams (rank 0 keeps the seeded channel generator, the others are offset from it).
+its own streams (rank 0 keeps the seeded channel generator, the others are offset from it),
+and the checkpoint holds every rank's slots and generator.
 
 The DataModule owns the EAS channel and its state: the module sends through
 :meth:`MessageDataModule.send` (and :meth:`~MessageDataModule.play` for bare codewords),
@@ -145,17 +146,30 @@ class MessageDataModule(L.LightningDataModule):
         return DataLoader(bits, batch_size=self.val_batch_size)
 
     def state_dict(self) -> dict:
-        return {
+        """Rank 0's slots and channel generator, and under DDP every rank's (gathered: all
+        ranks build a checkpoint, rank 0 writes it), so each rank resumes its own."""
+        state = {
             "slots": self.slots.clone(),
             "iterations_done": self.iterations_done,
             "channel_generator": self.channel_generator.get_state(),
         }
+        if self.trainer is not None and self.trainer.world_size > 1:
+            gather = self.trainer.strategy.all_gather
+            state["rank_slots"] = gather(self.slots).cpu()  # (ranks, B)
+            state["rank_channel_generators"] = gather(state["channel_generator"]).cpu()
+        return state
 
     def load_state_dict(self, state: dict) -> None:
         """A checkpoint from before the counted stream (no ``iterations_done``) keeps the
-        count given to the constructor (the module's iteration)."""
-        self.slots = state["slots"].clone()
+        count given to the constructor (the module's iteration). A rank the checkpoint has
+        no streams of (one from before they were gathered, or from fewer ranks) moves off
+        rank 0's."""
         self.iterations_done = int(state.get("iterations_done", self.iterations_done))
+        if self.rank < len(state.get("rank_slots", [])):
+            self.slots = state["rank_slots"][self.rank].clone()
+            self.channel_generator.set_state(state["rank_channel_generators"][self.rank].clone())
+            return
+        self.slots = state["slots"].clone()
         self.channel_generator.set_state(state["channel_generator"])
-        if self.rank:  # a checkpoint holds rank 0's streams: the other ranks move off them
+        if self.rank:
             self._offset_generators()
