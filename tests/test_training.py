@@ -347,15 +347,15 @@ def test_a_ddp_run_whose_second_process_alone_gets_sigterm_stops_and_resumes_exa
     run = [*SMALL, "trainer=ddp", "val_every=10"]
     whole = train(*run, "iterations=30", f"hydra.run.dir={tmp_path / 'whole'}")
     stopped = train(*run, "iterations=300", f"hydra.run.dir={tmp_path / 'cut'}")
-    ranks, deadline = [], time.time() + 300
-    while not (tmp_path / "cut" / "checkpoints" / "best.ckpt").exists() and time.time() < deadline:
-        time.sleep(0.05)  # after the first validation, at iteration 10
+    first_validation, deadline = tmp_path / "cut" / "checkpoints" / "best.ckpt", time.time() + 300
+    while not first_validation.exists() and stopped.poll() is None and time.time() < deadline:
+        time.sleep(0.05)  # at iteration 10
     ranks = subprocess.run(["pgrep", "-P", str(stopped.pid)], capture_output=True,
                            text=True).stdout.split()  # fmt: skip
     assert len(ranks) == 1, ranks  # rank 1: the process rank 0 started
     os.kill(int(ranks[0]), signal.SIGTERM)
     try:
-        out, err = stopped.communicate(timeout=300)
+        _, err = stopped.communicate(timeout=300)
     except subprocess.TimeoutExpired:  # a rank left waiting never ends by itself
         for pid in (int(ranks[0]), stopped.pid):
             with contextlib.suppress(ProcessLookupError):
