@@ -3,6 +3,8 @@
 The input at step t is a decision rule u_t (one action per state); the controller plays
 x_t = u_t(s_t) and the MDP moves to s_{t+1} ~ T(.|s_t, x_t). A codeword U is |S| x n decision
 rules. Everything is vectorized over a batch of B messages and seeded by a torch.Generator.
+The channel lives on the CPU (its loop is compiled with numba): it takes codewords on any
+device and hands the states and actions back on the codewords' device.
 """
 
 from __future__ import annotations
@@ -60,18 +62,19 @@ class EASChannel:
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Play codewords ``U`` (B, S, n) from states ``s0`` (B,).
 
-        Returns the states (B, n + 1), s_0 ... s_n, and the actions (B, n), x_t = U[s_t, t].
+        Returns the states (B, n + 1), s_0 ... s_n, and the actions (B, n), x_t = U[s_t, t],
+        on U's device (played on the CPU, with the CPU generator ``gen``).
         """
         B, _, n = U.shape
-        states = torch.empty(B, n + 1, dtype=torch.long)
-        actions = torch.empty(B, n, dtype=torch.long)
-        states[:, 0] = s0
-        u = torch.rand(B, n, generator=gen, dtype=torch.float64)
+        states = torch.empty(B, n + 1, dtype=torch.long, device="cpu")
+        actions = torch.empty(B, n, dtype=torch.long, device="cpu")
+        states[:, 0] = s0.cpu()
+        u = torch.rand(B, n, generator=gen, dtype=torch.float64, device="cpu")
         threads()
-        _play(self.cdf_rows.numpy(), U.contiguous().numpy(), u.numpy(), states.numpy(),
+        _play(self.cdf_rows.numpy(), U.cpu().contiguous().numpy(), u.numpy(), states.numpy(),
               actions.numpy())  # fmt: skip
-        return states, actions
+        return states.to(U.device), actions.to(U.device)
 
     def rewards(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """r(s_t, x_t) along rollouts: (B, n)."""
-        return self.reward[states[:, :-1], actions]
+        return self.reward.to(states.device)[states[:, :-1], actions]

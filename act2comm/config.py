@@ -17,6 +17,7 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Any, get_type_hints
 
+import torch
 import yaml
 from hydra.core.config_store import ConfigStore
 from omegaconf import OmegaConf
@@ -219,6 +220,8 @@ class TrainerConfig(_Checked):
         devices = self.devices
         if isinstance(devices, int | float) and not isinstance(devices, bool) and devices < 1:
             raise ConfigError(f"trainer.devices must be >= 1 (or auto), got {devices}")
+        if self.accelerator in ("gpu", "cuda"):
+            check_device("cuda", "trainer.accelerator=" + self.accelerator)
 
 
 @dataclass
@@ -239,6 +242,22 @@ class CallbacksConfig(_Checked):
 @dataclass
 class LoggerConfig:
     name: str = "tb"  # TensorBoard's folder in the run folder
+
+
+def check_device(device: str, key: str) -> None:
+    """A torch device this process can use: cpu, or cuda[:i] with that GPU visible."""
+    try:
+        where = torch.device(device)
+    except (RuntimeError, TypeError):
+        raise ConfigError(f"{key} must be cpu or cuda[:i], got {device!r}") from None
+    if where.type not in ("cpu", "cuda"):
+        raise ConfigError(f"{key} must be cpu or cuda[:i], got {device!r}")
+    if where.type == "cuda" and (where.index or 0) >= torch.cuda.device_count():
+        raise ConfigError(
+            f"{key} needs a CUDA GPU{'' if where.index is None else f' {where.index}'}, and "
+            f"torch sees {torch.cuda.device_count()} (torch {torch.__version__}, CUDA "
+            f"{torch.version.cuda or 'not built in'})"
+        )
 
 
 def _check_env(env: dict) -> None:
@@ -306,11 +325,14 @@ class EvaluateConfig(_Checked):
     order: str = "posterior"  # posterior_matching: lay messages out by posterior (ties by
     # index) | index
     output: str | None = None  # the JSON report (null: evaluation.json in the run folder)
+    device: str = "cpu"  # where a checkpoint's networks run (cuda, cuda:1); the channel and
+    # the baselines stay on the CPU
     env: dict[str, Any] = field(default_factory=dict)
     code: CodeConfig = field(default_factory=CodeConfig)
 
     def check(self) -> None:
         _check_env(self.env)
+        check_device(self.device, "device")
 
 
 def _register() -> None:

@@ -47,7 +47,7 @@ def main(cfg: DictConfig) -> None:
             raise ConfigError("scheme=act2comm needs ckpt_path=PATH")
         requested = requested_settings(config, HydraConfig.get().overrides.task)
         decoder = cfg.decoder or "neural"
-        report = run_checkpoint(cfg.ckpt_path, *common, decoder, requested, **sampling)
+        report = run_checkpoint(cfg.ckpt_path, *common, decoder, requested, cfg.device, **sampling)
     else:
         raise ConfigError(
             f"scheme must be act2comm, random_code or posterior_matching, got {cfg.scheme!r}"

@@ -11,6 +11,7 @@ from pathlib import Path
 from act2comm.allocator import keep_freed_memory
 from act2comm.app import quiet_lightning
 from act2comm.bench import capacity, decode, target, train
+from act2comm.errors import Act2CommError
 
 BENCHMARKS = {"capacity": capacity, "decode": decode, "train": train, "target": target}
 
@@ -24,7 +25,11 @@ def main(argv: list[str] | None = None) -> int:
     quiet_lightning()
     if not (args.name == "target" or getattr(args, "compare", False)):
         keep_freed_memory()  # as every entry point runs; the comparisons set it themselves
-    result = BENCHMARKS[args.name].run(args)
+    try:
+        result = BENCHMARKS[args.name].run(args)
+    except Act2CommError as e:  # bad input: one line, exit code 2
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     out = Path(args.output)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=1) + "\n")

@@ -19,6 +19,8 @@ import torch
 from torch.utils.flop_counter import FlopCounterMode
 
 from act2comm.allocator import keep_freed_memory
+from act2comm.config import check_device
+from act2comm.errors import ConfigError
 from act2comm.training.module import optimizer_steps
 from act2comm.training.run import build, compose_config
 
@@ -48,6 +50,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="the eager reference against the fast path, in one process",
     )
     parser.add_argument(
+        "--accelerator",
+        default="cpu",
+        choices=("cpu", "gpu"),
+        help="where the networks run (gpu: one CUDA GPU, the channel on the CPU); not with "
+        "--compare",
+    )
+    parser.add_argument(
         "--encoder-losses",
         nargs="+",
         default=list(ENCODER_LOSSES),
@@ -56,10 +65,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _fit(module, data, iterations: int) -> float:
+def _fit(module, data, iterations: int, accelerator: str = "cpu") -> float:
     steps = optimizer_steps(module.cfg, iterations)
     trainer = L.Trainer(
-        accelerator="cpu",
+        accelerator=accelerator,
         devices=1,
         max_steps=steps,
         logger=False,
@@ -70,16 +79,27 @@ def _fit(module, data, iterations: int) -> float:
     )
     t0 = time.perf_counter()
     trainer.fit(module, data)
+    _synchronize(accelerator)
     return time.perf_counter() - t0
 
 
-def matmul_gflops(size: int = 1024, repeats: int = 20) -> float:
-    """float32 GEMM rate of this machine, as torch runs it (GFLOP/s, best of several)."""
-    a, b = torch.randn(size, size), torch.randn(size, size)
+def _synchronize(accelerator: str) -> None:
+    if accelerator == "gpu":  # the GPU's queued work, inside the time
+        torch.cuda.synchronize()
+
+
+def matmul_gflops(size: int = 1024, repeats: int = 20, accelerator: str = "cpu") -> float:
+    """float32 GEMM rate of this machine (or its GPU), as torch runs it (GFLOP/s, best of
+    several; 4096^3 on a GPU)."""
+    size = 4096 if accelerator == "gpu" else size
+    device = "cuda" if accelerator == "gpu" else "cpu"
+    a, b = torch.randn(size, size, device=device), torch.randn(size, size, device=device)
     best = float("inf")
     for _ in range(repeats):
+        _synchronize(accelerator)
         t0 = time.perf_counter()
         a @ b
+        _synchronize(accelerator)
         best = min(best, time.perf_counter() - t0)
     return 2 * size**3 / best / 1e9
 
@@ -87,8 +107,13 @@ def matmul_gflops(size: int = 1024, repeats: int = 20) -> float:
 def run(args) -> dict:
     args.output = args.output or f"results/bench/train{'_compare' * args.compare}.json"
     if args.compare:
+        if args.accelerator != "cpu":
+            raise ConfigError("--compare times the CPU paths: leave out --accelerator")
         return compare(args)
-    peak = matmul_gflops()
+    gpu = args.accelerator == "gpu"
+    if gpu:
+        check_device("cuda", "--accelerator gpu")
+    peak = matmul_gflops(accelerator=args.accelerator)
     rows = []
     for experiment in args.experiments:
         for batch in args.batch_sizes:
@@ -97,10 +122,11 @@ def run(args) -> dict:
             )
             module, data = build(config)
             with FlopCounterMode(display=False) as counter:
-                _fit(module, data, 1)
+                _fit(module, data, 1, args.accelerator)
             flops = counter.get_total_flops()
             seconds = [
-                _fit(module, data, args.iterations) / args.iterations for _ in range(args.repeats)
+                _fit(module, data, args.iterations, args.accelerator) / args.iterations
+                for _ in range(args.repeats)
             ]
             s = statistics.median(seconds)
             n = module.spec.n
@@ -118,7 +144,8 @@ def run(args) -> dict:
                     "achieved_gflops": flops / 1e9 / s,
                 }
             )
-    print(f"float32 matmul (1024^3) on this machine: {peak:.1f} GFLOP/s")
+    where = torch.cuda.get_device_name() if gpu else "this machine"
+    print(f"float32 matmul ({4096 if gpu else 1024}^3) on {where}: {peak:.1f} GFLOP/s")
     print(
         f"{'experiment':<11} {'batch':>6} {'s/iter':>8} {'iter/s':>7} {'env steps/s':>12} "
         f"{'GFLOP/iter':>10} {'GFLOP/s':>8} {'of GEMM':>8}"
@@ -133,6 +160,7 @@ def run(args) -> dict:
     return {
         "benchmark": "train",
         "machine": platform.machine(),
+        "accelerator": torch.cuda.get_device_name() if gpu else "cpu",
         "threads": torch.get_num_threads(),
         "matmul_gflops": peak,
         "rows": rows,

@@ -119,5 +119,5 @@ def self_attention(qkv: torch.Tensor, heads: int, hidden: torch.Tensor | None) -
     outputs concatenated, (N, L, d), before the output projection."""
     N, L, _ = qkv.shape
     if hidden is None:
-        hidden = torch.zeros((N, L), dtype=torch.bool)
+        hidden = torch.zeros((N, L), dtype=torch.bool, device=qkv.device)
     return _Attention.apply(qkv.contiguous(), hidden.contiguous(), heads)

@@ -46,7 +46,7 @@ def round_codebooks(
     spec = encoder.spec
     V = spec.n_symbols
     variants = message[:, None, : tau + 1].repeat(1, V, 1, 1)
-    variants[:, :, tau] = 2.0 * all_values(spec.mu).float() - 1.0
+    variants[:, :, tau] = 2.0 * all_values(spec.mu, message.device).float() - 1.0
     N = message.shape[0]
     fb = None if feedback is None else feedback[:, None, : tau + 1].expand(-1, V, -1, -1)
     z = encoder.beliefs(
@@ -145,11 +145,11 @@ def reward_gains(U: torch.Tensor, T: torch.Tensor, r: torch.Tensor, s0: torch.Te
     p_t(s) [r(s, x) - r(s, u) + sum_s' (T(s, x, s') - P_v(s' | s, t)) G_{t+1}(s')] / n."""
     N, V, S, n = U.shape
     P = transition_kernels(F.one_hot(U, T.shape[1]).to(T.dtype), T)  # (N, V, n, S, S)
-    played = r[torch.arange(S)[:, None], U]  # (N, V, S, n): r(s, u_v(s, t))
+    played = r[torch.arange(S, device=U.device)[:, None], U]  # (N, V, S, n): r(s, u_v(s, t))
     p = [start_rows(s0, S, T.dtype)[:, None].expand(N, V, S)]
     for t in range(n - 1):
         p.append(torch.einsum("nvs,nvsy->nvy", p[-1], P[:, :, t]))
-    G = [torch.zeros(N, V, S, dtype=T.dtype)]  # G_n
+    G = [torch.zeros(N, V, S, dtype=T.dtype, device=T.device)]  # G_n
     for t in range(n - 1, -1, -1):
         G.insert(0, played[..., t] + torch.einsum("nvsy,nvy->nvs", P[:, :, t], G[0]))
     p_t, G_next = torch.stack(p, dim=3), torch.stack(G[1:], dim=3)  # (N, V, S, n)
@@ -173,8 +173,8 @@ def greedy_flips(
     that lowers J - reward_weight * (the round's mean reward per step) most, while one does
     (ours: with reward_weight = lambda > 0 the search trades bits against the reward the code
     earns where it is played). Returns the new codebooks and each one's drop of that score (N,)."""
-    U, drop = U.clone(), torch.zeros(U.shape[0], dtype=T.dtype)
-    rows = torch.arange(U.shape[0])
+    U, drop = U.clone(), torch.zeros(U.shape[0], dtype=T.dtype, device=T.device)
+    rows = torch.arange(U.shape[0], device=U.device)
     for _ in range(flips):
         gains = flip_gains(U, T, s0, h)[1]
         if reward_weight > 0:
@@ -223,7 +223,7 @@ def encoder_objective(
     if messages is not None:
         message, states = message[:messages], states[:messages]
         feedback = None if feedback is None else feedback[:messages]
-    h = bit_fractions(spec.mu).to(T.dtype)
+    h = bit_fractions(spec.mu).to(T.device, T.dtype)
     loss, J = 0.0, 0.0
     for tau in range(spec.rounds):
         z = round_codebooks(encoder, message, feedback, tau)  # (N, V, S, steps)

@@ -45,6 +45,11 @@ class Encoder(nn.Module):
         self.transformer = transformer(d, layers, heads)
         self.head = nn.Linear(d, n_states * spec.steps_per_round)
 
+    @property
+    def device(self) -> torch.device:
+        """Where the encoder's parameters are (transmit runs it there)."""
+        return self.head.weight.device
+
     def feedback_rows(self, s: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
         """One round's feedback c_t = [s_t, x_t, s_{t+1}], t in the round, flattened:
         states (N, steps + 1), actions (N, steps) -> (N, steps * per_step)."""
@@ -56,7 +61,7 @@ class Encoder(nn.Module):
         """C^(1) for messages starting in states s0 (N,): 0 (the paper), or with
         ``start_feedback`` the start state's features in the slot of a round's last s_{t+1}
         (ours), zeros elsewhere. (N, steps * per_step)."""
-        rows = torch.zeros(s0.shape[0], self.feedback_width)
+        rows = torch.zeros(s0.shape[0], self.feedback_width, device=s0.device)
         if self.start_feedback:
             rows[:, -self.features.state_dim :] = self.features.states(s0)
         return rows
@@ -75,11 +80,11 @@ class Encoder(nn.Module):
             h = torch.cat([h, self.feedback_mlp(feedback)], dim=-1)
         h = self.position(self.project(h))  # F_0
         N, L, d = h.shape
-        taus = torch.as_tensor(rounds)
-        hidden = torch.arange(L)[None, :] > taus[:, None]  # (len(rounds), L): keys after tau
+        taus = torch.as_tensor(rounds, device=h.device)
+        hidden = torch.arange(L, device=h.device)[None, :] > taus[:, None]  # keys after tau
         h = h[:, None].expand(N, len(rounds), L, d).reshape(-1, L, d)
         h = self.transformer(h, src_key_padding_mask=hidden.repeat(N, 1))  # F_{L_t}
-        h = h.reshape(N, len(rounds), L, d)[:, torch.arange(len(rounds)), taus]
+        h = h.reshape(N, len(rounds), L, d)[:, torch.arange(len(rounds), device=h.device), taus]
         return self.head(h).reshape(N, len(rounds), self.n_states, self.spec.steps_per_round)
 
 

@@ -41,7 +41,7 @@ class Transformer(nn.TransformerEncoder):
     fast = True
 
     def forward(self, x: torch.Tensor, src_key_padding_mask: torch.Tensor | None = None):
-        if not self.fast:
+        if not self.fast or x.device.type != "cpu":  # the compiled loop is for the CPU
             return super().forward(x, src_key_padding_mask=src_key_padding_mask)
         for layer in self.layers:
             x = post_norm_layer(layer, x, src_key_padding_mask)

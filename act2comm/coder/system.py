@@ -22,12 +22,14 @@ def message_blocks(bits: torch.Tensor, spec: CodeSpec) -> torch.Tensor:
 
 def block_labels(bits: torch.Tensor, spec: CodeSpec) -> torch.Tensor:
     """Each block's value in 0 .. 2^mu - 1 (most significant bit first): (N, l)."""
-    return (bits.reshape(-1, spec.rounds, spec.mu) * bit_weights(spec.mu)).sum(-1)
+    return (bits.reshape(-1, spec.rounds, spec.mu) * bit_weights(spec.mu, bits.device)).sum(-1)
 
 
 def labels_to_bits(labels: torch.Tensor, spec: CodeSpec) -> torch.Tensor:
     """Inverse of :func:`block_labels`: (N, l) -> bits (N, k)."""
-    return ((labels[..., None] // bit_weights(spec.mu)) % 2).reshape(labels.shape[0], -1)
+    return ((labels[..., None] // bit_weights(spec.mu, labels.device)) % 2).reshape(
+        labels.shape[0], -1
+    )
 
 
 @dataclass
@@ -38,6 +40,11 @@ class Transmission:
     actions: torch.Tensor  # (N, n) x_t = U[s_t, t]
     feedback: torch.Tensor | None  # (N, l, F) encoder feedback rows, row tau from round tau-1
 
+    def to(self, device: torch.device | str) -> Transmission:
+        """The same transmission with its tensors on ``device``."""
+        moved = {k: None if v is None else v.to(device) for k, v in vars(self).items()}
+        return Transmission(**moved)
+
 
 @torch.no_grad()
 def transmit(
@@ -47,15 +54,20 @@ def transmit(
     s0: torch.Tensor,
     gen: torch.Generator,
 ) -> Transmission:
-    """Send messages (N, l, mu) in +-1 from states s0 (N,) through the EAS channel."""
+    """Send messages (N, l, mu) in +-1 from states s0 (N,) through the EAS channel: the
+    encoder runs on its device, the channel on the CPU; the Transmission is on the encoder's
+    device."""
     spec = encoder.spec
+    message, s0 = message.to(encoder.device), s0.to(encoder.device)
     rounds = list(range(spec.rounds))
     if not encoder.feedback:  # Markov code: Z needs no channel output
         Z = belief_map(encoder.beliefs(message, None, rounds))
         U = quantize(Z, channel.n_actions)
         states, actions = channel.rollout(s0, U, gen)
         return Transmission(Z, U, states, actions, None)
-    feedback = torch.zeros(message.shape[0], spec.rounds, encoder.feedback_width)
+    feedback = torch.zeros(
+        message.shape[0], spec.rounds, encoder.feedback_width, device=message.device
+    )
     feedback[:, 0] = encoder.first_feedback(s0)  # C^(1)
     zs, state_parts, action_parts = [], [s0[:, None]], []
     s = s0
@@ -83,6 +95,6 @@ def burn_in(send, slots: torch.Tensor, k: int, count: int, gen: torch.Generator)
     counted; ``send(bits, slots, gen)`` returns a Transmission (the evaluator's and the
     validation's warm-up to the long-run regime)."""
     for _ in range(count):
-        bits = torch.randint(0, 2, (slots.shape[0], k), generator=gen)
-        slots = send(bits, slots, gen).states[:, -1]
+        bits = torch.randint(0, 2, (slots.shape[0], k), generator=gen, device="cpu")
+        slots = send(bits, slots, gen).states[:, -1].cpu()
     return slots

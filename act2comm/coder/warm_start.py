@@ -298,12 +298,12 @@ def fit_to_code(
     rounds, X = list(range(spec.rounds)), channel.n_actions
 
     def batch_of_targets():
-        bits = torch.randint(0, 2, (batch, spec.k), generator=gen)
-        s0 = torch.randint(0, channel.n_states, (batch,), generator=gen)
-        message = message_blocks(bits, spec)
+        bits = torch.randint(0, 2, (batch, spec.k), generator=gen, device="cpu")
+        s0 = torch.randint(0, channel.n_states, (batch,), generator=gen, device="cpu")
+        message = message_blocks(bits, spec).to(encoder.device)
         sent = transmit(encoder, channel, message, s0, gen)  # its own rollouts
-        starts = sent.states[:, :: spec.steps_per_round][:, : spec.rounds]  # s_tau
-        return message, sent.feedback, codewords(bits, starts, code, spec)
+        starts = sent.states[:, :: spec.steps_per_round][:, : spec.rounds].cpu()  # s_tau
+        return message, sent.feedback, codewords(bits, starts, code, spec).to(encoder.device)
 
     for _ in range(steps):
         message, feedback, target = batch_of_targets()

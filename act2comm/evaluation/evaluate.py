@@ -268,11 +268,13 @@ def run_checkpoint(
     mode: str,
     decoder: str,
     requested: dict[str, object] | None = None,
+    device: str = "cpu",
     **sampling,
 ) -> dict:
-    """Evaluate a trained Act2Comm checkpoint; ``requested`` env/code settings must match;
-    ``sampling``: burn-in, target errors and progress (:func:`evaluate`)."""
-    scheme, ckpt = load_coder(ckpt_path, seed)
+    """Evaluate a trained Act2Comm checkpoint, its networks on ``device``; ``requested``
+    env/code settings must match; ``sampling``: burn-in, target errors and progress
+    (:func:`evaluate`)."""
+    scheme, ckpt = load_coder(ckpt_path, seed, device)
     config = ckpt["hyper_parameters"]["config"]
     check_requested(config, requested or {})
     rules = decoders_for(decoder, scheme.decoders)

@@ -132,32 +132,37 @@ class PrefixTreeDecoder(MapDecoder):
         return torch.cat([self._tree(part) for part in states.split(self.chunk)])
 
     def _tree(self, states: torch.Tensor) -> torch.Tensor:
-        spec, enc, A = self.spec, self.encoder, len(self.blocks)
+        """The candidates' log-likelihoods (B, 2^k), on the CPU; the tree grows on the
+        encoder's device."""
+        spec, enc, A, device = self.spec, self.encoder, len(self.blocks), self.encoder.device
         steps, B = spec.steps_per_round, states.shape[0]
+        states, log_T, blocks = (t.to(device) for t in (states, self.log_T, self.blocks))
         # the live nodes: owner (received sequence), prefix (b_1 .. b_tau as a number),
         # message prefix rows, feedback rows, log-likelihood so far
-        owner, prefix = torch.arange(B), torch.zeros(B, dtype=torch.long)
-        message = torch.empty(B, 0, spec.mu)
+        owner, prefix = torch.arange(B, device=device), torch.zeros_like(states[:, 0])
+        message = torch.empty(B, 0, spec.mu, device=device)
         feedback = enc.first_feedback(states[:, 0])[:, None]  # C^(1)
-        ll = torch.zeros(B, dtype=torch.float64)
+        ll = torch.zeros(B, dtype=torch.float64, device=device)
         for tau in range(spec.rounds):
             nodes = len(owner)  # children: node p gets p * 2^mu + b, leaves in message order
             owner, ll = owner.repeat_interleave(A), ll.repeat_interleave(A)
-            prefix = (prefix * A).repeat_interleave(A) + torch.arange(A).repeat(nodes)
+            values = torch.arange(A, device=device).repeat(nodes)
+            prefix = (prefix * A).repeat_interleave(A) + values
             message = torch.cat(
-                [message.repeat_interleave(A, 0), self.blocks.repeat(nodes, 1)[:, None]], 1
+                [message.repeat_interleave(A, 0), blocks.repeat(nodes, 1)[:, None]], 1
             )
             feedback = feedback.repeat_interleave(A, 0)
             z = enc.beliefs(message, feedback, [tau])[:, 0]  # z^(tau), (nodes, S, steps)
             U = quantize(z, self.n_actions)  # Sec. 5 (3b)
             seg = states[owner, tau * steps : (tau + 1) * steps + 1]  # the round's states
-            x = U[torch.arange(len(U))[:, None], seg[:, :-1], torch.arange(steps)]  # u_t(s_t)
-            ll = ll + self.log_T[seg[:, :-1], x, seg[:, 1:]].sum(1)  # log T(s_{t+1}|s_t, x_t)
+            rows, at = torch.arange(len(U), device=device), torch.arange(steps, device=device)
+            x = U[rows[:, None], seg[:, :-1], at]  # u_t(s_t)
+            ll = ll + log_T[seg[:, :-1], x, seg[:, 1:]].sum(1)  # log T(s_{t+1}|s_t, x_t)
             live = ll > -torch.inf
             owner, prefix, ll, message = owner[live], prefix[live], ll[live], message[live]
             if tau + 1 < spec.rounds:
                 rows = enc.feedback_rows(seg[live], x[live])[:, None]  # C_tau
                 feedback = torch.cat([feedback[live], rows], 1)
-        out = torch.full((B, 2**spec.k), -torch.inf, dtype=torch.float64)
+        out = torch.full((B, 2**spec.k), -torch.inf, dtype=torch.float64, device=device)
         out[owner, prefix] = ll
-        return out
+        return out.cpu()

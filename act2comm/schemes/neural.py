@@ -30,7 +30,8 @@ DECODERS = ("neural", *MAP_DECODERS)
 class NeuralScheme:
     """A trained Act2Comm coder: encoder + quantizer to send; its neural decoder, or exact
     MAP (``ml``: block, ``ml_bitwise``: bitwise) over its codebook (a Markov code) or over
-    the prefix tree of its candidates (a feedback code) to decode."""
+    the prefix tree of its candidates (a feedback code) to decode. Its networks run on their
+    device (a GPU, say); what it takes and hands back is on the CPU, as every scheme's."""
 
     decoders = DECODERS
 
@@ -49,6 +50,10 @@ class NeuralScheme:
         self.seed, self._map = seed, None
 
     @property
+    def device(self) -> torch.device:
+        return self.encoder.device
+
+    @property
     def map_decoder(self) -> MapDecoder:
         """Built on first use: a Markov code enumerates its codebook once."""
         if self._map is None:
@@ -63,44 +68,46 @@ class NeuralScheme:
         """U_m for all 2^k messages of a Markov code: (2^k, S, n)."""
         bits = all_messages(self.spec.k)  # refuses k > 16
         rounds = list(range(self.spec.rounds))
-        z = self.encoder.beliefs(message_blocks(bits, self.spec), None, rounds)
-        return quantize(belief_map(z), self.mdp.n_actions)
+        z = self.encoder.beliefs(message_blocks(bits, self.spec).to(self.device), None, rounds)
+        return quantize(belief_map(z), self.mdp.n_actions).cpu()
 
     @torch.no_grad()
     def round_rules(self, bits: torch.Tensor, states: list, actions: list) -> torch.Tensor:
         """One message's decision rules for round tau = len(actions) / steps, given its bits
         (k,) and the states and actions so far (the plug-in transmitter): (S, steps)."""
-        enc, steps = self.encoder, self.spec.steps_per_round
+        enc, steps, device = self.encoder, self.spec.steps_per_round, self.device
         tau = len(actions) // steps
-        message = message_blocks(bits[None], self.spec)[:, : tau + 1]
-        feedback = torch.zeros(1, tau + 1, enc.feedback_width)
-        feedback[:, 0] = enc.first_feedback(torch.tensor(states[:1]))  # C^(1)
+        message = message_blocks(bits[None], self.spec)[:, : tau + 1].to(device)
+        feedback = torch.zeros(1, tau + 1, enc.feedback_width, device=device)
+        feedback[:, 0] = enc.first_feedback(torch.tensor(states[:1], device=device))  # C^(1)
         if enc.feedback:
             for j in range(1, tau + 1):  # row j: round j - 1's (s_t, x_t, s_{t+1})
-                s = torch.tensor([states[(j - 1) * steps : j * steps + 1]])
-                x = torch.tensor([actions[(j - 1) * steps : j * steps]])
+                s = torch.tensor([states[(j - 1) * steps : j * steps + 1]], device=device)
+                x = torch.tensor([actions[(j - 1) * steps : j * steps]], device=device)
                 feedback[:, j] = enc.feedback_rows(s, x)
         z = enc.beliefs(message, feedback, [tau])
-        return quantize(z[0, 0], self.mdp.n_actions)
+        return quantize(z[0, 0], self.mdp.n_actions).cpu()
 
     def transmit(self, bits: torch.Tensor, slots: torch.Tensor, gen: torch.Generator):
         message = message_blocks(bits, self.spec)
-        return transmit(self.encoder, self.channel, message, slots, gen)
+        return transmit(self.encoder, self.channel, message, slots, gen).to("cpu")
 
     @torch.no_grad()
     def decode(self, states: torch.Tensor, rules) -> dict[str, torch.Tensor]:
         out = {}
         if "neural" in rules:
-            out["neural"] = labels_to_bits(self.decoder(states).argmax(-1), self.spec)
+            logits = self.decoder(states.to(self.device))
+            out["neural"] = labels_to_bits(logits.argmax(-1), self.spec).cpu()
         exact = [r for r in rules if r in MAP_DECODERS]
         if exact:
             out.update(self.map_decoder.decode(states, exact))
         return out
 
 
-def load_coder(path: str | Path, seed: int = 0) -> tuple[NeuralScheme, dict]:
+def load_coder(path: str | Path, seed: int = 0, device: str = "cpu") -> tuple[NeuralScheme, dict]:
     """The coder of a checkpoint, from the checkpoint alone (its stored config and weights;
-    read safely, :func:`read_checkpoint`), and the checkpoint's contents."""
+    read safely, :func:`read_checkpoint`), its networks on ``device``, and the checkpoint's
+    contents."""
     ckpt = read_checkpoint(path)
     config = ckpt["hyper_parameters"]["config"]
     try:
@@ -122,4 +129,5 @@ def load_coder(path: str | Path, seed: int = 0) -> tuple[NeuralScheme, dict]:
     except RuntimeError:
         raise Act2CommError(f"ckpt_path: {path}: its weights do not fit its config") from None
     target = weights["target"].numpy() if "target" in weights else None  # as trained towards
-    return NeuralScheme(problem, encoder.eval(), decoder.eval(), seed, target), ckpt
+    encoder, decoder = encoder.to(device).eval(), decoder.to(device).eval()
+    return NeuralScheme(problem, encoder, decoder, seed, target), ckpt

@@ -244,7 +244,7 @@ class PolicyFigure(L.Callback):
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        f_U, pi = module.val_frequencies.numpy(), module.target.numpy()
+        f_U, pi = module.val_frequencies.cpu().numpy(), module.target.cpu().numpy()
         fig, axes = plt.subplots(1, 2, figsize=(6, 1.5 + 0.18 * len(pi)), sharey=True)
         for ax, m, title in ((axes[0], pi, "target pi(x|s)"), (axes[1], f_U, "played f_U(x|s)")):
             im = ax.imshow(m, vmin=0, vmax=1, cmap="viridis", aspect="auto")

@@ -11,7 +11,8 @@ checkpoint, so a resumed run continues the very same streams. Under DDP each pro
 its own streams (rank 0 keeps the seeded channel generator, the others are offset from it),
 and the checkpoint holds every rank's slots and generator.
 
-The DataModule owns the EAS channel and its state: the module sends through
+The DataModule owns the EAS channel and its state, all on the CPU (the networks may be on a
+GPU: what it hands to the module is on the encoder's device): the module sends through
 :meth:`MessageDataModule.send` (and :meth:`~MessageDataModule.play` for bare codewords),
 moves the slots on with :meth:`~MessageDataModule.advance`, and validates through
 :meth:`~MessageDataModule.start_validation` and :meth:`~MessageDataModule.validation_send`,
@@ -105,24 +106,28 @@ class MessageDataModule(L.LightningDataModule):
         starts = self.slots.repeat(U.shape[0] // len(self.slots))
         return self.channel.rollout(starts, U, self.channel_generator)[0]
 
-    def randn(self, *shape: int) -> torch.Tensor:
+    def randn(self, *shape: int, device: torch.device | str = "cpu") -> torch.Tensor:
         """Standard normal noise from the channel's generator (the critic's neighbours, drawn
-        in the same stream as the channel noise, so a resumed run draws them again)."""
-        return torch.randn(*shape, generator=self.channel_generator)
+        in the same stream as the channel noise, so a resumed run draws them again), drawn on
+        the CPU and handed over on ``device``."""
+        noise = torch.randn(*shape, generator=self.channel_generator, device="cpu")
+        return noise.to(device)
 
     def advance(self, end_states: torch.Tensor) -> None:
         """After an iteration: count it, and move the slots on (continuous mode) or keep
         them (reset)."""
         self.iterations_done += 1
         if self.mode == "continuous":
-            self.slots = end_states.clone()
+            self.slots = end_states.to("cpu", copy=True)
 
     def start_validation(self, encoder: Encoder, burn_in_messages: int) -> None:
         """Validation slots start in s_0 with a generator of their own (the same at every
         validation) and, like the evaluator's, first send ``burn_in_messages`` messages each
         that are not counted, so the validation reward is the long-run one."""
         self.val_generator = torch.Generator().manual_seed(self.seed + 1)
-        slots = torch.full((self.val_batch_size,), self.initial_state, dtype=torch.long)
+        slots = torch.full(
+            (self.val_batch_size,), self.initial_state, dtype=torch.long, device="cpu"
+        )
 
         def send(bits, slots, gen):
             return transmit(encoder, self.channel, message_blocks(bits, encoder.spec), slots, gen)
@@ -134,7 +139,7 @@ class MessageDataModule(L.LightningDataModule):
         validation slots, which then move on to where the messages ended."""
         N = message.shape[0]
         sent = transmit(encoder, self.channel, message, self.val_slots[:N], self.val_generator)
-        self.val_slots[:N] = sent.states[:, -1]
+        self.val_slots[:N] = sent.states[:, -1].cpu()
         return sent
 
     def train_dataloader(self) -> DataLoader:
@@ -154,9 +159,13 @@ class MessageDataModule(L.LightningDataModule):
             "channel_generator": self.channel_generator.get_state(),
         }
         if self.trainer is not None and self.trainer.world_size > 1:
-            gather = self.trainer.strategy.all_gather
-            state["rank_slots"] = gather(self.slots).cpu()  # (ranks, B)
-            state["rank_channel_generators"] = gather(state["channel_generator"]).cpu()
+            strategy = self.trainer.strategy  # NCCL gathers on the GPU, gloo on the CPU
+
+            def gather(t):
+                return strategy.all_gather(t.to(strategy.root_device)).cpu()
+
+            state["rank_slots"] = gather(self.slots)  # (ranks, B)
+            state["rank_channel_generators"] = gather(state["channel_generator"])
         return state
 
     def load_state_dict(self, state: dict) -> None:

@@ -222,7 +222,7 @@ class Act2CommModule(L.LightningModule):
         """s_in inner steps on neighbours of Z; their targets come from one batched rollout
         from the slots and one call of the frozen decoder."""
         K, (N, S, n) = int(self.cfg["s_in"]), Z.shape
-        W = data.randn(K, N, S, n) * float(np.sqrt(self.cfg["sigma_w2"]))
+        W = data.randn(K, N, S, n, device=Z.device) * float(np.sqrt(self.cfg["sigma_w2"]))
         Zk = Z[None] + W  # Z_k = Z + W_k, W_k ~ N(0, sigma_w^2)
         states = data.play(quantize(Zk.flatten(0, 1), self.mdp.n_actions))
         with torch.no_grad():

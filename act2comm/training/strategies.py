@@ -117,8 +117,8 @@ class ControlLoss:
         if self.on == "codeword":
             f_hat = soft_frequencies(Z, X, self.gamma)  # eq. for f_hat, Sec. 5 (4)
             return F.mse_loss(f_hat, pi.expand_as(f_hat))  # L_cont = MSE(pi, f_hat)
-        B, n = states.shape[0], states.shape[1] - 1
-        z = Z[torch.arange(B)[:, None], states[:, :-1], torch.arange(n)]  # Z[s_t, t]: (B, n)
+        rows, steps = (torch.arange(m, device=Z.device) for m in states[:, :-1].shape)
+        z = Z[rows[:, None], states[:, :-1], steps]  # Z[s_t, t]: (B, n)
         return self._played(soft_actions(z, X, self.gamma), states, pi)
 
     def hard(self, sent: Transmission, pi: torch.Tensor) -> torch.Tensor:
