@@ -9,7 +9,7 @@ TORCH ?= torch==2.13.0
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: install train capacity test lint docker-check bench reproduce results baselines mutants clean
+.PHONY: install train capacity test lint docker-check bench gpu-check reproduce results baselines mutants clean
 
 install: $(STAMP)
 
@@ -52,6 +52,12 @@ bench: $(STAMP)
 	$(PY) -m act2comm.bench train --compare --batch-sizes 256 1024 4096
 	$(PY) -m act2comm.bench decode --compare
 	$(PY) -m act2comm.bench target
+
+# On a machine with a CUDA GPU (make TORCH=torch gpu-check): the device tests, which are
+# skipped or stand-ins without one, and the training iterations with the networks on the GPU.
+gpu-check: $(STAMP)
+	$(PY) -m pytest tests/test_devices.py
+	$(PY) -m act2comm.bench train --accelerator gpu --output results/bench/train_gpu.json
 
 # One row of results/README.md (conf/rows.yaml): make reproduce ROW=wheel_r13 [SEED=1]
 SEED ?= 0

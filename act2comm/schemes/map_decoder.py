@@ -155,8 +155,8 @@ class PrefixTreeDecoder(MapDecoder):
             z = enc.beliefs(message, feedback, [tau])[:, 0]  # z^(tau), (nodes, S, steps)
             U = quantize(z, self.n_actions)  # Sec. 5 (3b)
             seg = states[owner, tau * steps : (tau + 1) * steps + 1]  # the round's states
-            rows, at = torch.arange(len(U), device=device), torch.arange(steps, device=device)
-            x = U[rows[:, None], seg[:, :-1], at]  # u_t(s_t)
+            node, at = torch.arange(len(U), device=device), torch.arange(steps, device=device)
+            x = U[node[:, None], seg[:, :-1], at]  # u_t(s_t)
             ll = ll + log_T[seg[:, :-1], x, seg[:, 1:]].sum(1)  # log T(s_{t+1}|s_t, x_t)
             live = ll > -torch.inf
             owner, prefix, ll, message = owner[live], prefix[live], ll[live], message[live]
