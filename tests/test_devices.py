@@ -65,10 +65,10 @@ def train_on_meta(monkeypatch, *overrides: str) -> None:
         ("+experiment=wheel", "model.encoder_loss=search", "model.search_messages=4"),
         ("+experiment=wheel", "model.encoder_init=simplex", "model.feedback=false"),
         ("+experiment=robot_p02", "model.init_steps=2", "model.init_draws=2",
-         "model.search_messages=2"),
+         "model.search_messages=2", "model.encoder_iterations=1", "model.lr_schedule=cosine"),
         ("+experiment=paper/ball_p02", "model.decoder_input=pairs"),
     ],
-    ids=["critic", "search", "simplex_markov", "robot_recipe", "ball_pairs"],
+    ids=["critic", "search", "simplex_markov", "robot_recipe_tail", "ball_pairs"],
 )  # fmt: skip
 def test_an_iteration_creates_its_tensors_where_the_networks_are(monkeypatch, overrides):
     train_on_meta(monkeypatch, *overrides)
