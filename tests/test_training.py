@@ -561,6 +561,31 @@ def test_validation_slots_send_the_evaluator_s_burn_in_before_they_count():
     assert (data.val_slots != module.mdp.initial_state).float().mean() > 0.2
 
 
+def test_ddp_ranks_validate_with_their_own_noise_and_an_even_share_of_the_messages():
+    """Under DDP each rank validates its share of the messages from slots of its own; the
+    ranks' validation noise is independent (rank 0's is a single process's), and a set of
+    validation messages that does not split evenly is refused (Lightning's sampler would
+    count some twice)."""
+    from types import SimpleNamespace
+
+    from act2comm.errors import ConfigError
+    from act2comm.training.run import build, compose_config
+
+    module, data = build(compose_config("env=lucky_wheel", "data.val_messages=64"))
+    first = []
+    for rank in (0, 1, 0):
+        data.trainer = SimpleNamespace(global_rank=rank, world_size=2)
+        data.start_validation(module.encoder, 0)
+        first.append(torch.rand(4, generator=data.val_generator))
+    assert torch.equal(first[0], first[2]) and not torch.equal(first[0], first[1])
+    data.trainer = None
+    data.start_validation(module.encoder, 0)  # one process: rank 0's stream
+    assert torch.equal(torch.rand(4, generator=data.val_generator), first[0])
+    data.trainer = SimpleNamespace(global_rank=0, world_size=3)
+    with pytest.raises(ConfigError, match="multiple of the 3 DDP processes"):
+        data.setup("fit")
+
+
 def test_a_moved_run_folder_keeps_its_best_score(tmp_path):
     """Lightning drops the best score when the checkpoint's dirpath is not this run's (and
     then overwrites best.ckpt with the next validation, however bad); BestCheckpoint keeps

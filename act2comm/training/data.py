@@ -76,7 +76,15 @@ class MessageDataModule(L.LightningDataModule):
         return self.trainer.global_rank if self.trainer is not None else 0
 
     def setup(self, stage: str) -> None:
-        """Under DDP every process draws its own messages and channel noise."""
+        """Under DDP every process draws its own messages and channel noise, and validates
+        its own share of the validation messages: they must split evenly, as Lightning's
+        sampler would otherwise repeat some to even the shares out (counted twice)."""
+        world = self.trainer.world_size if self.trainer is not None else 1
+        if self.val_messages % world:
+            raise ConfigError(
+                f"data.val_messages must be a multiple of the {world} DDP processes (each "
+                f"validates its share once), got {self.val_messages}"
+            )
         if self.rank:
             self._offset_generators()
 
@@ -122,9 +130,9 @@ class MessageDataModule(L.LightningDataModule):
 
     def start_validation(self, encoder: Encoder, burn_in_messages: int) -> None:
         """Validation slots start in s_0 with a generator of their own (the same at every
-        validation) and, like the evaluator's, first send ``burn_in_messages`` messages each
+        validation; under DDP each rank's own) and, like the evaluator's, first send ``burn_in_messages`` messages each
         that are not counted, so the validation reward is the long-run one."""
-        self.val_generator = torch.Generator().manual_seed(self.seed + 1)
+        self.val_generator = torch.Generator().manual_seed(self._validation_seed())
         slots = torch.full(
             (self.val_batch_size,), self.initial_state, dtype=torch.long, device="cpu"
         )
@@ -133,6 +141,13 @@ class MessageDataModule(L.LightningDataModule):
             return transmit(encoder, self.channel, message_blocks(bits, encoder.spec), slots, gen)
 
         self.val_slots = burn_in(send, slots, self.k, burn_in_messages, self.val_generator)
+
+    def _validation_seed(self) -> int:
+        """seed + 1 for a single process and DDP's rank 0; every other rank its own, so the
+        ranks' validation noise is independent."""
+        if not self.rank:
+            return self.seed + 1
+        return int(np.random.SeedSequence([self.seed + 1, self.rank]).generate_state(1)[0])
 
     def validation_send(self, encoder: Encoder, message: torch.Tensor) -> Transmission:
         """A validation batch (N <= val_batch_size messages) sent from the first N
