@@ -130,8 +130,9 @@ class MessageDataModule(L.LightningDataModule):
 
     def start_validation(self, encoder: Encoder, burn_in_messages: int) -> None:
         """Validation slots start in s_0 with a generator of their own (the same at every
-        validation; under DDP each rank's own) and, like the evaluator's, first send ``burn_in_messages`` messages each
-        that are not counted, so the validation reward is the long-run one."""
+        validation; under DDP each rank's own) and, like the evaluator's, first send
+        ``burn_in_messages`` messages each that are not counted, so the validation reward is
+        the long-run one."""
         self.val_generator = torch.Generator().manual_seed(self._validation_seed())
         slots = torch.full(
             (self.val_batch_size,), self.initial_state, dtype=torch.long, device="cpu"
