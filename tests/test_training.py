@@ -586,6 +586,35 @@ def test_ddp_ranks_validate_with_their_own_noise_and_an_even_share_of_the_messag
         data.setup("fit")
 
 
+def test_a_ddp_rank_resumes_its_own_streams_and_a_new_rank_moves_off_rank_0_s():
+    """A checkpoint of two ranks: each rank loads its own slots and channel generator; a third
+    rank (a resume on more processes) gets rank 0's slots and a stream offset from rank 0's,
+    unlike the others'."""
+    from types import SimpleNamespace
+
+    from act2comm.training.run import build, compose_config
+
+    _, data = build(compose_config("env=lucky_wheel", "data.batch_size=8"))
+    gens = [torch.Generator().manual_seed(s) for s in (1, 2)]
+    slots = torch.tensor([[0] * 8, [1] * 8])
+    state = {
+        "slots": slots[0], "iterations_done": 5, "channel_generator": gens[0].get_state(),
+        "rank_slots": slots, "rank_channel_generators": torch.stack([g.get_state() for g in gens]),
+    }  # fmt: skip
+    draws = []
+    for rank, own in ((0, 0), (1, 1), (2, 0)):  # the slots each rank resumes with
+        data.trainer = SimpleNamespace(global_rank=rank, world_size=3)
+        data.load_state_dict(state)
+        assert data.iterations_done == 5
+        assert torch.equal(data.slots, slots[own])
+        draws.append(torch.rand(4, generator=data.channel_generator))
+    for rank, seed in ((0, 1), (1, 2)):
+        assert torch.equal(
+            draws[rank], torch.rand(4, generator=torch.Generator().manual_seed(seed))
+        )
+    assert not torch.equal(draws[2], draws[0]) and not torch.equal(draws[2], draws[1])
+
+
 def test_a_moved_run_folder_keeps_its_best_score(tmp_path):
     """Lightning drops the best score when the checkpoint's dirpath is not this run's (and
     then overwrites best.ckpt with the next validation, however bad); BestCheckpoint keeps
