@@ -99,17 +99,21 @@ def check_memory(module: Act2CommModule, config: dict) -> None:
     B = max(int(config["data"]["batch_size"]), int(config["data"]["val_batch_size"]))
     K = int(module.cfg["s_in"]) if module.cfg["encoder_loss"] == "critic" else 1
     need = B * S * n * (16 * (K + 2) + 64)  # bytes: float32 Z, W, Z_k; int64 U; one-hots
-    have = available_memory()
+    gpu = config["trainer"].get("accelerator") in ("gpu", "cuda")
+    have = available_memory(gpu)
     if have is not None and need > have:
         raise ConfigError(
             f"this run needs about {need / 2**30:.1f} GiB for its batch of {B} messages over "
-            f"{S} states and n = {n} steps, more than the {have / 2**30:.1f} GiB available: "
-            "lower data.batch_size (or model.s_in)"
+            f"{S} states and n = {n} steps, more than the {have / 2**30:.1f} GiB available"
+            f"{' on the GPU' if gpu else ''}: lower data.batch_size (or model.s_in)"
         )
 
 
-def available_memory() -> int | None:
-    """Bytes of memory available to new allocations (Linux), or None where unknown."""
+def available_memory(gpu: bool = False) -> int | None:
+    """Bytes of memory available to new allocations where the networks run: the GPU's
+    (``gpu``, CUDA) or the host's (Linux); None where unknown."""
+    if gpu:
+        return torch.cuda.mem_get_info()[0] if torch.cuda.is_available() else None
     try:
         with open("/proc/meminfo") as f:
             for line in f:
