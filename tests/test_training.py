@@ -565,7 +565,9 @@ def test_ddp_ranks_validate_with_their_own_noise_and_an_even_share_of_the_messag
     """Under DDP each rank validates its share of the messages from slots of its own; the
     ranks' validation noise is independent (rank 0's is a single process's), and a set of
     validation messages that does not split evenly is refused (Lightning's sampler would
-    count some twice)."""
+    count some twice). The ranks' channel streams are offset at fit only: the validation
+    that ends a run off ``val_every`` used to offset rank 1's again before last.ckpt saved
+    it, so extending that run drew other noise than the longer run."""
     from types import SimpleNamespace
 
     from act2comm.errors import ConfigError
@@ -584,6 +586,12 @@ def test_ddp_ranks_validate_with_their_own_noise_and_an_even_share_of_the_messag
     data.trainer = SimpleNamespace(global_rank=0, world_size=3)
     with pytest.raises(ConfigError, match="multiple of the 3 DDP processes"):
         data.setup("fit")
+    data.trainer = SimpleNamespace(global_rank=1, world_size=2)
+    before = data.channel_generator.get_state()
+    data.setup("validate")  # the final validation of a run: the streams it saves stay as they were
+    assert torch.equal(data.channel_generator.get_state(), before)
+    data.setup("fit")
+    assert not torch.equal(data.channel_generator.get_state(), before)
 
 
 def test_a_ddp_rank_resumes_its_own_streams_and_a_new_rank_moves_off_rank_0_s():

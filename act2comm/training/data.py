@@ -76,16 +76,18 @@ class MessageDataModule(L.LightningDataModule):
         return self.trainer.global_rank if self.trainer is not None else 0
 
     def setup(self, stage: str) -> None:
-        """Under DDP every process draws its own messages and channel noise, and validates
-        its own share of the validation messages: they must split evenly, as Lightning's
-        sampler would otherwise repeat some to even the shares out (counted twice)."""
+        """Under DDP every process draws its own messages and channel noise (offset once, at
+        ``fit``: a ``validate`` after training leaves the streams a checkpoint then saves as
+        they are), and validates its own share of the validation messages: they must split
+        evenly, as Lightning's sampler would otherwise repeat some to even the shares out
+        (counted twice)."""
         world = self.trainer.world_size if self.trainer is not None else 1
         if self.val_messages % world:
             raise ConfigError(
                 f"data.val_messages must be a multiple of the {world} DDP processes (each "
                 f"validates its share once), got {self.val_messages}"
             )
-        if self.rank:
+        if self.rank and stage == "fit":
             self._offset_generators()
 
     def _offset_generators(self) -> None:
