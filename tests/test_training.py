@@ -340,6 +340,18 @@ def test_the_train_app_runs_ddp_on_two_cpu_processes(tmp_path):
     assert {p.name for p in (tmp_path / "checkpoints").iterdir()} == {"best.ckpt", "last.ckpt"}
 
 
+def test_a_finished_ddp_run_extended_to_more_iterations_is_the_longer_run(tmp_path):
+    """A DDP run whose budget ends off val_every validates once more before its last save;
+    extended with ckpt_path= and a larger budget it is the DDP run that had it from the
+    start (every rank's streams as they were)."""
+    ddp = [*SMALL, "trainer=ddp", "val_every=4"]
+    whole = train(*ddp, "iterations=6", f"hydra.run.dir={tmp_path / 'whole'}")
+    finish(train(*ddp, "iterations=3", f"hydra.run.dir={tmp_path / 'ext'}"))
+    finish(train(f"ckpt_path={tmp_path / 'ext' / 'checkpoints' / 'last.ckpt'}", "iterations=6"))
+    finish(whole)
+    assert_same_run(tmp_path / "whole", tmp_path / "ext")
+
+
 def test_a_ddp_run_whose_second_process_alone_gets_sigterm_stops_and_resumes_exactly(tmp_path):
     """Every rank stops (and saves, a save ending in a barrier) when one rank is asked to (a
     rank that stopped alone left the other waiting in the next collective), and the resume
