@@ -340,6 +340,27 @@ def test_the_train_app_runs_ddp_on_two_cpu_processes(tmp_path):
     assert {p.name for p in (tmp_path / "checkpoints").iterdir()} == {"best.ckpt", "last.ckpt"}
 
 
+def test_the_final_unlogged_validation_leaves_the_run_s_own_validation_record():
+    """The validation that ends a run off val_every reports the final weights (val/* in the
+    callback metrics) and leaves the module's last validation and best-met record, what a
+    later decoder-only tail decides on, as the run's own validations left them."""
+    import lightning as L
+
+    from act2comm.training.run import build, compose_config, validate_unlogged
+
+    module, data = build(compose_config(*SMALL, "model.tail_from=best_met"))
+    trainer = L.Trainer(
+        accelerator="cpu", logger=False, enable_checkpointing=False, enable_progress_bar=False,
+        enable_model_summary=False,
+    )  # fmt: skip
+    last = {"iteration": 4, "ber": 0.25, "reward": 0.0, "reward_level": None}
+    last |= {"meets_reward": True, "score": 0.25}
+    module.validation, module.tail.best = dict(last), {"iteration": 4, "ber": 0.25}
+    validate_unlogged(trainer, module, data)
+    assert 0.0 <= float(trainer.callback_metrics["val/ber"]) <= 1.0
+    assert module.validation == last and module.tail.best == {"iteration": 4, "ber": 0.25}
+
+
 def test_a_finished_ddp_run_extended_to_more_iterations_is_the_longer_run(tmp_path):
     """A DDP run whose budget ends off val_every validates once more before its last save;
     extended with ckpt_path= and a larger budget it is the DDP run that had it from the
