@@ -24,6 +24,7 @@ import lightning as L
 import numpy as np
 import torch
 import torch.nn.functional as F
+from lightning.pytorch.trainer.states import TrainerFn
 from lightning.pytorch.utilities import rank_zero_info
 
 from act2comm.coder.build import networks, problem_from_config
@@ -281,20 +282,23 @@ class Act2CommModule(L.LightningModule):
         self.log_dict({"val/ber": self.val_ber, "val/bler": self.val_bler}, on_epoch=True)
 
     def on_validation_epoch_end(self) -> None:
-        self.validated_at = int(self.iteration)
         reward = self.trainer.strategy.reduce(
             torch.stack(self._val_reward).mean(), reduce_op="mean"
         )
-        self.validation = selection(
+        validation = selection(
             int(self.iteration), float(self.val_ber.compute()), float(reward),
             self.hparams.config["code"].get("min_reward"),
         )  # fmt: skip
-        self.tail.keep(self.validation, self.encoder, self.decoder)
+        if self.trainer.state.fn == TrainerFn.FITTING:  # a validate() after fit reports only:
+            # the run's last and best-met validations (what a tail starts from) stay its own,
+            # so a run extended later is the run that had the longer budget from the start
+            self.validated_at, self.validation = int(self.iteration), validation
+            self.tail.keep(validation, self.encoder, self.decoder)
         self.log_dict(
             {
                 "val/reward": reward,
                 "val/control_mse": torch.stack(self._val_mse).mean(),
-                "val/select": self.validation["score"],
+                "val/select": validation["score"],
                 "step": self.iteration.float(),
             },
             sync_dist=True,  # DDP: the mean over ranks (BER and BLER sync as torchmetrics)

@@ -174,17 +174,14 @@ def end_process_group() -> None:
 
 def validate_unlogged(trainer: L.Trainer, module, datamodule) -> None:
     """Validate the final weights for the report and ``hp/*``, leaving the run as it was: no
-    curve points, and the module's last validation and best validation that met the level
-    (what a decoder-only tail starts from, ``tail_from=best_met``) those of the run's own
-    validations. A run extended later (``ckpt_path=... iterations=N``) then is exactly the
-    run that had N from the start, curves included."""
+    curve points, and (outside fit, :meth:`Act2CommModule.on_validation_epoch_end`) the
+    module's last and best-met validations those of the run's own. A run extended later
+    (``ckpt_path=... iterations=N``) then is exactly the run that had N from the start."""
     loggers, trainer.loggers = trainer.loggers, []
-    kept = module.validation, module.tail.best, module.validated_at
     try:
         trainer.validate(module, datamodule, verbose=False)
     finally:
         trainer.loggers = loggers
-        module.validation, module.tail.best, module.validated_at = kept
 
 
 def check_run_folder(out: Path, resuming: bool) -> None:
