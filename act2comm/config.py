@@ -220,7 +220,7 @@ class TrainerConfig(_Checked):
         devices = self.devices
         if isinstance(devices, int | float) and not isinstance(devices, bool) and devices < 1:
             raise ConfigError(f"trainer.devices must be >= 1 (or auto), got {devices}")
-        if self.accelerator in ("gpu", "cuda"):
+        if self.accelerator in GPU_ACCELERATORS:
             check_device("cuda", "trainer.accelerator=" + self.accelerator)
 
 
@@ -242,6 +242,9 @@ class CallbacksConfig(_Checked):
 @dataclass
 class LoggerConfig:
     name: str = "tb"  # TensorBoard's folder in the run folder
+
+
+GPU_ACCELERATORS = ("gpu", "cuda")  # trainer.accelerator values that put the networks on a GPU
 
 
 def check_device(device: str, key: str) -> None:

@@ -62,9 +62,8 @@ class Decoder(nn.Module):
         N, rounds, steps = states.shape[0], self.spec.rounds, self.spec.steps_per_round
         if self.input.endswith("pairs"):
             S = self.features.n_states
-            key = torch.arange(steps, device=states.device).repeat(rounds)[
-                None
-            ]  # each step's place in its round
+            place = torch.arange(steps, device=states.device)  # each step's place in its round
+            key = place.repeat(rounds)[None]
             if self.input == "start_pairs":  # and the state its round started in
                 key = key * S + states[:, :-1:steps].repeat_interleave(steps, 1)
             pair = (key * S + states[:, :-1]) * S + states[:, 1:]  # (N, n)

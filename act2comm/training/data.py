@@ -33,6 +33,12 @@ from act2comm.config import MODES
 from act2comm.errors import ConfigError
 
 
+def stream_seed(*keys: int) -> int:
+    """A seed that is a pure function of ``keys`` (numpy's SeedSequence), for a stream of
+    its own: one per (seed, rank, iteration) of messages, one per rank of validation noise."""
+    return int(np.random.SeedSequence(list(keys)).generate_state(1)[0])
+
+
 class _RandomMessages(IterableDataset):
     def __init__(self, data: MessageDataModule):
         self.data = data
@@ -97,8 +103,7 @@ class MessageDataModule(L.LightningDataModule):
 
     def messages(self, iteration: int) -> torch.Tensor:
         """Iteration ``iteration``'s messages (B, k), the same whenever they are drawn."""
-        seed = np.random.SeedSequence([self.seed, self.rank, iteration]).generate_state(1)[0]
-        gen = torch.Generator().manual_seed(int(seed))
+        gen = torch.Generator().manual_seed(stream_seed(self.seed, self.rank, iteration))
         return torch.randint(0, 2, (self.batch_size, self.k), generator=gen)
 
     def sample_messages(self) -> torch.Tensor:
@@ -150,7 +155,7 @@ class MessageDataModule(L.LightningDataModule):
         ranks' validation noise is independent."""
         if not self.rank:
             return self.seed + 1
-        return int(np.random.SeedSequence([self.seed + 1, self.rank]).generate_state(1)[0])
+        return stream_seed(self.seed + 1, self.rank)
 
     def validation_send(self, encoder: Encoder, message: torch.Tensor) -> Transmission:
         """A validation batch (N <= val_batch_size messages) sent from the first N

@@ -24,7 +24,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from act2comm.app import composition_error, quiet_lightning, threads_for
-from act2comm.config import CONF_DIR, TrainConfig, validate
+from act2comm.config import CONF_DIR, GPU_ACCELERATORS, TrainConfig, validate
 from act2comm.errors import ConfigError
 from act2comm.training.callbacks import (
     BestCheckpoint,
@@ -99,7 +99,7 @@ def check_memory(module: Act2CommModule, config: dict) -> None:
     B = max(int(config["data"]["batch_size"]), int(config["data"]["val_batch_size"]))
     K = int(module.cfg["s_in"]) if module.cfg["encoder_loss"] == "critic" else 1
     need = B * S * n * (16 * (K + 2) + 64)  # bytes: float32 Z, W, Z_k; int64 U; one-hots
-    gpu = config["trainer"].get("accelerator") in ("gpu", "cuda")
+    gpu = config["trainer"].get("accelerator") in GPU_ACCELERATORS
     have = available_memory(gpu)
     if have is not None and need > have:
         raise ConfigError(
