@@ -62,10 +62,10 @@ gpu-check: $(STAMP)
 # One row of results/README.md (conf/rows.yaml): make reproduce ROW=wheel_r13 [SEED=1]
 SEED ?= 0
 reproduce: $(STAMP)
-	$(PY) -m act2comm.reproduce $(ROW) --seed $(SEED)
+	$(PY) -m act2comm.zoo.reproduce $(ROW) --seed $(SEED)
 
 results: $(STAMP)
-	$(PY) -m act2comm.results
+	$(PY) -m act2comm.zoo.results
 
 # The random code and posterior matching over each setting's reward range, R = 1/2 ... 1/5
 # (conf/baselines/*.yaml; no training): results/baselines/, drawn by `make results`.

@@ -5,15 +5,17 @@ Markov Decision Processes" (ICLR 2025). Where each part of the paper lives:
 
 * ``act2comm.mdp``     -- finite MDPs (Sec. 3), policies, Cesaro-limit state distributions
 * ``act2comm.envs``    -- Lucky Wheel, Catch the Ball, Erratic Robot (App. E), user MDPs
-* ``act2comm.theory``  -- the average-reward optimum V* and C(V) (Sec. 4, Theorems 1-2)
 * ``act2comm.channel`` -- the extended action-state (EAS) channel, batched in torch (Sec. 5)
+* ``act2comm.config``  -- every setting's type, default and allowed values
+* ``act2comm.theory``  -- the average-reward optimum V* and C(V) (Sec. 4, Theorems 1-2)
 * ``act2comm.coder``   -- encoder, quantizer, decoder, critic, f_hat (Sec. 5, App. D-E)
-* ``act2comm.training`` -- Algorithm 1 as a LightningModule, the data, Lookahead, metrics
 * ``act2comm.schemes`` -- the trained coder, the random code and posterior matching as
-  schemes, exact MAP decoding
+  schemes, exact MAP decoding, and the plug-in Transmitter and Receiver
+* ``act2comm.training`` -- Algorithm 1 as a LightningModule, the data, Lookahead, metrics
 * ``act2comm.evaluation`` -- the evaluation loop, intervals, reports
-* ``act2comm.plugin``  -- Transmitter and Receiver, step by step
-* ``act2comm.cli``     -- ``act2comm capacity`` and ``act2comm study``
+* ``act2comm.viz``, ``act2comm.zoo`` -- figures; the committed results and their re-runs
+* ``act2comm.apps``, ``act2comm.cli``, ``act2comm.bench`` -- the commands
+* ``act2comm.runtime`` -- threads, allocator and atomic outputs of the process
 """
 
 from act2comm.envs import env_names, make_env
@@ -24,8 +26,8 @@ __version__ = "0.1.0"
 
 
 _LAZY = {  # the plug-in API and its schemes load torch only when asked for
-    "Transmitter": "act2comm.plugin",
-    "Receiver": "act2comm.plugin",
+    "Transmitter": "act2comm.schemes.plugin",
+    "Receiver": "act2comm.schemes.plugin",
     "NeuralScheme": "act2comm.schemes.neural",
     "RandomCode": "act2comm.schemes.random_code",
 }

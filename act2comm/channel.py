@@ -12,8 +12,8 @@ from __future__ import annotations
 import torch
 from numba import njit, prange
 
-from act2comm.compiled import threads
 from act2comm.mdp import TabularMDP
+from act2comm.runtime.compiled import threads
 
 
 @njit(cache=True)

@@ -14,18 +14,18 @@ import importlib
 import json
 import sys
 
-from act2comm.app import exit_on_error
+from act2comm.apps.common import exit_on_error
 from act2comm.envs import env_names, make_env
 from act2comm.mdp import MDPError, TabularMDP
-from act2comm.study import capacity_report, plot_report, run_capacity_study
 from act2comm.theory import SOLVERS, capacity_curve
+from act2comm.zoo.study import capacity_report, plot_report, run_capacity_study
 
 TOOLS = {  # name: (module with main(argv), what it does)
-    "plots": ("act2comm.plots", "the trade-off views of a folder of evaluation JSONs"),
-    "demo": ("act2comm.demo", "one message through a checkpoint's coder, animated"),
-    "reproduce": ("act2comm.reproduce", "train and evaluate one row of the zoo"),
-    "results": ("act2comm.results", "results/README.md, zoo.json and figures from the zoo"),
-    "sweep": ("act2comm.sweep", "evaluate every run of a Hydra sweep"),
+    "plots": ("act2comm.viz.plots", "the trade-off views of a folder of evaluation JSONs"),
+    "demo": ("act2comm.apps.demo", "one message through a checkpoint's coder, animated"),
+    "reproduce": ("act2comm.zoo.reproduce", "train and evaluate one row of the zoo"),
+    "results": ("act2comm.zoo.results", "results/README.md, zoo.json and figures from the zoo"),
+    "sweep": ("act2comm.zoo.sweep", "evaluate every run of a Hydra sweep"),
     "bench": ("act2comm.bench.__main__", "the benchmarks: capacity, decode, train"),
 }
 

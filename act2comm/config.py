@@ -12,12 +12,12 @@ is refused). Booleans are read as OmegaConf reads them (true/false, yes/no, on/o
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field, fields, is_dataclass
 from fractions import Fraction
 from pathlib import Path
 from typing import Any, get_type_hints
 
-import torch
 import yaml
 from hydra.core.config_store import ConfigStore
 from omegaconf import OmegaConf
@@ -26,6 +26,9 @@ from omegaconf.errors import ConfigKeyError, OmegaConfBaseException, ValidationE
 from act2comm.errors import Act2CommError, ConfigError
 
 CONF_DIR = Path(__file__).resolve().parent / "conf"  # Hydra's configs, shipped in the package
+# ${pid:} in the run folders' names (conf/train.yaml): two runs started in the same second
+# get folders of their own; cached, so every job of a sweep resolves the parent's value
+OmegaConf.register_new_resolver("pid", os.getpid, replace=True, use_cache=True)
 REWARD_SLACK = 0.02  # a reward level V counts as met by a reward >= V - this (zoo, best.ckpt)
 
 MODES = ("continuous", "reset")
@@ -249,6 +252,8 @@ GPU_ACCELERATORS = ("gpu", "cuda")  # trainer.accelerator values that put the ne
 
 def check_device(device: str, key: str) -> None:
     """A torch device this process can use: cpu, or cuda[:i] with that GPU visible."""
+    import torch  # here, so that the config (and the capacity tools) load without torch
+
     try:
         where = torch.device(device)
     except (RuntimeError, TypeError):
@@ -382,6 +387,18 @@ def explain(error: OmegaConfBaseException, schema=TrainConfig) -> str:
         if kind is not None:
             return f"{key} must be {kind}, got {error.value!r}"
     return f"{key}: {error.msg.splitlines()[0]}"
+
+
+def composition_error(error: Exception, schema) -> str:
+    """What Hydra refused, in one line: the setting and the value for a typed one, else the
+    first lines of Hydra's and OmegaConf's messages."""
+    cause = error if isinstance(error, OmegaConfBaseException) else error.__cause__
+    if isinstance(cause, OmegaConfBaseException) and schema is not None:
+        return explain(cause, schema)
+    lines = [str(error).strip().splitlines()[0]]
+    if cause is not None and str(cause).strip():
+        lines.append(str(cause).strip().splitlines()[0])
+    return " ".join(lines)
 
 
 def validate(config: dict, schema=TrainConfig) -> dict:

@@ -10,7 +10,9 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from omegaconf import OmegaConf
 
+from act2comm.errors import Act2CommError
 from act2comm.mdp import MDPError, TabularMDP, load_mdp
 
 _REGISTRY: dict[str, Callable[..., TabularMDP]] = {}
@@ -252,3 +254,19 @@ def env_from_config(cfg) -> TabularMDP:
     if "name" not in cfg:
         raise MDPError("the env config needs a name")
     return make_env(str(cfg["name"]), **params)
+
+
+SMALL_MDP_STATES = 4  # the mu = 6 search's flip gains cost 4^mu |S|^2 per step: <= 2^16 here
+
+
+def small_mdp(env, if_small, otherwise):
+    """``${small_mdp:${env},A,B}``: A where the run's MDP has at most ``SMALL_MDP_STATES``
+    states, else B (the trade-off recipe's block size and codes per start state)."""
+    try:
+        mdp = env_from_config(OmegaConf.to_container(env, resolve=True))
+    except Act2CommError:  # a bad env: building the run's problem says what is wrong with it
+        return otherwise
+    return if_small if mdp.n_states <= SMALL_MDP_STATES else otherwise
+
+
+OmegaConf.register_new_resolver("small_mdp", small_mdp, replace=True)

@@ -15,9 +15,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def run(script: str, args: list[str], env: dict) -> dict:
-    import act2comm.app
+    import act2comm.apps.common
 
-    act2comm.app._task_started = False  # a fresh process would start with it unset
+    act2comm.apps.common._task_started = False  # a fresh process would start with it unset
     saved = dict(os.environ)
     os.environ.update(env)
     sys.argv = [script, *args]

@@ -4,7 +4,8 @@ import pytest
 from conftest import tiny_checkpoint
 from PIL import Image
 
-from act2comm.demo import draw_state, main, plt
+from act2comm.apps.demo import main
+from act2comm.viz.trace import draw_state, plt
 from act2comm.envs import make_env
 
 

@@ -232,8 +232,8 @@ def test_map_refuses_long_messages():
 
 def test_plugin_step_by_step_agrees_with_the_batched_coder(checkpoint):
     from act2comm.coder.system import labels_to_bits, message_blocks, transmit
-    from act2comm.plugin import Receiver, Transmitter
     from act2comm.schemes.neural import load_coder
+    from act2comm.schemes.plugin import Receiver, Transmitter
 
     module, _ = load_coder(checkpoint)  # the scheme: its encoder, decoder, channel, spec
     gen = torch.Generator().manual_seed(5)
@@ -265,7 +265,7 @@ def test_plugin_step_by_step_agrees_with_the_batched_coder(checkpoint):
 def test_plugin_runs_the_random_code_like_the_evaluator():
     from act2comm.coder.spec import CodeSpec
     from act2comm.envs import make_env
-    from act2comm.plugin import Receiver, Transmitter
+    from act2comm.schemes.plugin import Receiver, Transmitter
     from act2comm.schemes.random_code import RandomCode
 
     mdp = make_env("lucky_wheel")
@@ -296,7 +296,7 @@ def test_plugin_runs_the_random_code_like_the_evaluator():
 
 def test_plots_from_a_folder_of_evaluations(tmp_path, capsys):
     from act2comm.evaluation.evaluate import run_baseline
-    from act2comm.plots import main
+    from act2comm.viz.plots import main
 
     config = {
         "env": {"name": "catch_ball", "p": 0.0, "reward": 5.0},
@@ -316,7 +316,7 @@ def test_plots_from_a_folder_of_evaluations(tmp_path, capsys):
 
 
 def test_a_point_is_labelled_by_its_scheme_and_kind_and_draws_its_headline_decoder():
-    from act2comm.plots import MARKERS, point
+    from act2comm.viz.plots import MARKERS, point
 
     report = {
         "scheme": "act2comm", "kind": "learned", "decoder": "neural", "ber": 0.01,

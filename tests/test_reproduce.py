@@ -6,9 +6,9 @@ import torch
 import yaml
 from conftest import TINY_TRAINING
 
-from act2comm.reproduce import main as reproduce
-from act2comm.reproduce import random_code_args
-from act2comm.results import main as results
+from act2comm.zoo.reproduce import main as reproduce
+from act2comm.zoo.reproduce import random_code_args
+from act2comm.zoo.results import main as results
 
 TINY = [*TINY_TRAINING, "code.k=6"]
 
@@ -76,7 +76,7 @@ def test_an_unknown_row_is_refused(capsys):
 
 
 def test_the_table_says_whether_a_reward_level_was_met():
-    from act2comm.results import _target
+    from act2comm.zoo.results import _target
 
     assert _target({"min_reward": None, "reward": 0.1}) == "—"
     assert _target({"min_reward": 1.5, "reward": 1.485}) == "1.5, met"  # within 0.02
@@ -85,7 +85,7 @@ def test_the_table_says_whether_a_reward_level_was_met():
 
 
 def test_the_seed_spread_counts_the_seeds_at_or_below_the_paper():
-    from act2comm.results import spread
+    from act2comm.zoo.results import spread
 
     def seed(ber, hi):
         return {"row": "r", "spec": {"paper": 1e-3}, "neural": {"ber": ber, "ber_ci95": [0, hi]}}
@@ -98,7 +98,7 @@ def test_the_seed_spread_counts_the_seeds_at_or_below_the_paper():
 def test_a_resumed_run_s_learning_curve_does_not_count_the_pause(tmp_path):
     from torch.utils.tensorboard import SummaryWriter
 
-    from act2comm.reproduce import learning_curve
+    from act2comm.zoo.reproduce import learning_curve
 
     for version, (steps, t0) in enumerate((([50, 100, 150], 0.0), ([150, 200, 250], 5000.0))):
         writer = SummaryWriter(str(tmp_path / f"version_{version}"))
@@ -111,7 +111,7 @@ def test_a_resumed_run_s_learning_curve_does_not_count_the_pause(tmp_path):
 
 
 def test_the_table_says_which_checkpoints_the_zoo_keeps(tmp_path):
-    from act2comm.results import zoo_checkpoint
+    from act2comm.zoo.results import zoo_checkpoint
 
     for name in ("kept", "old", "kept_s1"):
         (tmp_path / name).mkdir()
@@ -128,7 +128,7 @@ def test_the_table_says_which_checkpoints_the_zoo_keeps(tmp_path):
 def test_every_superseded_row_names_a_row_at_its_point():
     """conf/rows.yaml: superseded_by names a row that exists and is not superseded itself;
     the committed zoo keeps no checkpoint of a superseded row."""
-    from act2comm.reproduce import ROOT, load_rows, row_dir_name
+    from act2comm.zoo.reproduce import ROOT, load_rows, row_dir_name
 
     rows = load_rows()
     zoo = ROOT / "checkpoints"

@@ -4,7 +4,7 @@ import json
 
 from conftest import TINY_TRAINING, run_python
 
-from act2comm.sweep import main as collect
+from act2comm.zoo.sweep import main as collect
 
 
 def test_a_joblib_sweep_goes_to_its_tradeoff_figure(tmp_path, capsys):

@@ -9,13 +9,7 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from act2comm.app import (
-    exit_on_error,
-    hydra_exit_codes,
-    prepare_output,
-    threads_for,
-    write_atomic,
-)
+from act2comm.apps.common import exit_on_error, hydra_exit_codes
 from act2comm.config import CONF_DIR, EvaluateConfig, validate
 from act2comm.errors import ConfigError
 from act2comm.evaluation.evaluate import (
@@ -24,6 +18,8 @@ from act2comm.evaluation.evaluate import (
     run_baseline,
     run_checkpoint,
 )
+from act2comm.runtime.files import prepare_output, write_atomic
+from act2comm.runtime.process import threads_for
 
 
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="evaluate")

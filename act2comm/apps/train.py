@@ -9,7 +9,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from act2comm.app import exit_on_error, hydra_exit_codes
+from act2comm.apps.common import exit_on_error, hydra_exit_codes
 from act2comm.config import CONF_DIR, TrainConfig
 from act2comm.training.checkpoint import resume_arguments
 from act2comm.training.run import train

@@ -8,10 +8,10 @@ import json
 import sys
 from pathlib import Path
 
-from act2comm.allocator import keep_freed_memory
-from act2comm.app import quiet_lightning
 from act2comm.bench import capacity, decode, target, train
 from act2comm.errors import Act2CommError
+from act2comm.runtime.allocator import keep_freed_memory
+from act2comm.runtime.process import quiet_lightning
 
 BENCHMARKS = {"capacity": capacity, "decode": decode, "train": train, "target": target}
 

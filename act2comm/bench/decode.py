@@ -20,9 +20,9 @@ import time
 
 import torch
 
-from act2comm.allocator import keep_freed_memory
 from act2comm.bench.reference import ReferencePosteriorMatching, ReferenceRandomCode
 from act2comm.bench.train import matmul_gflops
+from act2comm.runtime.allocator import keep_freed_memory
 from act2comm.schemes.map_decoder import MAP_DECODERS
 from act2comm.schemes.neural import NeuralScheme
 from act2comm.schemes.posterior_matching import PosteriorMatching
@@ -151,7 +151,7 @@ def _messages_per_second(make, bits, slots, repeats: int) -> float:
 
 def compare(args) -> dict:
     """Reference first with glibc's allocator as it starts (how the reference ran), then,
-    with freed memory kept (:mod:`act2comm.allocator`), the reference again and the fast
+    with freed memory kept (:mod:`act2comm.runtime.allocator`), the reference again and the fast
     forms; the decoded bits of reference and fast forms are compared."""
     cases = []
     for point in args.points:

@@ -4,7 +4,7 @@ The wall time and the iterations that the lambda = 0 Lucky Wheel recipe at R = 1
 ``wheel_r13_search`` row: the union-bound search encoder, batch 256) needs until a validation
 reads BER below ``--ber`` (2e-3), with the eager reference (``model.fast_path=false``, glibc's
 allocator as it starts, as the reference ran) and then with the fast path (freed memory
-kept, :mod:`act2comm.allocator`), in one process. Each is a whole run (validations every 50
+kept, :mod:`act2comm.runtime.allocator`), in one process. Each is a whole run (validations every 50
 iterations included) in a folder of its own under a temporary directory.
 """
 
@@ -18,7 +18,7 @@ import time
 import torch
 from omegaconf import OmegaConf
 
-from act2comm.allocator import keep_freed_memory
+from act2comm.runtime.allocator import keep_freed_memory
 from act2comm.training.run import compose_config, train
 
 RECIPE = (  # conf/rows.yaml: wheel_r13_search

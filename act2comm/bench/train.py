@@ -18,9 +18,9 @@ import lightning as L
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
-from act2comm.allocator import keep_freed_memory
 from act2comm.config import check_device
 from act2comm.errors import ConfigError
+from act2comm.runtime.allocator import keep_freed_memory
 from act2comm.training.module import optimizer_steps
 from act2comm.training.run import build, compose_config
 
@@ -176,9 +176,9 @@ def _seconds_per_iteration(overrides: tuple, iterations: int, repeats: int) -> l
 def compare(args) -> dict:
     """``--compare``: each configuration with the eager reference (``model.fast_path=false``)
     first, with glibc's allocator as it starts, as the reference ran; then, with freed memory
-    kept (:mod:`act2comm.allocator`), the reference again and the fast path. The GEMM rate is
-    measured in the same run, after them; ``share_of_gemm`` is the fast path's FLOP rate over
-    it."""
+    kept (:mod:`act2comm.runtime.allocator`), the reference again and the fast path. The GEMM
+    rate is measured in the same run, after them; ``share_of_gemm`` is the fast path's FLOP
+    rate over it."""
     configs = []
     for experiment in args.experiments:
         for loss in args.encoder_losses:

@@ -9,7 +9,7 @@ makes a pass over tensors larger than the cache for a few operations per number.
 reads one sequence's q, k, v from the (N, L, 3d) output of the input projection, keeps its
 scores in registers and writes (N, L, d) rows ready for the output projection: one pass in,
 one pass out. The messages of a batch are independent, so it runs over them in parallel
-(as many threads as torch, :func:`act2comm.compiled.threads`). ``tests/test_fast_paths.py``
+(as many threads as torch, :func:`act2comm.runtime.compiled.threads`). ``tests/test_fast_paths.py``
 checks it against the tensor form, and its gradient with ``gradcheck``.
 """
 
@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from numba import njit, prange
 
-from act2comm.compiled import threads
+from act2comm.runtime.compiled import threads
 
 
 @njit(parallel=True, cache=True)

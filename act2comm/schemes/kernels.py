@@ -4,7 +4,7 @@ about twenty full passes over the posteriors at every step of posterior matching
 gather, cumsum, scatter, group, Bayes, compaction); a loop per message makes one, over the
 messages still alive, and keeps each message's arrays in the cache. The messages of a batch
 are independent, so the loops run over them in parallel (``prange``; as many threads as
-torch uses, :func:`act2comm.compiled.threads`).
+torch uses, :func:`act2comm.runtime.compiled.threads`).
 
 They compute the same IEEE operations in the same order as the tensor forms they replace;
 posterior matching's normaliser Z is left to torch's ``sum`` (the caller's), whose

@@ -19,9 +19,9 @@ import torch
 from act2comm.bits import all_values
 from act2comm.coder.encoder import Encoder
 from act2comm.coder.quantizer import quantize
-from act2comm.compiled import threads
 from act2comm.errors import ConfigError
 from act2comm.mdp import TabularMDP
+from act2comm.runtime.compiled import threads
 from act2comm.schemes import kernels
 
 MAX_K = 16

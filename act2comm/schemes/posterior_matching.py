@@ -26,9 +26,9 @@ from act2comm.bits import bit_weights
 from act2comm.channel import EASChannel
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import Transmission
-from act2comm.compiled import threads
 from act2comm.errors import ConfigError
 from act2comm.mdp import TabularMDP
+from act2comm.runtime.compiled import threads
 from act2comm.schemes import kernels
 from act2comm.schemes.map_decoder import MAP_DECODERS, MapDecoder
 

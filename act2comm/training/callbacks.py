@@ -264,7 +264,7 @@ class MessageFigure(L.Callback):
         board = _tensorboard(trainer)
         if board is None:
             return
-        from act2comm.demo import plt, send_one, trace_figure
+        from act2comm.viz.trace import plt, send_one, trace_figure
 
         iteration = int(module.iteration)
         fig = trace_figure(send_one(module.scheme(), seed=iteration), module.mdp)

@@ -23,9 +23,9 @@ from lightning.pytorch.utilities import rank_zero_only
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from act2comm.app import composition_error, quiet_lightning, threads_for
-from act2comm.config import CONF_DIR, GPU_ACCELERATORS, TrainConfig, validate
+from act2comm.config import CONF_DIR, GPU_ACCELERATORS, TrainConfig, composition_error, validate
 from act2comm.errors import ConfigError
+from act2comm.runtime.process import quiet_lightning, threads_for
 from act2comm.training.callbacks import (
     BestCheckpoint,
     IterationProgressBar,

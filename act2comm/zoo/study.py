@@ -11,8 +11,8 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from act2comm.mdp import TabularMDP, slug
-from act2comm.plots import plot_capacity_curve
 from act2comm.theory import CapacityPoint, capacity, capacity_curve, solve_optimum
+from act2comm.viz.plots import plot_capacity_curve
 
 
 def capacity_report(

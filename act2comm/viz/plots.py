@@ -254,17 +254,17 @@ def plot_by_env(reports: list[dict], out_dir: str | Path) -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m act2comm.plots DIR [--out DIR]``: the trade-off views of every
+    """``python -m act2comm.viz.plots DIR [--out DIR]``: the trade-off views of every
     environment found among DIR's evaluation JSONs."""
     import argparse
     import json
 
-    from act2comm.app import exit_on_error
+    from act2comm.apps.common import exit_on_error
     from act2comm.errors import Act2CommError
 
     @exit_on_error
     def run() -> int:
-        parser = argparse.ArgumentParser(prog="python -m act2comm.plots")
+        parser = argparse.ArgumentParser(prog="python -m act2comm.viz.plots")
         parser.add_argument("dir")
         parser.add_argument("--out", default=None, help="output folder (default: DIR)")
         args = parser.parse_args(argv)

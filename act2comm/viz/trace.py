@@ -1,25 +1,20 @@
-"""A picture of communication through actions: one message going through.
-
-    python -m act2comm.demo ckpt_path=PATH [output=demo.gif] [seed=0] [fps=4]
-
-The transmitter and receiver of the plug-in API (:mod:`act2comm.plugin`) send one random
-message through the MDP, sampled step by step from T; each frame draws the environment in
-its current state (the wheel, the ball grid, the robot map; any other MDP as a row of
-states), the action just taken, the states the receiver has seen and, at the end, the bits
-it decoded next to those sent. ``.gif`` is written with Pillow, ``.mp4`` with ffmpeg.
-:func:`trace_figure` is the same message as one still figure (TensorBoard logs it at
-every validation).
+"""One message going through, drawn: :func:`send_one` sends a random message step by step
+through the plug-in Transmitter and Receiver (:mod:`act2comm.schemes.plugin`); each frame of
+:func:`animate` draws the environment in its current state (the wheel, the ball grid, the
+robot map; any other MDP as a row of states), the action just taken, the states the receiver
+has seen and, at the end, the bits it decoded next to those sent. ``.gif`` is written with
+Pillow, ``.mp4`` with ffmpeg. :func:`trace_figure` is the same message as one still figure
+(TensorBoard logs it at every validation; ``act2comm demo`` writes the animation).
 """
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from act2comm.plots import plt
+from act2comm.viz.plots import plt
 
 
 @dataclass
@@ -33,7 +28,7 @@ class Trace:
 def send_one(scheme, seed: int = 0) -> Trace:
     """One random message through the plug-in Transmitter and Receiver, the environment
     stepped by sampling T (as a user's step loop would)."""
-    from act2comm.plugin import Receiver, Transmitter
+    from act2comm.schemes.plugin import Receiver, Transmitter
 
     rng = np.random.default_rng(seed)
     mdp = scheme.mdp
@@ -125,7 +120,7 @@ def _name(names, i: int) -> str:
     return names[i] if names else str(i)
 
 
-def _bits(bits: list[int]) -> str:
+def bits_text(bits: list[int]) -> str:
     return "".join(map(str, bits))
 
 
@@ -134,7 +129,7 @@ def _caption(ax, trace: Trace, mdp, t: int) -> None:
     ax.clear()
     ax.axis("off")
     n = len(trace.actions)
-    lines = [f"message  {_bits(trace.bits)}", f"step     {t} / {n}"]
+    lines = [f"message  {bits_text(trace.bits)}", f"step     {t} / {n}"]
     if t > 0:
         lines.append(f"action   {_name(mdp.action_names, trace.actions[t - 1])}")
     lines.append(f"receiver sees {len(trace.states[: t + 1])} states:")
@@ -143,7 +138,7 @@ def _caption(ax, trace: Trace, mdp, t: int) -> None:
     lines += [" ".join(shown[i : i + 4]) for i in range(0, len(shown), 4)]
     if t == n:
         wrong = sum(a != b for a, b in zip(trace.bits, trace.decoded, strict=True))
-        lines += [f"decoded  {_bits(trace.decoded)}", f"bit errors: {wrong}"]
+        lines += [f"decoded  {bits_text(trace.decoded)}", f"bit errors: {wrong}"]
     ax.text(0, 1, "\n".join(lines), va="top", family="monospace", fontsize=9)
 
 
@@ -185,46 +180,9 @@ def trace_figure(trace: Trace, mdp):
     ax.set_ylabel("state s_t")
     wrong = sum(a != b for a, b in zip(trace.bits, trace.decoded, strict=True))
     ax.set_title(
-        f"sent {_bits(trace.bits)}   decoded {_bits(trace.decoded)}   ({wrong} bit errors)",
+        f"sent {bits_text(trace.bits)}   decoded {bits_text(trace.decoded)}   ({wrong} bit errors)",
         fontsize=9,
         family="monospace",
     )
     fig.tight_layout()
     return fig
-
-
-def _arguments(argv: list[str]) -> dict[str, str]:
-    from act2comm.errors import ConfigError
-
-    known = {"ckpt_path": None, "output": "demo.gif", "seed": "0", "fps": "4"}
-    for arg in argv:
-        key, eq, value = arg.partition("=")
-        if not eq or key not in known:
-            raise ConfigError(f"arguments are key=value with keys {', '.join(known)}; got {arg!r}")
-        known[key] = value
-    if known["ckpt_path"] is None:
-        raise ConfigError("ckpt_path=PATH is required")
-    if Path(known["output"]).suffix not in (".gif", ".mp4"):
-        raise ConfigError(f"output must end in .gif or .mp4, got {known['output']}")
-    return known
-
-
-def main(argv: list[str] | None = None) -> int:
-    from act2comm.app import exit_on_error
-
-    @exit_on_error
-    def run() -> int:
-        from act2comm.schemes.neural import load_coder
-
-        args = _arguments(sys.argv[1:] if argv is None else argv)
-        scheme = load_coder(args["ckpt_path"])[0]
-        trace = send_one(scheme, int(args["seed"]))
-        path = animate(trace, scheme.mdp, args["output"], int(args["fps"]))
-        print(f"sent {_bits(trace.bits)}, decoded {_bits(trace.decoded)}; wrote {path}")
-        return 0
-
-    return run()
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -1,4 +1,4 @@
-"""Re-run one row of results/README.md: ``python -m act2comm.reproduce ROW [--seed N]``
+"""Re-run one row of results/README.md: ``python -m act2comm.zoo.reproduce ROW [--seed N]``
 (``make reproduce ROW=…``).
 
 The row (``conf/rows.yaml``) is trained with ``train.py`` (resuming its run folder under
@@ -22,12 +22,14 @@ from pathlib import Path
 
 import yaml
 
-from act2comm.app import threads_for, write_atomic
+from act2comm.config import CONF_DIR
 from act2comm.errors import Act2CommError, ConfigError
+from act2comm.runtime.files import write_atomic
+from act2comm.runtime.process import threads_for
 from act2comm.schemes.stored import slim_checkpoint
 
-ROOT = Path(__file__).resolve().parents[1]
-ROWS = ROOT / "conf" / "rows.yaml"
+ROOT = Path.cwd()  # the checkout whose zoo this is: make runs the tools from its top folder
+ROWS = CONF_DIR / "rows.yaml"
 
 
 def load_rows(path: Path = ROWS) -> dict[str, dict]:
@@ -156,12 +158,12 @@ def evaluate(row: dict, out: Path, scratch: Path, only=EVALUATIONS) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from act2comm.app import exit_on_error
+    from act2comm.apps.common import exit_on_error
 
     @exit_on_error
     def run() -> int:
-        parser = argparse.ArgumentParser(prog="python -m act2comm.reproduce")
-        parser.add_argument("row", help=f"a row of {ROWS.relative_to(ROOT)}")
+        parser = argparse.ArgumentParser(prog="python -m act2comm.zoo.reproduce")
+        parser.add_argument("row", help="a row of conf/rows.yaml")
         parser.add_argument("--seed", type=int, default=0)
         parser.add_argument("--zoo", default=str(ROOT / "checkpoints"))
         parser.add_argument("--runs", default=str(ROOT / "outputs" / "reproduce"))

@@ -1,10 +1,10 @@
-"""From a Hydra sweep to the paper's trade-off figures: ``python -m act2comm.sweep DIR``.
+"""From a Hydra sweep to the paper's trade-off figures: ``python -m act2comm.zoo.sweep DIR``.
 
 ``python train.py -m hydra/launcher=joblib +experiment=wheel model.lam=0,2 code.rate=1/2,1/3``
 leaves one job folder per setting under ``multirun/DATE/TIME/N``. This evaluates each job's
 ``checkpoints/best.ckpt`` (``last.ckpt`` where a job has none; ``evaluation.json`` beside
 it), prints one line per job with the overrides that define it, and draws the trade-off
-views of every environment in the sweep (``DIR/ENV_tradeoff.png``, see :mod:`act2comm.plots`).
+views of every environment in the sweep (``DIR/ENV_tradeoff.png``, see :mod:`act2comm.viz.plots`).
 """
 
 from __future__ import annotations
@@ -13,9 +13,10 @@ import argparse
 import json
 from pathlib import Path
 
-from act2comm.app import exit_on_error, write_atomic
+from act2comm.apps.common import exit_on_error
 from act2comm.config import load_yaml
 from act2comm.errors import Act2CommError
+from act2comm.runtime.files import write_atomic
 
 
 def jobs(sweep_dir: Path) -> list[Path]:
@@ -37,7 +38,7 @@ def collect(
 ):  # fmt: skip
     """Evaluate every job; a job that cannot be evaluated (a corrupt checkpoint, say) is
     reported and skipped. ``copy_to``: each report also goes to ``copy_to/JOB.json`` (e.g.
-    ``results/sweeps/NAME``, which ``python -m act2comm.results`` draws). Returns the reports
+    ``results/sweeps/NAME``, which ``python -m act2comm.zoo.results`` draws). Returns the reports
     and the broken jobs' folders."""
     from act2comm.evaluation.evaluate import run_checkpoint
 
@@ -72,7 +73,7 @@ def collect(
 def main(argv: list[str] | None = None) -> int:
     @exit_on_error
     def run() -> int:
-        parser = argparse.ArgumentParser(prog="python -m act2comm.sweep")
+        parser = argparse.ArgumentParser(prog="python -m act2comm.zoo.sweep")
         parser.add_argument("dir", help="a sweep folder (multirun/DATE/TIME)")
         parser.add_argument("--n-messages", type=int, default=20000)
         parser.add_argument("--batch-size", type=int, default=4096)
@@ -84,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
         reports, broken = collect(
             sweep_dir, args.n_messages, args.batch_size, args.decoder, args.seed, args.copy_to
         )
-        from act2comm.plots import plot_by_env
+        from act2comm.viz.plots import plot_by_env
 
         for path in plot_by_env(reports, sweep_dir) if reports else ():
             print(f"wrote {path}")

@@ -1,0 +1,70 @@
+"""Glue for the entry points: one-line errors and exit code 2 instead of tracebacks."""
+
+from __future__ import annotations
+
+import functools
+import os
+import sys
+import warnings
+from contextlib import contextmanager
+
+from hydra.errors import HydraException
+from omegaconf.errors import OmegaConfBaseException
+
+from act2comm.config import composition_error
+from act2comm.errors import Act2CommError
+from act2comm.runtime.allocator import keep_freed_memory
+
+_task_started = False
+
+
+def _warn_line(message, category, filename, lineno, file=None, line=None):
+    print(f"warning: {message}", file=sys.stderr)
+
+
+def exit_on_error(fn):
+    """Run ``fn`` (with freed memory kept, :mod:`act2comm.runtime.allocator`); an Act2CommError (bad
+    MDP, config or input) prints ``error: ...``, exits 2."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        global _task_started
+        _task_started = True
+        keep_freed_memory()
+        warnings.showwarning = _warn_line
+        # a deprecation inside Lightning's use of torch's pytree, not ours to fix
+        warnings.filterwarnings("ignore", message=".*LeafSpec.*")
+        try:
+            return fn(*args, **kwargs)
+        except Act2CommError as e:
+            print(f"error: {e}", file=sys.stderr)
+            sys.exit(2)
+
+    return wrapper
+
+
+@contextmanager
+def hydra_exit_codes(schema=None):
+    """A bad command line (a value of the wrong type, an unknown key, a malformed override),
+    which Hydra finds while it composes the config, becomes one ``error: ...`` line (in the
+    words of :func:`act2comm.config.explain` for the dataclass ``schema``) and exit code 2,
+    as for every other bad input. A failure inside the task, once it started, keeps its
+    code."""
+    saved = os.environ.get("HYDRA_FULL_ERROR")
+    os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra raises what it finds, so it is ours to report
+    try:
+        yield
+    except (HydraException, OmegaConfBaseException) as e:
+        if _task_started:
+            raise
+        print(f"error: {composition_error(e, schema)}", file=sys.stderr)
+        sys.exit(2)
+    except SystemExit as e:
+        if e.code == 1 and not _task_started:
+            sys.exit(2)
+        raise
+    finally:
+        if saved is None:
+            os.environ.pop("HYDRA_FULL_ERROR", None)
+        else:
+            os.environ["HYDRA_FULL_ERROR"] = saved
