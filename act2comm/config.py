@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field, fields, is_dataclass
+from dataclasses import FrozenInstanceError, dataclass, field, fields, is_dataclass
 from fractions import Fraction
 from pathlib import Path
 from typing import Any, get_type_hints
@@ -67,13 +67,21 @@ def _check_fields(config, prefix: str) -> None:
 
 
 class _Checked:
-    """A dataclass whose fields are checked when OmegaConf builds it (:func:`validate`)."""
+    """A dataclass whose fields are checked when OmegaConf builds it (:func:`validate`), and
+    frozen from then on: a validated config is read, never changed (``dataclasses.replace``
+    makes a changed copy, checked again)."""
 
     _prefix = ""
 
     def __post_init__(self) -> None:
         _check_fields(self, self._prefix)
         self.check()
+        object.__setattr__(self, "_frozen", True)
+
+    def __setattr__(self, name: str, value) -> None:
+        if getattr(self, "_frozen", False):
+            raise FrozenInstanceError(f"cannot assign to field {name!r}: the config is frozen")
+        object.__setattr__(self, name, value)
 
     def check(self) -> None:
         """Checks across fields (none by default)."""
@@ -91,20 +99,19 @@ class CodeConfig(_Checked):
 
 
 @dataclass
-class ModelConfig(_Checked):
-    """Networks (the paper's App. E sizes), losses, optimizers and the project's variants."""
+class NetConfig(_Checked):
+    """The networks (the paper's App. E sizes) and what they see."""
 
-    _prefix = "model."
-    d: int = setting(32, 1)
+    _prefix = "model.net."
+    d: int = setting(32, 1)  # the encoder's width
     decoder_d: int | None = setting(None, 1)  # the decoder's width (null: d, or 2^(mu+1)
-    # where wider: a round's row carries the scores of its 2^mu values; docs/tradeoff.md)
+    # where wider: a round's row carries the scores of its 2^mu values)
     encoder_layers: int = setting(2, 1)  # L_t
     decoder_layers: int = setting(4, 1)  # L_r
     heads: int = setting(4, 1)
     critic_hidden: int = setting(48, 1)
     fast_path: bool = True  # the transformers written out with a compiled attention, and
-    # fused Adam (docs/benchmarks.md) | false: torch's own layers and Adam, the reference; the
-    # same function, checkpoints load either way
+    # fused Adam | false: torch's own layers and Adam, the reference (the same function)
     feedback: bool = True  # false: the Markov variant (message blocks only)
     start_feedback: bool = False  # true: the first round's feedback C^(1) holds the state the
     # message starts in, where the paper's is 0 (ours), so every round's rules may depend on
@@ -112,86 +119,143 @@ class ModelConfig(_Checked):
     decoder_input: str = setting("transitions", choices=DECODER_INPUTS)  # transitions
     # (s_t, s_{t+1}) | states (the paper's literal input) | pairs: a learned vector per (step
     # of the round, s_t, s_{t+1}), summed over the round (ours; the form of a round's
-    # log-likelihood) | start_pairs: keyed by the round's start state too (for init_by_start)
+    # log-likelihood) | start_pairs: keyed by the round's start state too (for init.by_start)
     state_repr: str = setting("onehot", choices=STATE_REPRS)  # how states (and actions) enter
-    # the networks: onehot, index (the paper's literal scalar indices, which learn far slower:
-    # on Catch the Ball p = 0, R = 1/5, 60 iterations gave validation BER 0.30 with index,
-    # 0.05 with onehot) or vector ([board, ball])
-    lam: float = setting(0.0, 0.0)  # lambda, the weight of the control loss
-    control_on: str = setting("codeword", choices=("codeword", "played"))  # L_cont on the
-    # codeword rows f_U (the paper) | played: on the actions played
-    lam_update: str = setting("none", choices=("none", "dual"))  # none (the paper) | dual:
-    # lambda follows the reward (log-lambda += dual_lr (V(pi) - reward) per iteration, after
-    # the warm-up)
-    dual_lr: float = setting(0.5, 0.0)
-    lam_min: float = setting(1.0e-3, above=0.0)  # the floor of the dual lambda (<= lam)
-    lam_warmup: int = setting(0, 0)  # iterations over which lambda ramps up from 0 (0: none)
-    gamma: float = setting(50.0, above=0.0)  # temperature of f_hat
-    encoder_loss: str = setting("critic", choices=ENCODER_LOSSES)  # critic (the paper) |
-    # bound: the gradient of the rounds' union-Bhattacharyya bound on BER from the known T |
-    # search: greedy flips on that bound, fitted by the encoder (both ours, no critic:
-    # coder/bound.py)
-    bound_gamma: float = setting(5.0, above=0.0)  # bound: temperature of the soft actions
-    search_flips: int = setting(1, 1)  # search: greedy flips per codebook and iteration
-    search_weight: float = setting(1.0, 0.0)  # search: weight of the flip term (times the drop
-    # of the bound it promises)
-    search_messages: int | None = setting(None, 1)  # bound, search: score the code on this
-    # many of the batch's messages (null: all; the cost grows with messages 4^mu steps |S|^2)
-    search_anchor: float = setting(0.0, 0.0)  # search: weight of a cross-entropy holding every
-    # entry at the flipped code (ours; keeps a warm-started code while its flipped entries move)
-    decoder_steps: int = setting(2, 1)  # decoder steps per iteration (the paper: 2)
-    encoder_iterations: int | None = setting(None, 0)  # set: critic and encoder train only
-    # this many iterations, then the decoder alone (ours)
-    tail_optimizer: str = setting("resumed", choices=("resumed", "fresh"))  # the decoder-only
-    # phase goes on with the decoder's optimizer state | fresh: Adam's moments and the
-    # Lookahead slow weights start anew there
-    tail_from: str = setting("last", choices=("last", "best_met"))  # the decoder-only phase
-    # polishes the code as it stands | best_met: where the last validation missed the reward
-    # level, the encoder and decoder of the best validation that met it (ours)
-    encoder_init: str | None = setting(None, choices=("simplex", "random_code"))  # null
-    # (the paper: random) | simplex: first fit the encoder to the linear code of the cycled
-    # nonzero mu-bit columns in every state (ours, coder/warm_start.py; binary actions only) |
-    # random_code: to a round code drawn from the target policy
-    init_steps: int = setting(300, 1)  # encoder_init: the fit's Adam steps
-    init_draws: int = setting(16, 1)  # random_code: codes drawn; the lowest union bound is fitted
-    init_search: int = setting(0, 0)  # random_code: > 0 fits one round code for every round,
-    # improved first by up to this many greedy flips of its exact bound and long-run reward
-    # (ours, coder/warm_start.py: searched_round_code)
-    init_restarts: int = setting(1, 1)  # init_search: independent searches, each from its best
-    # of init_draws; the lowest bound that meets the level is fitted
-    init_by_start: bool = False  # init_search: then search that code further as one round code
-    # per start state s_tau, which the encoder sees in its feedback (ours; needs
-    # start_feedback; coder/warm_start.py: start_state_code)
-    init_lr: float | None = setting(None, above=0.0)  # the fit's learning rate (null: lr_encoder)
-    s_in: int = setting(20, 1)  # critic inner steps per iteration
-    sigma_w2: float = setting(0.1, 0.0)  # variance of the critic's neighbour noise
-    lr_encoder: float = setting(1.0e-3, above=0.0)
-    lr_decoder: float = setting(1.0e-3, above=0.0)
-    lr_critic: float = setting(1.0e-3, above=0.0)
-    lr_schedule: str = setting("constant", choices=("constant", "cosine"))  # constant (the
-    # paper) | cosine: decay over `iterations` to lr_min_ratio
-    lr_min_ratio: float = setting(0.05, 0.0, 1.0)
-    lookahead_k: int = setting(5, 1)
-    lookahead_alpha: float = setting(0.5, 0.0, 1.0, above=0.0)
+    # the networks: onehot | index (the paper's literal scalar indices) | vector ([board, ball])
 
     def check(self) -> None:
         for width in ("d", "decoder_d"):
             value = getattr(self, width)
             if value and value % self.heads:
                 raise ConfigError(
-                    f"model.heads must divide model.{width}, got {width} = {value}, "
+                    f"model.net.heads must divide model.net.{width}, got {width} = {value}, "
                     f"heads = {self.heads}"
                 )
-        if self.lam_update == "dual" and not (self.lam > 0 and self.dual_lr > 0):
-            raise ConfigError("model.lam_update=dual needs model.lam > 0 and model.dual_lr > 0")
-        if not self.lam_min <= max(self.lam, 1e-3):
-            raise ConfigError(f"model.lam_min must be in (0, model.lam], got {self.lam_min}")
         if self.start_feedback and not self.feedback:
-            raise ConfigError("model.start_feedback=true needs model.feedback=true")
-        if self.init_by_start and not (self.init_search and self.start_feedback):
+            raise ConfigError("model.net.start_feedback=true needs model.net.feedback=true")
+
+
+@dataclass
+class LossConfig(_Checked):
+    """L_com of the encoder step and its critic (Sec. 5, App. D)."""
+
+    _prefix = "model.loss."
+    encoder: str = setting("critic", choices=ENCODER_LOSSES)  # critic (the paper) | bound:
+    # the gradient of the rounds' union-Bhattacharyya bound on BER from the known T | search:
+    # greedy flips on that bound, fitted by the encoder (both ours, no critic: coder/bound.py)
+    gamma: float = setting(50.0, above=0.0)  # temperature of f_hat
+    bound_gamma: float = setting(5.0, above=0.0)  # bound: temperature of the soft actions
+    s_in: int = setting(20, 1)  # critic inner steps per iteration
+    sigma_w2: float = setting(0.1, 0.0)  # variance of the critic's neighbour noise
+
+
+@dataclass
+class ControlConfig(_Checked):
+    """lambda, the weight of the control loss L_cont in L_all = L_com + lambda L_cont."""
+
+    _prefix = "model.control."
+    lam: float = setting(0.0, 0.0)  # lambda
+    of: str = setting("codeword", choices=("codeword", "played"))  # L_cont on the codeword
+    # rows f_U (the paper) | played: on the actions played
+    update: str = setting("none", choices=("none", "dual"))  # none (the paper) | dual: lambda
+    # follows the reward (log-lambda += dual_lr (V(pi) - reward) per iteration, after warmup)
+    dual_lr: float = setting(0.5, 0.0)
+    lam_min: float = setting(1.0e-3, above=0.0)  # the floor of the dual lambda (<= lam)
+    warmup: int = setting(0, 0)  # iterations over which lambda ramps up from 0 (0: none)
+
+    def check(self) -> None:
+        if self.update == "dual" and not (self.lam > 0 and self.dual_lr > 0):
             raise ConfigError(
-                "model.init_by_start=true needs model.init_search > 0 and "
-                "model.start_feedback=true (the encoder must see every round's start state)"
+                "model.control.update=dual needs model.control.lam > 0 and "
+                "model.control.dual_lr > 0"
+            )
+        if not self.lam_min <= max(self.lam, 1e-3):
+            raise ConfigError(
+                f"model.control.lam_min must be in (0, model.control.lam], got {self.lam_min}"
+            )
+
+
+@dataclass
+class SearchConfig(_Checked):
+    """``loss.encoder=search`` (ours, coder/bound.py): greedy flips of the code's bound."""
+
+    _prefix = "model.search."
+    flips: int = setting(1, 1)  # greedy flips per codebook and iteration
+    weight: float = setting(1.0, 0.0)  # weight of the flip term (times the drop of the bound
+    # it promises)
+    messages: int | None = setting(None, 1)  # bound, search: score the code on this many of
+    # the batch's messages (null: all; the cost grows with messages 4^mu steps |S|^2)
+    anchor: float = setting(0.0, 0.0)  # weight of a cross-entropy holding every entry at the
+    # flipped code (keeps a warm-started code while its flipped entries move)
+
+
+@dataclass
+class InitConfig(_Checked):
+    """The encoder's warm start (ours, coder/warm_start.py; the paper starts at random)."""
+
+    _prefix = "model.init."
+    code: str | None = setting(None, choices=("simplex", "random_code"))  # null (the paper:
+    # random weights) | simplex: first fit the encoder to the linear code of the cycled
+    # nonzero mu-bit columns in every state (binary actions only) | random_code: to a round
+    # code drawn from the target policy
+    steps: int = setting(300, 1)  # the fit's Adam steps
+    draws: int = setting(16, 1)  # random_code: codes drawn; the lowest union bound is fitted
+    search: int = setting(0, 0)  # random_code: > 0 fits one round code for every round,
+    # improved first by up to this many greedy flips of its exact bound and long-run reward
+    restarts: int = setting(1, 1)  # search: independent searches, each from its best of
+    # draws; the lowest bound that meets the level is fitted
+    by_start: bool = False  # search: then search that code further as one round code per
+    # start state s_tau, which the encoder sees in its feedback (needs net.start_feedback)
+    lr: float | None = setting(None, above=0.0)  # the fit's learning rate (null: lr_encoder)
+
+
+@dataclass
+class TailConfig(_Checked):
+    """The decoder-only phase at the end of a run (ours)."""
+
+    _prefix = "model.tail."
+    encoder_iterations: int | None = setting(None, 0)  # set: critic and encoder train only
+    # this many iterations, then the decoder alone (null: no tail)
+    optimizer: str = setting("resumed", choices=("resumed", "fresh"))  # the tail goes on with
+    # the decoder's optimizer state | fresh: Adam's moments and Lookahead's slow weights anew
+    start: str = setting("last", choices=("last", "best_met"))  # the tail polishes the code
+    # as it stands | best_met: where the last validation missed the reward level, the encoder
+    # and decoder of the best validation that met it
+
+
+@dataclass
+class OptimConfig(_Checked):
+    """Adam inside Lookahead for each network, and the steps per iteration."""
+
+    _prefix = "model.optim."
+    lr_encoder: float = setting(1.0e-3, above=0.0)
+    lr_decoder: float = setting(1.0e-3, above=0.0)
+    lr_critic: float = setting(1.0e-3, above=0.0)
+    schedule: str = setting("constant", choices=("constant", "cosine"))  # constant (the
+    # paper) | cosine: decay over `iterations` to min_ratio
+    min_ratio: float = setting(0.05, 0.0, 1.0)
+    lookahead_k: int = setting(5, 1)
+    lookahead_alpha: float = setting(0.5, 0.0, 1.0, above=0.0)
+    decoder_steps: int = setting(2, 1)  # decoder steps per iteration (the paper: 2)
+
+
+@dataclass
+class ModelConfig(_Checked):
+    """The coder: networks, losses, lambda, the search, the warm start, the tail, optimizers."""
+
+    net: NetConfig = field(default_factory=NetConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+    control: ControlConfig = field(default_factory=ControlConfig)
+    search: SearchConfig = field(default_factory=SearchConfig)
+    init: InitConfig = field(default_factory=InitConfig)
+    tail: TailConfig = field(default_factory=TailConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
+
+    def check(self) -> None:
+        if self.init.by_start and not (self.init.search and self.net.start_feedback):
+            raise ConfigError(
+                "model.init.by_start=true needs model.init.search > 0 and "
+                "model.net.start_feedback=true (the encoder must see every round's start state)"
             )
 
 
@@ -401,65 +465,92 @@ def composition_error(error: Exception, schema) -> str:
     return " ".join(lines)
 
 
-def validate(config: dict, schema=TrainConfig) -> dict:
-    """``config`` (plain containers) checked against ``schema``: the same dict with every
-    default the schema adds; ``ConfigError`` naming the first bad key."""
+def validate(config: dict, schema=TrainConfig):
+    """``config`` (plain containers) checked against ``schema``: the frozen typed config (an
+    instance of ``schema``, every default filled in); ``ConfigError`` naming the first bad
+    key."""
     try:
-        typed = OmegaConf.merge(OmegaConf.structured(schema), config)
-        OmegaConf.to_object(typed)  # builds the dataclasses: their checks run
+        return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(schema), config))
     except OmegaConfBaseException as e:
         raise ConfigError(explain(e, schema)) from None
-    return OmegaConf.to_container(typed, resolve=True)
+
+
+def as_dict(config) -> dict:
+    """A typed config as plain containers (what a checkpoint stores)."""
+    return OmegaConf.to_container(OmegaConf.structured(config), resolve=True)
 
 
 # --- older checkpoints --------------------------------------------------------------------
 
-ADDED_KEYS = {  # model.* settings added after the first checkpoints: what those ran
-    "lr_schedule": "constant",
-    "lr_min_ratio": 0.05,
-    "lam_warmup": 0,
-    "control_on": "codeword",
-    "lam_update": "none",
-    "dual_lr": 0.5,
-    "lam_min": 1e-3,
-    "encoder_loss": "critic",
-    "bound_gamma": 5.0,
-    "search_flips": 1,
-    "decoder_steps": 2,
-    "search_weight": 1.0,
-    "search_messages": None,
-    "search_anchor": 0.0,
-    "encoder_iterations": None,
-    "encoder_init": None,
-    "init_steps": 300,
-    "init_draws": 16,
-    "init_search": 0,
-    "init_restarts": 1,
-    "init_by_start": False,
-    "start_feedback": False,
-    "init_lr": None,
-    "decoder_d": None,
-    "tail_optimizer": "resumed",
-    "tail_from": "last",
-    "fast_path": True,  # the same function as the reference; any checkpoint may use it
+CONFIG_VERSION = 2  # stored beside every checkpoint's config (``hyper_parameters``)
+
+# Version 1 kept model.* flat; version 2 groups it. Every setting was added with the
+# behaviour of the runs before it as its default, so one a stored config lacks takes it.
+FLAT_MODEL_KEYS = {  # version 1's model.KEY: today's model.GROUP.NAME
+    "d": "net.d",
+    "decoder_d": "net.decoder_d",
+    "encoder_layers": "net.encoder_layers",
+    "decoder_layers": "net.decoder_layers",
+    "heads": "net.heads",
+    "critic_hidden": "net.critic_hidden",
+    "fast_path": "net.fast_path",
+    "feedback": "net.feedback",
+    "start_feedback": "net.start_feedback",
+    "decoder_input": "net.decoder_input",
+    "state_repr": "net.state_repr",
+    "encoder_loss": "loss.encoder",
+    "gamma": "loss.gamma",
+    "bound_gamma": "loss.bound_gamma",
+    "s_in": "loss.s_in",
+    "sigma_w2": "loss.sigma_w2",
+    "lam": "control.lam",
+    "control_on": "control.of",
+    "lam_update": "control.update",
+    "dual_lr": "control.dual_lr",
+    "lam_min": "control.lam_min",
+    "lam_warmup": "control.warmup",
+    "search_flips": "search.flips",
+    "search_weight": "search.weight",
+    "search_messages": "search.messages",
+    "search_anchor": "search.anchor",
+    "encoder_init": "init.code",
+    "init_steps": "init.steps",
+    "init_draws": "init.draws",
+    "init_search": "init.search",
+    "init_restarts": "init.restarts",
+    "init_by_start": "init.by_start",
+    "init_lr": "init.lr",
+    "encoder_iterations": "tail.encoder_iterations",
+    "tail_optimizer": "tail.optimizer",
+    "tail_from": "tail.start",
+    "lr_encoder": "optim.lr_encoder",
+    "lr_decoder": "optim.lr_decoder",
+    "lr_critic": "optim.lr_critic",
+    "lr_schedule": "optim.schedule",
+    "lr_min_ratio": "optim.min_ratio",
+    "lookahead_k": "optim.lookahead_k",
+    "lookahead_alpha": "optim.lookahead_alpha",
+    "decoder_steps": "optim.decoder_steps",
 }
 
 
-def upgrade(config: dict) -> dict:
-    """A stored run config (a checkpoint's, of any age) as today's schema reads it: the
-    ``model.*`` settings it predates take what it ran (``ADDED_KEYS``), every other missing
-    setting today's default; checked (:func:`validate`)."""
-    config = {**config, "model": {**ADDED_KEYS, **config.get("model", {})}}
+def upgrade(config: dict, version: int | None = None):
+    """A stored run config of ``version`` (a checkpoint's, of any age) as today's typed
+    config: version 1's flat ``model.*`` keys moved to their groups
+    (:data:`FLAT_MODEL_KEYS`), then checked (:func:`validate`). Without a version (an
+    evaluation report's copy of a run's config), a ``model`` holding a flat key is version 1."""
+    if version is None:
+        version = 1 if set(config.get("model", {})) & set(FLAT_MODEL_KEYS) else CONFIG_VERSION
+    if version < 2:
+        model: dict = {}
+        for key, value in config.get("model", {}).items():
+            set_key(model, FLAT_MODEL_KEYS.get(key, key), value)
+        config = {**config, "model": model}
     return validate(config)
 
 
-def model_settings(model: dict) -> dict:
-    """``model.*`` alone (a checkpoint's, or a test's few keys) upgraded and checked."""
-    return upgrade({"model": model})["model"]
-
-
 def flatten(config: dict, prefix: str = "") -> dict:
-    """Nested dicts as one level of dotted keys (``{"model": {"d": 32}}`` -> ``model.d``)."""
+    """Nested dicts as one level of dotted keys (``{"model": {"d": 32}}`` -> ``model.net.d``)."""
     flat = {}
     for key, value in config.items():
         name = f"{prefix}{key}"

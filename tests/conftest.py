@@ -76,7 +76,7 @@ TINY_TRAINING = [  # the wheel for 2 iterations at a tiny size
     "data.batch_size=64",
     "data.val_messages=64",
     "data.val_batch_size=64",
-    "model.s_in=2",
+    "model.loss.s_in=2",
     "trainer.enable_progress_bar=false",
 ]
 

@@ -16,17 +16,19 @@ import torch.distributed as dist
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from act2comm.coder.system import labels_to_bits, message_blocks  # noqa: E402
+from act2comm.config import as_dict  # noqa: E402
 from act2comm.training.metrics import BitErrorRate  # noqa: E402
+from act2comm.training.module import optimizer_steps  # noqa: E402
 from act2comm.training.run import build, compose_config, end_process_group  # noqa: E402
 
 
 def main(out: str, *overrides: str) -> None:
     config = compose_config("env=lucky_wheel", "trainer=ddp", *overrides)
     module, data = build(config)
-    trainer_args = {k: v for k, v in config["trainer"].items() if k != "threads"}
+    trainer_args = {k: v for k, v in as_dict(config.trainer).items() if k != "threads"}
     trainer = L.Trainer(
         **trainer_args,
-        max_steps=int(config["iterations"]) * (int(module.cfg["s_in"]) + 3),
+        max_steps=optimizer_steps(config.model, config.iterations),
         logger=False,
         enable_checkpointing=False,
         enable_model_summary=False,

@@ -21,7 +21,7 @@ from act2comm.coder.layers import StateFeatures
 from act2comm.coder.quantizer import quantize
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import message_blocks, transmit
-from act2comm.config import model_settings
+from act2comm.config import ModelConfig, set_key, validate
 from act2comm.envs import make_env
 from act2comm.errors import ConfigError
 from act2comm.training.module import optimizer_steps
@@ -245,26 +245,27 @@ def test_a_random_round_code_is_drawn_from_the_policy_and_the_best_of_its_draws(
     assert torch.equal(simplex_code(spec, 3)[0, 1, 5, 1], simplex_code(spec, 3)[3, 2, 5, 2])
 
 
+def _model(**settings) -> ModelConfig:
+    """``model.*`` with ``settings`` (dotted within model: ``loss.encoder``), checked."""
+    model: dict = {}
+    for key, value in settings.items():
+        set_key(model, key.replace("__", "."), value)
+    return validate({"model": model}).model
+
+
 def test_encoder_loss_config():
-    base = {"lam": 0.0, "lam_warmup": 0, "control_on": "codeword", "lam_update": "none",
-            "dual_lr": 0.5, "gamma": 50.0, "sigma_w2": 0.1, "s_in": 20,
-            "lr_schedule": "constant", "lr_min_ratio": 0.05, "lr_encoder": 1e-3,
-            "lr_decoder": 1e-3, "lr_critic": 1e-3, "encoder_loss": "critic",
-            "bound_gamma": 5.0, "search_flips": 1, "search_weight": 1.0,
-            "decoder_steps": 2, "encoder_iterations": None}  # fmt: skip
-    base = model_settings(base)
-    assert optimizer_steps(base, 10) == 10 * 23  # s_in + 1 + 2
-    assert optimizer_steps({**base, "encoder_loss": "search"}, 10) == 10 * 3
-    assert optimizer_steps({**base, "decoder_steps": 5}, 10) == 10 * 26
-    search_then_decoder = {**base, "encoder_loss": "search", "encoder_iterations": 6}
+    assert optimizer_steps(_model(), 10) == 10 * 23  # s_in + 1 + 2
+    assert optimizer_steps(_model(loss__encoder="search"), 10) == 10 * 3
+    assert optimizer_steps(_model(optim__decoder_steps=5), 10) == 10 * 26
+    search_then_decoder = _model(loss__encoder="search", tail__encoder_iterations=6)
     assert optimizer_steps(search_then_decoder, 10) == 6 * 3 + 4 * 2
-    bad_values = (("encoder_loss", "exact"), ("bound_gamma", 0.0), ("search_flips", 0),
-                  ("search_weight", -1.0), ("decoder_steps", 0),
-                  ("encoder_iterations", -1), ("encoder_init", "hamming"),
-                  ("init_steps", 0), ("init_by_start", True))  # fmt: skip
+    bad_values = (("loss.encoder", "exact"), ("loss.bound_gamma", 0.0), ("search.flips", 0),
+                  ("search.weight", -1.0), ("optim.decoder_steps", 0),
+                  ("tail.encoder_iterations", -1), ("init.code", "hamming"),
+                  ("init.steps", 0), ("init.by_start", True))  # fmt: skip
     for key, bad in bad_values:
-        with pytest.raises(ConfigError, match=key):
-            model_settings({**base, key: bad})
+        with pytest.raises(ConfigError, match=f"model.{key}"):
+            _model(**{key.replace(".", "__"): bad})
 
 
 def _expanded_chain_reward(code, mdp):

@@ -261,12 +261,13 @@ def test_the_pairs_decoder_input_is_a_linear_layer_on_one_hot_transitions():
 
 @pytest.mark.parametrize("mu, decoder_d, width", [(3, None, 32), (6, None, 128), (6, 48, 48)])
 def test_the_decoder_is_wide_enough_for_the_scores_of_a_round_s_values(mu, decoder_d, width):
-    """model.decoder_d null: d, or 2^(mu + 1) where that is wider (a round's row holds the
+    """model.net.decoder_d null: d, or 2^(mu + 1) where that is wider (a round's row holds the
     scores of its 2^mu values; d = 32 holds 8 at mu = 3, not 64 at mu = 6); the encoder keeps
     d."""
-    code = {"k": 12, "mu": mu, "rate": "1/4", "target": "optimal"}
-    problem = problem_from_config({"name": "lucky_wheel"}, code)
-    model = compose_config(f"code.mu={mu}", f"model.decoder_d={decoder_d or 'null'}")["model"]
-    encoder, decoder, _ = networks(problem, model)
+    config = compose_config(
+        f"code.mu={mu}", "code.rate=1/4", f"model.net.decoder_d={decoder_d or 'null'}"
+    )
+    problem = problem_from_config({"name": "lucky_wheel"}, config.code)
+    encoder, decoder, _ = networks(problem, config.model.net)
     assert decoder.head.in_features == width
     assert encoder.head.in_features == 32

@@ -2,14 +2,18 @@
 an older checkpoint's config is upgraded in one place, and every bad setting is refused
 naming the key."""
 
+from dataclasses import FrozenInstanceError
+
 import pytest
 from omegaconf import OmegaConf
 
 from act2comm.config import (
-    ADDED_KEYS,
     CONF_DIR,
+    FLAT_MODEL_KEYS,
     EvaluateConfig,
     TrainConfig,
+    as_dict,
+    flatten,
     upgrade,
     validate,
 )
@@ -19,7 +23,7 @@ from act2comm.training.run import compose_config
 
 def test_the_composed_defaults_are_the_schema_s_and_live_nowhere_else():
     schema = OmegaConf.to_container(OmegaConf.structured(TrainConfig))
-    composed = compose_config()
+    composed = as_dict(compose_config())
     for group in ("code", "model", "data", "trainer", "logger", "callbacks"):
         assert composed[group] == schema[group], group
     for key in ("seed", "iterations", "val_every", "checkpoint_minutes", "ckpt_path"):
@@ -28,16 +32,30 @@ def test_the_composed_defaults_are_the_schema_s_and_live_nowhere_else():
     assert not held & {"code", "model", "data", "logger", "callbacks"}  # no second default
 
 
-def test_an_older_checkpoint_s_config_is_upgraded_to_what_it_ran():
-    config = compose_config("model.encoder_loss=search", "model.fast_path=false")
-    for key in ADDED_KEYS:
-        config["model"].pop(key)
-    del config["callbacks"]["stop_below"], config["trainer"]["threads"]
-    del config["checkpoint_minutes"]
-    upgraded = upgrade(config)
-    assert {k: upgraded["model"][k] for k in ADDED_KEYS} == ADDED_KEYS  # critic, fast, ...
-    assert upgraded["callbacks"]["stop_below"] is None and upgraded["checkpoint_minutes"] == 10
-    assert upgrade(upgraded) == upgraded
+def test_an_older_checkpoint_s_flat_model_settings_move_to_their_groups():
+    """Version 1 (flat ``model.*``): every key moves to its group, one it lacks (added after
+    it was written, with the old behaviour as its default) takes the default."""
+    flat = {"lam": 2.5, "encoder_loss": "search", "fast_path": False, "tail_from": "best_met"}
+    old = {"model": flat, "code": {"k": 6}, "trainer": {}}
+    upgraded = upgrade(old, version=1)
+    model = upgraded.model
+    assert (model.control.lam, model.loss.encoder, model.net.fast_path) == (2.5, "search", False)
+    assert model.tail.start == "best_met" and upgraded.code.k == 6
+    assert as_dict(upgrade({"model": {}}, version=1)) == as_dict(validate({}))  # defaults
+    today = as_dict(upgraded)
+    assert as_dict(upgrade(today, version=2)) == today  # today's form is left as it is
+    moved = {f"model.{v}" for v in FLAT_MODEL_KEYS.values()}
+    every = {k for k in flatten(as_dict(validate({}))) if k.startswith("model.")}
+    assert moved == every  # every model setting has its version-1 name, and only those
+
+
+def test_the_validated_config_is_typed_and_frozen():
+    config = compose_config("model.control.lam=0.5")
+    assert isinstance(config, TrainConfig) and config.model.control.lam == 0.5
+    with pytest.raises(FrozenInstanceError):
+        config.model.control.lam = 1.0
+    with pytest.raises(FrozenInstanceError):
+        config.seed = 3
 
 
 @pytest.mark.parametrize(
@@ -45,13 +63,15 @@ def test_an_older_checkpoint_s_config_is_upgraded_to_what_it_ran():
     [
         ({"code": {"k": "abc"}}, "code.k must be an integer, got 'abc'"),
         ({"data": {"batch_size": 2.5}}, "data.batch_size must be an integer, got 2.5"),
-        ({"model": {"feedback": "maybe"}}, "model.feedback must be true or false"),
-        ({"model": {"lr_encoder": 0.0}}, "model.lr_encoder must be > 0.0"),
-        ({"model": {"gamma": float("nan")}}, "model.gamma must be a finite number"),
-        ({"model": {"encoder_loss": "exact"}}, "model.encoder_loss must be one of"),
-        ({"model": {"heads": 3}}, "model.heads must divide model.d"),
-        ({"model": {"init_by_start": True}}, "model.init_by_start=true needs"),
+        ({"model": {"net": {"feedback": "maybe"}}}, "model.net.feedback must be true or false"),
+        ({"model": {"optim": {"lr_encoder": 0.0}}}, "model.optim.lr_encoder must be > 0.0"),
+        ({"model": {"loss": {"gamma": float("nan")}}}, "model.loss.gamma must be a finite"),
+        ({"model": {"loss": {"encoder": "exact"}}}, "model.loss.encoder must be one of"),
+        ({"model": {"net": {"heads": 3}}}, "model.net.heads must divide model.net.d"),
+        ({"model": {"init": {"by_start": True}}}, "model.init.by_start=true needs"),
+        ({"model": {"control": {"update": "dual"}}}, "model.control.update=dual needs"),
         ({"model": {"wide": 1}}, "model.wide is not a setting"),
+        ({"model": {"lam": 1.0}}, "model.lam is not a setting"),
         ({"trainer": {"devices": 0}}, "trainer.devices must be >= 1"),
         ({"env": {"name": "lucky_wheel", "p": 2.0}}, "env.p must be in [0.0, 1.0]"),
     ],
@@ -63,7 +83,7 @@ def test_a_bad_setting_is_refused_naming_it(config, words):
 
 
 def test_the_evaluation_schema_checks_its_own_settings():
-    assert validate({"n_messages": 8}, EvaluateConfig)["n_messages"] == 8
+    assert validate({"n_messages": 8}, EvaluateConfig).n_messages == 8
     with pytest.raises(ConfigError, match="scheme must be one of"):
         validate({"scheme": "turbo"}, EvaluateConfig)
     with pytest.raises(ConfigError, match="code.k must be an integer"):

@@ -5,8 +5,8 @@ from conftest import tiny_checkpoint
 from PIL import Image
 
 from act2comm.apps.demo import main
-from act2comm.viz.trace import draw_state, plt
 from act2comm.envs import make_env
+from act2comm.viz.trace import draw_state, plt
 
 
 def test_the_demo_gif_shows_every_step(tmp_path, capsys):

@@ -28,7 +28,12 @@ from act2comm.training.module import optimizer_steps
 from act2comm.training.run import build, compose_config
 from tests.conftest import ROOT
 
-SMALL = ("data.batch_size=16", "data.val_messages=32", "data.val_batch_size=16", "model.s_in=2")
+SMALL = (
+    "data.batch_size=16",
+    "data.val_messages=32",
+    "data.val_batch_size=16",
+    "model.loss.s_in=2",
+)
 
 
 def on(device: str, f):
@@ -50,7 +55,7 @@ def train_on_meta(monkeypatch, *overrides: str) -> None:
         monkeypatch.setattr(module, name, on("cpu", getattr(module, name)))
     monkeypatch.setattr(module_file, "warm_start_code", on("cpu", module_file.warm_start_code))
     trainer = L.Trainer(
-        accelerator="cpu", max_steps=optimizer_steps(module.cfg, 2), logger=False,
+        accelerator="cpu", max_steps=optimizer_steps(module.settings, 2), logger=False,
         enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
         val_check_interval=1, check_val_every_n_epoch=None, num_sanity_val_steps=0,
     )  # fmt: skip
@@ -61,12 +66,13 @@ def train_on_meta(monkeypatch, *overrides: str) -> None:
 @pytest.mark.parametrize(
     "overrides",
     [
-        ("+experiment=wheel", "model.fast_path=true"),
-        ("+experiment=wheel", "model.encoder_loss=search", "model.search_messages=4"),
-        ("+experiment=wheel", "model.encoder_init=simplex", "model.feedback=false"),
-        ("+experiment=robot_p02", "model.init_steps=2", "model.init_draws=2",
-         "model.search_messages=2", "model.encoder_iterations=1", "model.lr_schedule=cosine"),
-        ("+experiment=paper/ball_p02", "model.decoder_input=pairs"),
+        ("+experiment=wheel", "model.net.fast_path=true"),
+        ("+experiment=wheel", "model.loss.encoder=search", "model.search.messages=4"),
+        ("+experiment=wheel", "model.init.code=simplex", "model.net.feedback=false"),
+        ("+experiment=robot_p02", "model.init.steps=2", "model.init.draws=2",
+         "model.search.messages=2", "model.tail.encoder_iterations=1",
+         "model.optim.schedule=cosine"),
+        ("+experiment=paper/ball_p02", "model.net.decoder_input=pairs"),
     ],
     ids=["critic", "search", "simplex_markov", "robot_recipe_tail", "ball_pairs"],
 )  # fmt: skip
@@ -90,7 +96,7 @@ def test_the_check_catches_a_tensor_left_on_the_default_device(monkeypatch):
 def test_a_scheme_takes_and_gives_cpu_tensors_whatever_its_networks_device(monkeypatch, feedback):
     """The evaluator's loop on the CPU, the scheme's networks' work on the default device
     meta: the neural decoder and the exact MAP decoder agree with a plain CPU run."""
-    config = compose_config("+experiment=wheel", f"model.feedback={str(feedback).lower()}")
+    config = compose_config("+experiment=wheel", f"model.net.feedback={str(feedback).lower()}")
     module, _ = build(config)
     scheme = module.scheme(seed=1)
     plain = evaluate(scheme, 64, 32, 1, "continuous", ("neural", "ml"), burn_in=1)

@@ -31,19 +31,19 @@ def test_study_writes_every_environment(tmp_path):
     [
         (["code.k=13"], "multiple of code.mu"),
         (["code.rate=0.3333"], "not an integer"),
-        (["model.lam=-1"], "model.lam"),
-        (["model.gamma=0"], "model.gamma"),
-        (["model.sigma_w2=-0.1"], "model.sigma_w2"),
-        (["model.control_on=path"], "model.control_on"),
-        (["model.lam_update=sometimes"], "model.lam_update"),
-        (["model.lam_update=dual", "model.lam=0"], "needs model.lam > 0"),
+        (["model.control.lam=-1"], "model.control.lam"),
+        (["model.loss.gamma=0"], "model.loss.gamma"),
+        (["model.loss.sigma_w2=-0.1"], "model.loss.sigma_w2"),
+        (["model.control.of=path"], "model.control.of"),
+        (["model.control.update=sometimes"], "model.control.update"),
+        (["model.control.update=dual", "model.control.lam=0"], "needs model.control.lam > 0"),
         (["iterations=0"], "iterations"),
         (["code.target=[[0.5,0.5]]"], "shape"),
         (["code.target=[[0.5,0.6],[0.5,0.5],[1,0]]"], "sums to"),
         (["env.name=nope"], "unknown environment"),
         (["env=file", "env.path=/nonexistent.npz"], "no such file"),
         (["data.mode=sometimes"], "data.mode"),
-        (["model.state_repr=vector"], "no state vectors"),
+        (["model.net.state_repr=vector"], "no state vectors"),
     ],
 )
 def test_config_errors_fail_before_training(overrides, match):
@@ -61,7 +61,7 @@ def test_the_played_control_loss_sees_what_the_codeword_frequencies_miss():
     states = torch.tensor([0, 1] * (n // 2) + [0])[None]  # s_t = 0 at even t, 1 at odd t
     losses = {}
     for on in ("codeword", "played"):
-        module, _ = build(config(f"code.target={half}", f"model.control_on={on}"))
+        module, _ = build(config(f"code.target={half}", f"model.control.of={on}"))
         losses[on] = module.control(Z, states, module.target).item()
     assert losses["codeword"] < 1e-6
     assert abs(losses["played"] - 0.25) < 1e-6
@@ -70,7 +70,9 @@ def test_the_played_control_loss_sees_what_the_codeword_frequencies_miss():
 def test_dual_lambda_follows_the_reward_and_survives_a_checkpoint():
     target = "code.target=capacity code.min_reward=1.5".split()
     module, _ = build(
-        config(*target, "model.lam=10", "model.lam_update=dual", "model.lam_warmup=5")
+        config(
+            *target, "model.control.lam=10", "model.control.update=dual", "model.control.warmup=5"
+        )
     )
     lam = module.lam  # the LambdaSchedule strategy (training/strategies.py)
     assert abs(lam.reward_goal - 1.5) < 1e-3  # V(pi*_V) = V on the binding constraint
@@ -82,10 +84,10 @@ def test_dual_lambda_follows_the_reward_and_survives_a_checkpoint():
     assert abs(lam.value - 10 * np.exp(-0.5)) < 1e-9
     saved = {}
     module.on_save_checkpoint(saved)
-    fresh, _ = build(config(*target, "model.lam=10", "model.lam_update=dual"))
+    fresh, _ = build(config(*target, "model.control.lam=10", "model.control.update=dual"))
     fresh.on_load_checkpoint(saved)
     assert fresh.lam.value == lam.value
-    fixed, _ = build(config(*target, "model.lam=10"))  # the paper's fixed lambda
+    fixed, _ = build(config(*target, "model.control.lam=10"))  # the paper's fixed lambda
     fixed.lam.step(6, 0.0)
     assert fixed.lam.value == 10
 

@@ -203,7 +203,7 @@ def _check_map_report(report):
 
 
 def test_map_decoding_of_a_markov_code_beats_its_neural_decoder(tmp_path):
-    ckpt = str(tiny_checkpoint(tmp_path / "markov", "model.feedback=false"))
+    ckpt = str(tiny_checkpoint(tmp_path / "markov", "model.net.feedback=false"))
     neural = run(ckpt, 2000, 1000, seed=4, mode="continuous", decoder="neural")
     report = run(ckpt, 2000, 1000, seed=4, mode="continuous", decoder="ml")
     assert report["decoder"] == "ml" and report["reward"] == neural["reward"]  # same messages

@@ -172,7 +172,7 @@ def tiny_module(*overrides):
     from act2comm.training.run import build, compose_config
 
     config = compose_config(
-        "env=catch_ball", "code.k=6", "code.rate=1/2", "data.batch_size=64", "model.s_in=4",
+        "env=catch_ball", "code.k=6", "code.rate=1/2", "data.batch_size=64", "model.loss.s_in=4",
         *overrides,
     )  # fmt: skip
     module, data = build(config)
@@ -183,7 +183,7 @@ def tiny_module(*overrides):
 
 
 def test_the_played_control_loss_reads_z_at_the_state_each_action_was_played_in():
-    module, _ = tiny_module("model.control_on=played", "model.gamma=7")
+    module, _ = tiny_module("model.control.of=played", "model.loss.gamma=7")
     B, S, n, X = 5, module.mdp.n_states, module.spec.n, module.mdp.n_actions
     gen = torch.Generator().manual_seed(0)
     Z = torch.randn(B, S, n, generator=gen)
@@ -204,7 +204,7 @@ def test_critic_steps_fit_the_frozen_decoder_on_the_neighbours():
     from act2comm.coder.quantizer import quantize
     from act2comm.coder.system import message_blocks
 
-    module, data = tiny_module("model.lr_critic=3e-3")
+    module, data = tiny_module("model.optim.lr_critic=3e-3")
     with torch.no_grad():
         for p in module.decoder.parameters():
             p.mul_(3.0)
@@ -231,7 +231,7 @@ def test_an_encoder_step_through_a_fixed_critic_lowers_l_com():
     from act2comm.coder.encoder import belief_map
     from act2comm.coder.system import block_labels, message_blocks
 
-    module, data = tiny_module("model.lr_encoder=1e-2")
+    module, data = tiny_module("model.optim.lr_encoder=1e-2")
     module._critic_steps = lambda *a: torch.tensor(0.0)  # the critic stays as it is
     bits = data.sample_messages()
     message, labels = message_blocks(bits, module.spec), block_labels(bits, module.spec)

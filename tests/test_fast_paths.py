@@ -1,5 +1,5 @@
 """The fast forms compute what their references compute: the written-out transformer layer
-(``model.fast_path``) trains to the same losses and parameters as torch's layers, and the
+(``model.net.fast_path``) trains to the same losses and parameters as torch's layers, and the
 fast decoders decode the same bits as their reference forms (act2comm/bench/reference.py)."""
 
 import lightning as L
@@ -22,7 +22,7 @@ from act2comm.theory import capacity
 from act2comm.training.module import optimizer_steps
 from act2comm.training.run import build, compose_config
 
-SEARCH = ("model.encoder_loss=search", "model.search_messages=4", "model.search_anchor=1.0")
+SEARCH = ("model.loss.encoder=search", "model.search.messages=4", "model.search.anchor=1.0")
 
 
 def test_the_written_out_layer_is_torch_s_layer():
@@ -68,12 +68,12 @@ def test_the_compiled_attention_is_the_tensor_form(dtype):
 
 def _three_iterations(fast: bool, extra: tuple) -> tuple[dict, dict]:
     config = compose_config(
-        "+experiment=wheel", "data.batch_size=64", f"model.fast_path={str(fast).lower()}",
+        "+experiment=wheel", "data.batch_size=64", f"model.net.fast_path={str(fast).lower()}",
         *extra,
     )  # fmt: skip
     module, data = build(config)
     trainer = L.Trainer(
-        accelerator="cpu", max_steps=optimizer_steps(module.cfg, 3), logger=False,
+        accelerator="cpu", max_steps=optimizer_steps(module.settings, 3), logger=False,
         enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
         limit_val_batches=0,
     )  # fmt: skip

@@ -15,7 +15,7 @@ def test_a_joblib_sweep_goes_to_its_tradeoff_figure(tmp_path, capsys):
         "hydra/launcher=joblib",
         "hydra.launcher.n_jobs=2",
         *TINY_TRAINING,
-        "model.lam=0,2",
+        "model.control.lam=0,2",
         "code.rate=1/2,1/3",
         f"hydra.sweep.dir={sweep}",
         timeout=600,
@@ -31,4 +31,4 @@ def test_a_joblib_sweep_goes_to_its_tradeoff_figure(tmp_path, capsys):
     assert {r["checkpoint"]["chosen_by"].split(":")[0] for r in reports} == {"best.ckpt"}
     assert {r["seed"] for r in reports} == {0} and {r["config"]["seed"] for r in reports} == {0}
     assert (sweep / "lucky_wheel_p0.2_tradeoff.png").stat().st_size > 20_000
-    assert "model.lam=2 code.rate=1/3" in capsys.readouterr().out
+    assert "model.control.lam=2 code.rate=1/3" in capsys.readouterr().out

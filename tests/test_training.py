@@ -20,7 +20,7 @@ SMALL = [
     "data.batch_size=64",
     "data.val_messages=128",
     "data.val_batch_size=64",
-    "model.s_in=2",
+    "model.loss.s_in=2",
     "trainer.enable_progress_bar=false",
     "trainer.threads=1",  # tests run two trainings at once on 2 cores
 ]
@@ -107,7 +107,7 @@ def kill_after_checkpoint(run_dir: Path, proc: subprocess.Popen, at_least: int) 
     [
         [*SMALL, "val_every=4", "seed=3"],
         ["+experiment=paper/ball_p02", "data.batch_size=32", "data.val_messages=64",
-         "data.val_batch_size=64", "model.s_in=2", "val_every=4",
+         "data.val_batch_size=64", "model.loss.s_in=2", "val_every=4",
          "trainer.enable_progress_bar=false", "trainer.threads=1"],
     ],
     ids=["wheel", "ball_p02"],
@@ -160,15 +160,15 @@ def test_a_finished_run_extended_to_more_iterations_is_the_longer_run(tmp_path):
 
 
 def test_a_finished_run_given_a_decoder_only_tail_is_the_run_with_that_limit(tmp_path):
-    """model.encoder_iterations (and tail_optimizer) may be set on resume where it does not
+    """model.tail.encoder_iterations (and tail_optimizer) may be set on resume where it does not
     reach into the iterations already run; one that does is refused. tail_optimizer=fresh:
     the decoder's optimizer counts only the tail's steps."""
-    tail = ["model.encoder_iterations=4", "model.tail_optimizer=fresh", "iterations=8"]
+    tail = ["model.tail.encoder_iterations=4", "model.tail.optimizer=fresh", "iterations=8"]
     whole = train(*SMALL, *tail, "val_every=4", f"hydra.run.dir={tmp_path / 'whole'}")
     short = train(*SMALL, "iterations=4", "val_every=4", f"hydra.run.dir={tmp_path / 'ext'}")
     finish(short)
     last = f"ckpt_path={tmp_path / 'ext' / 'checkpoints' / 'last.ckpt'}"
-    early = train(last, "model.encoder_iterations=3", "iterations=8")
+    early = train(last, "model.tail.encoder_iterations=3", "iterations=8")
     assert early.wait(timeout=300) == 2 and "contradicts" in early.stderr.read()
     finish(train(last, *tail))
     finish(whole)
@@ -213,16 +213,16 @@ def test_short_training_on_the_noiseless_ball_learns(tmp_path):
         "env=catch_ball",
         "env.p=0",
         "code.rate=1/5",
-        "model.lam=0",
+        "model.control.lam=0",
         "iterations=40",
         "val_every=40",
         "data.batch_size=256",
         "data.val_messages=1024",
         "data.val_batch_size=512",
-        "model.s_in=5",
-        "model.lr_encoder=3e-3",
-        "model.lr_decoder=3e-3",
-        "model.lr_critic=3e-3",
+        "model.loss.s_in=5",
+        "model.optim.lr_encoder=3e-3",
+        "model.optim.lr_decoder=3e-3",
+        "model.optim.lr_critic=3e-3",
         "trainer.enable_progress_bar=false",
         f"hydra.run.dir={tmp_path}",
     )
@@ -279,8 +279,8 @@ def test_cosine_schedule_and_what_tensorboard_gets(tmp_path):
         tmp_path,
         "iterations=4",
         "val_every=4",
-        "model.lr_schedule=cosine",
-        "model.lr_min_ratio=0.1",
+        "model.optim.schedule=cosine",
+        "model.optim.min_ratio=0.1",
     )
     state = torch.load(ckpt, weights_only=True)
     lrs = [o["inner"]["param_groups"][0]["lr"] for o in state["optimizer_states"]]
@@ -312,7 +312,7 @@ def test_ddp_on_two_cpu_processes_keeps_ranks_in_step(tmp_path):
             str(out),
             "iterations=3",
             "data.batch_size=64",
-            "model.s_in=2",
+            "model.loss.s_in=2",
             "trainer.enable_progress_bar=false",
         ],
         cwd=ROOT,
@@ -348,7 +348,7 @@ def test_the_final_unlogged_validation_leaves_the_run_s_own_validation_record():
 
     from act2comm.training.run import build, compose_config, validate_unlogged
 
-    module, data = build(compose_config(*SMALL, "model.tail_from=best_met"))
+    module, data = build(compose_config(*SMALL, "model.tail.start=best_met"))
     trainer = L.Trainer(
         accelerator="cpu", logger=False, enable_checkpointing=False, enable_progress_bar=False,
         enable_model_summary=False,
@@ -420,9 +420,9 @@ def test_the_union_bound_search_trains_without_a_critic(tmp_path):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     proc = train(
-        *SMALL, "code.k=6", "model.encoder_loss=search", "model.decoder_steps=3",
-        "model.lr_encoder=3e-3", "model.lr_decoder=3e-3", "data.batch_size=128",
-        "iterations=40", "model.encoder_iterations=32", "val_every=40",
+        *SMALL, "code.k=6", "model.loss.encoder=search", "model.optim.decoder_steps=3",
+        "model.optim.lr_encoder=3e-3", "model.optim.lr_decoder=3e-3", "data.batch_size=128",
+        "iterations=40", "model.tail.encoder_iterations=32", "val_every=40",
         f"hydra.run.dir={tmp_path}",
     )  # fmt: skip
     out, err = proc.communicate(timeout=600)
@@ -449,7 +449,7 @@ def test_after_encoder_iterations_only_the_decoder_trains(tmp_path):
         return torch.load(tmp_path / name / "checkpoints" / "last.ckpt", weights_only=True)
 
     first = run("a", "iterations=3")
-    later = run("b", "iterations=6", "model.encoder_iterations=3")
+    later = run("b", "iterations=6", "model.tail.encoder_iterations=3")
     assert later["global_step"] == 3 * (2 + 1 + 2) + 3 * 2  # s_in = 2 critic steps, then none
     lrs = [o["inner"]["param_groups"][0]["lr"] for o in later["optimizer_states"]]
     assert lrs == [1e-3, 1e-3, pytest.approx(5e-5)]  # the decoder's decays to lr_min_ratio
@@ -467,14 +467,16 @@ def test_after_encoder_iterations_only_the_decoder_trains(tmp_path):
 def test_encoder_init_simplex_plays_the_code_and_the_decoder_learns_it(tmp_path):
     """encoder_init=simplex with encoder_iterations=0: every played action is the simplex
     code's, and the decoder alone learns to decode it."""
+    from act2comm.coder.build import problem_from_config
     from act2comm.coder.system import message_blocks, transmit
     from act2comm.coder.warm_start import codewords, simplex_code
+    from act2comm.schemes.stored import stored_config
     from act2comm.training.module import Act2CommModule
 
     proc = train(
-        *SMALL, "code.k=6", "model.encoder_init=simplex", "model.encoder_iterations=0",
-        "model.init_steps=100", "model.lr_encoder=3e-3", "model.lr_decoder=3e-3",
-        "model.decoder_steps=4", "data.batch_size=128", "iterations=60", "val_every=60",
+        *SMALL, "code.k=6", "model.init.code=simplex", "model.tail.encoder_iterations=0",
+        "model.init.steps=100", "model.optim.lr_encoder=3e-3", "model.optim.lr_decoder=3e-3",
+        "model.optim.decoder_steps=4", "data.batch_size=128", "iterations=60", "val_every=60",
         f"hydra.run.dir={tmp_path}",
     )  # fmt: skip
     out, err = proc.communicate(timeout=600)
@@ -482,7 +484,8 @@ def test_encoder_init_simplex_plays_the_code_and_the_decoder_learns_it(tmp_path)
     assert "encoder_init=simplex: 100.0000% of the codeword entries agree" in out + err
     assert float(out.split("val/ber = ")[1].split(",")[0]) < 0.1, out
     ckpt = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=True)
-    module = Act2CommModule(ckpt["hyper_parameters"]["config"])
+    config = stored_config(ckpt)
+    module = Act2CommModule(config, problem_from_config(config.env, config.code))
     module.load_state_dict(ckpt["state_dict"])
     gen = torch.Generator().manual_seed(3)
     bits = torch.randint(0, 2, (512, 6), generator=gen)
@@ -494,14 +497,14 @@ def test_encoder_init_simplex_plays_the_code_and_the_decoder_learns_it(tmp_path)
 
 
 @pytest.mark.parametrize(
-    "override", ["model.encoder_init=hamming", "model.init_steps=0", "env=catch_ball"]
+    "override", ["model.init.code=hamming", "model.init.steps=0", "env=catch_ball"]
 )
 def test_encoder_init_bad_config_is_one_error_line(tmp_path, override):
     small = [o for o in SMALL if not o.startswith("env=")] + ["env=lucky_wheel"] * (
         not override.startswith("env=")
     )
     proc = train(
-        *small, "model.encoder_init=simplex", override, "iterations=1",
+        *small, "model.init.code=simplex", override, "iterations=1",
         f"hydra.run.dir={tmp_path}",
     )  # fmt: skip
     out, err = proc.communicate(timeout=300)
@@ -522,7 +525,7 @@ def test_best_ckpt_is_the_lowest_validation_ber_among_those_that_meet_the_reward
     }  # fmt: skip
     assert selection(3, 0.1, -5.0, None)["score"] == 0.1  # no level: the BER
     finish(train(
-        *SMALL, "code.target=capacity", "code.min_reward=1.5", "model.lam=1",
+        *SMALL, "code.target=capacity", "code.min_reward=1.5", "model.control.lam=1",
         "iterations=8", "val_every=2", f"hydra.run.dir={tmp_path}",
     ))  # fmt: skip
     scores = [value for _, value in tensorboard_scalars(tmp_path)["val/select"]]
@@ -554,11 +557,11 @@ def test_a_searched_code_run_stops_at_the_first_validation_below_stop_below(tmp_
     that validation, counting the minutes the search and fit took."""
     proc = train(
         *SMALL, "code.target=capacity", "code.min_reward=1.5", "code.rate=1/5",
-        "model.encoder_init=random_code", "model.init_search=40", "model.init_restarts=2",
-        "model.init_draws=2", "model.init_steps=5", "model.encoder_loss=search",
-        "model.search_anchor=1", "model.search_messages=2", "callbacks.stop_below=2.0",
-        "model.start_feedback=true", "model.init_by_start=true", "code.mu=6",
-        "model.decoder_input=start_pairs", "iterations=12", "val_every=6",
+        "model.init.code=random_code", "model.init.search=40", "model.init.restarts=2",
+        "model.init.draws=2", "model.init.steps=5", "model.loss.encoder=search",
+        "model.search.anchor=1", "model.search.messages=2", "callbacks.stop_below=2.0",
+        "model.net.start_feedback=true", "model.init.by_start=true", "code.mu=6",
+        "model.net.decoder_input=start_pairs", "iterations=12", "val_every=6",
         f"hydra.run.dir={tmp_path}",
     )  # fmt: skip
     out, err = proc.communicate(timeout=300)
@@ -694,7 +697,7 @@ def test_the_tail_starts_from_the_best_code_that_met_the_reward_level():
 
     config = compose_config(
         "env=catch_ball", "code.k=6", "code.rate=1/2", "code.target=capacity",
-        "code.min_reward=1.0", "model.tail_from=best_met", "model.encoder_iterations=4",
+        "code.min_reward=1.0", "model.tail.start=best_met", "model.tail.encoder_iterations=4",
     )  # fmt: skip
     module, _ = build(config)
     nets = (module.encoder, module.decoder)
@@ -743,8 +746,8 @@ def test_an_encoder_with_start_feedback_learns_a_code_per_start_state():
     from act2comm.training.run import build, compose_config
 
     config = compose_config(
-        "env=lucky_wheel", "code.k=6", "code.rate=1/2", "model.start_feedback=true",
-        "model.state_repr=onehot",
+        "env=lucky_wheel", "code.k=6", "code.rate=1/2", "model.net.start_feedback=true",
+        "model.net.state_repr=onehot",
     )  # fmt: skip
     module, _ = build(config)
     spec, enc = module.spec, module.encoder
@@ -779,12 +782,12 @@ def test_the_tradeoff_recipe_takes_codes_per_start_at_mu_6_on_an_mdp_of_few_stat
     """${small_mdp:...}: the Lucky Wheel's 3 states get mu = 6 and codes per start state, the
     larger MDPs mu = 3 and one round code; an explicit override still wins."""
     config = compose_config("+experiment=tradeoff", f"env={env}", "code.rate=1/4")
-    model = config["model"]
-    assert config["code"]["mu"] == mu
-    assert model["init_by_start"] is model["start_feedback"] is per_start
-    assert model["decoder_input"] == decoder_input
-    assert model["init_restarts"] == (2 if per_start else 8)
-    assert compose_config("+experiment=tradeoff", f"env={env}", "code.mu=4")["code"]["mu"] == 4
+    model = config.model
+    assert config.code.mu == mu
+    assert model.init.by_start is model.net.start_feedback is per_start
+    assert model.net.decoder_input == decoder_input
+    assert model.init.restarts == (2 if per_start else 8)
+    assert compose_config("+experiment=tradeoff", f"env={env}", "code.mu=4").code.mu == 4
 
 
 def test_a_stop_signal_before_any_save_lets_one_iteration_finish_and_be_saved(tmp_path):

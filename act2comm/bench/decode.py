@@ -60,7 +60,9 @@ def _median_seconds(fn, repeats: int) -> float:
 
 
 def _scheme(env: str, feedback: bool) -> NeuralScheme:
-    config = compose_config(ENVS[env], "code.k=12", "code.rate=1/3", f"model.feedback={feedback}")
+    config = compose_config(
+        ENVS[env], "code.k=12", "code.rate=1/3", f"model.net.feedback={feedback}"
+    )
     module, _ = build(config)
     return module.eval().scheme()
 

@@ -2,7 +2,7 @@
 
 The wall time and the iterations that the lambda = 0 Lucky Wheel recipe at R = 1/3 (the zoo's
 ``wheel_r13_search`` row: the union-bound search encoder, batch 256) needs until a validation
-reads BER below ``--ber`` (2e-3), with the eager reference (``model.fast_path=false``, glibc's
+reads BER below ``--ber`` (2e-3), with the eager reference (``model.net.fast_path=false``, glibc's
 allocator as it starts, as the reference ran) and then with the fast path (freed memory
 kept, :mod:`act2comm.runtime.allocator`), in one process. Each is a whole run (validations every 50
 iterations included) in a folder of its own under a temporary directory.
@@ -22,9 +22,9 @@ from act2comm.runtime.allocator import keep_freed_memory
 from act2comm.training.run import compose_config, train
 
 RECIPE = (  # conf/rows.yaml: wheel_r13_search
-    "+experiment=wheel", "model.encoder_loss=search", "model.bound_gamma=20",
-    "model.decoder_steps=4", "data.batch_size=256", "model.lr_encoder=3e-3",
-    "model.lr_decoder=3e-3", "trainer.enable_progress_bar=false",
+    "+experiment=wheel", "model.loss.encoder=search", "model.loss.bound_gamma=20",
+    "model.optim.decoder_steps=4", "data.batch_size=256", "model.optim.lr_encoder=3e-3",
+    "model.optim.lr_decoder=3e-3", "trainer.enable_progress_bar=false",
 )  # fmt: skip
 
 
@@ -48,7 +48,7 @@ def _run(overrides: tuple, folder: str) -> dict:
 def run(args) -> dict:
     overrides = (*RECIPE, f"iterations={args.iterations}", f"callbacks.stop_below={args.ber}")
     with tempfile.TemporaryDirectory() as tmp:
-        eager = _run((*overrides, "model.fast_path=false"), f"{tmp}/eager")
+        eager = _run((*overrides, "model.net.fast_path=false"), f"{tmp}/eager")
         kept = keep_freed_memory()
         fast = _run(overrides, f"{tmp}/fast")
     rows = [{"path": "eager", **eager}, {"path": "fast", "allocator_kept": kept, **fast}]

@@ -27,10 +27,10 @@ from act2comm.training.run import build, compose_config
 EXPERIMENTS = ("wheel", "robot_p02")
 ENCODER_LOSSES = {  # --compare: the paper's critic, and the search encoder as the trade-off
     # recipe runs it
-    "critic": ("model.encoder_loss=critic",),
-    "search": ("model.encoder_loss=search", "model.search_messages=4", "model.search_anchor=1.0"),
+    "critic": ("model.loss.encoder=critic",),
+    "search": ("model.loss.encoder=search", "model.search.messages=4", "model.search.anchor=1.0"),
 }
-NO_WARM_START = "model.encoder_init=null"  # robot_p02 is the trade-off recipe: its warm start
+NO_WARM_START = "model.init.code=null"  # robot_p02 is the trade-off recipe: its warm start
 # (the code search and the fit) runs once before the first iteration and is not timed here
 
 
@@ -66,7 +66,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _fit(module, data, iterations: int, accelerator: str = "cpu") -> float:
-    steps = optimizer_steps(module.cfg, iterations)
+    steps = optimizer_steps(module.settings, iterations)
     trainer = L.Trainer(
         accelerator=accelerator,
         devices=1,
@@ -130,7 +130,7 @@ def run(args) -> dict:
             ]
             s = statistics.median(seconds)
             n = module.spec.n
-            env_steps = batch * n * (1 + int(module.cfg["s_in"]) + 2)  # main, neighbours, 2 dec.
+            env_steps = batch * n * (1 + module.settings.loss.s_in + 2)  # main, neighbours, 2 dec.
             rows.append(
                 {
                     "experiment": experiment,
@@ -174,7 +174,7 @@ def _seconds_per_iteration(overrides: tuple, iterations: int, repeats: int) -> l
 
 
 def compare(args) -> dict:
-    """``--compare``: each configuration with the eager reference (``model.fast_path=false``)
+    """``--compare``: each configuration with the eager reference (``model.net.fast_path=false``)
     first, with glibc's allocator as it starts, as the reference ran; then, with freed memory
     kept (:mod:`act2comm.runtime.allocator`), the reference again and the fast path. The GEMM
     rate is measured in the same run, after them; ``share_of_gemm`` is the fast path's FLOP
@@ -185,7 +185,7 @@ def compare(args) -> dict:
             for batch in args.batch_sizes:
                 base = (f"+experiment={experiment}", f"data.batch_size={batch}", NO_WARM_START)
                 configs.append((experiment, batch, loss, base + ENCODER_LOSSES[loss]))
-    eager = "model.fast_path=false"
+    eager = "model.net.fast_path=false"
     default = [
         _seconds_per_iteration((*c[3], eager), args.iterations, args.repeats) for c in configs
     ]

@@ -1,4 +1,4 @@
-"""Model-based encoder objectives (our addition, ``model.encoder_loss=bound|search``): the
+"""Model-based encoder objectives (our addition, ``model.loss.encoder=bound|search``): the
 union-Bhattacharyya bound on each coding round's bit error rate, in place of the critic.
 
 The paper trains the encoder through a critic that mimics the frozen decoder on noisy
@@ -23,8 +23,8 @@ bounds the round's bit error rate under ML decoding (union bound). On a BEC(e) s
 every Lucky Wheel state, B = e^d with d the Hamming distance of the rules played.
 
 ``bound``: J of the hard code, with the gradient of its relaxation (the quantizer's soft
-one-hot, temperature ``gamma``; straight-through). ``search`` adds greedy flips of the hard
-code's entries, each the one that lowers J most (exact gains by a forward-backward pass), and
+one-hot, temperature ``model.loss.gamma``; straight-through). ``search`` adds greedy flips of the
+hard code's entries, each the one that lowers J most (exact gains by a forward-backward pass), and
 a cross-entropy that pulls just the flipped entries to the centres of their new quantizer bins.
 """
 

@@ -15,6 +15,7 @@ from act2comm.coder.encoder import Encoder
 from act2comm.coder.layers import StateFeatures
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.target import target_policy
+from act2comm.config import CodeConfig, NetConfig
 from act2comm.envs import env_from_config
 from act2comm.errors import ConfigError
 from act2comm.mdp import TabularMDP
@@ -30,34 +31,41 @@ class Problem:
     target: np.ndarray
 
 
-def problem_from_config(env: dict, code: dict) -> Problem:
+def problem_from_config(env: dict, code: CodeConfig, target: np.ndarray | None = None) -> Problem:
+    """The problem of ``env`` (a conf/env config) and ``code``; ``target``: the policy pi as
+    a run stored it, where given (a checkpoint's buffer: C(V) is not solved again)."""
     mdp = env_from_config(env)
-    spec = CodeSpec.create(code["k"], code["mu"], code["rate"])
-    pi = target_policy(mdp, code["target"], code.get("min_reward"))
+    spec = CodeSpec.create(code.k, code.mu, code.rate)
+    pi = target_policy(mdp, code.target, code.min_reward) if target is None else target
     return Problem(mdp, spec, EASChannel(mdp), np.asarray(pi, dtype=float))
 
 
-def networks(problem: Problem, model: dict) -> tuple[Encoder, Decoder, Critic]:
-    """The encoder, decoder and critic of ``model`` (a whole ``model.*``, as
-    :func:`act2comm.config.validate` gives it) for ``problem``."""
+def networks(problem: Problem, net: NetConfig, init: str | None = None):
+    """The encoder, decoder and critic of ``net`` for ``problem``; ``init``: the warm start
+    the encoder will be fitted to (``model.init.code``), checked against the MDP."""
     mdp, spec = problem.mdp, problem.spec
-    if model["encoder_init"] == "simplex" and mdp.n_actions != 2:
+    if init == "simplex" and mdp.n_actions != 2:
         raise ConfigError(
-            f"model.encoder_init=simplex needs binary actions, {mdp.name} has {mdp.n_actions}"
+            f"model.init.code=simplex needs binary actions, {mdp.name} has {mdp.n_actions}"
         )
     S, X = mdp.n_states, mdp.n_actions
-    features = StateFeatures(model["state_repr"], S, X, mdp.state_vectors)
-    d, heads = model["d"], model["heads"]
+    features = StateFeatures(net.state_repr, S, X, mdp.state_vectors)
     encoder = Encoder(
-        spec, S, features, d, model["encoder_layers"], heads, model["feedback"],
-        model["start_feedback"],
-    )  # fmt: skip
-    d_r = model["decoder_d"] or max(d, 2 ** (spec.mu + 1))  # a row carries 2^mu values' scores
-    if d_r % heads:  # only a derived width gets here: the schema checks the ones set
+        spec,
+        S,
+        features,
+        d=net.d,
+        layers=net.encoder_layers,
+        heads=net.heads,
+        feedback=net.feedback,
+        start_feedback=net.start_feedback,
+    )
+    d_r = net.decoder_d or max(net.d, 2 ** (spec.mu + 1))  # a row carries 2^mu values' scores
+    if d_r % net.heads:  # only a derived width gets here: the schema checks the ones set
         raise ConfigError(
-            f"model.heads must divide the decoder's width 2^(code.mu + 1) = {d_r}, got heads = "
-            f"{heads} (or set model.decoder_d)"
+            f"model.net.heads must divide the decoder's width 2^(code.mu + 1) = {d_r}, got "
+            f"heads = {net.heads} (or set model.net.decoder_d)"
         )
-    decoder = Decoder(spec, features, d_r, model["decoder_layers"], heads, model["decoder_input"])
-    encoder.transformer.fast = decoder.transformer.fast = bool(model["fast_path"])
-    return encoder, decoder, Critic(spec, S, model["critic_hidden"])
+    decoder = Decoder(spec, features, d_r, net.decoder_layers, net.heads, net.decoder_input)
+    encoder.transformer.fast = decoder.transformer.fast = net.fast_path
+    return encoder, decoder, Critic(spec, S, net.critic_hidden)

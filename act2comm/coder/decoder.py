@@ -5,14 +5,14 @@ L_r transformer layers give D_{L_r}, and a linear head the logits of each block.
 
 Input: by default each step contributes its transition (s_t, s_{t+1}) -- the
 receiver sees the whole sequence s_0 ... s_n, s_0 being where the last message ended. This
-departs from the paper's literal states-only input, kept as ``decoder_input="states"``.
-``decoder_input="pairs"`` (ours) embeds each step's transition as one pair: a learned vector
-e(t, s_t, s_{t+1}) for step t of the round, summed over the round's steps (a linear layer on the
-one-hot of (t, s_t, s_{t+1}), done as a lookup). A round's log-likelihood under each value v,
+departs from the paper's literal states-only input, kept as ``model.net.decoder_input="states"``.
+``model.net.decoder_input="pairs"`` (ours) embeds each step's transition as one pair: a learned
+vector e(t, s_t, s_{t+1}) for step t of the round, summed over the round's steps (a linear layer on
+the one-hot of (t, s_t, s_{t+1}), done as a lookup). A round's log-likelihood under each value v,
 sum_t log T(s_{t+1} | s_t, u_v(s_t, t)), has exactly that form, where the concatenated one-hots
 of s_t and s_{t+1} need the transformer's nonlinear layers to pair them. ``start_pairs``
 (ours) adds the round's start state s_tau to the key, e(t, s_tau, s_t, s_{t+1}): the same form
-for a code whose rules depend on the round's start (``model.init_by_start``); steps x |S|^3
+for a code whose rules depend on the round's start (``model.init.by_start``); steps x |S|^3
 vectors.
 """
 
@@ -39,7 +39,7 @@ class Decoder(nn.Module):
     ):
         super().__init__()
         if decoder_input not in DECODER_INPUTS:
-            raise ConfigError(f"model.decoder_input must be one of {DECODER_INPUTS}")
+            raise ConfigError(f"model.net.decoder_input must be one of {DECODER_INPUTS}")
         self.spec, self.features, self.input = spec, features, decoder_input
         steps, S = spec.steps_per_round, features.n_states
         if decoder_input.endswith("pairs"):  # a linear layer on one-hot keys, as a lookup

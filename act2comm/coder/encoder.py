@@ -2,8 +2,8 @@
 
 At coding round tau the encoder sees the message blocks B^(tau) = [2b_1 - 1; ...; 2b_tau - 1]
 and the feedback blocks C^(tau), whose row j holds (s_t, x_t, s_{t+1}) of round j - 1 (zeros
-for j = 1; ours, ``start_feedback``: C^(1) holds the message's start state in its last slot, as
-if a round had ended there); an MLP embeds each, the two are concatenated, projected,
+for j = 1; ours, ``model.net.start_feedback``: C^(1) holds the message's start state in its last
+slot, as if a round had ended there); an MLP embeds each, the two are concatenated, projected,
 position-encoded and passed through L_t transformer layers; the last row gives z^(tau) in
 R^{|S| mu / R}.
 """
@@ -59,8 +59,8 @@ class Encoder(nn.Module):
 
     def first_feedback(self, s0: torch.Tensor) -> torch.Tensor:
         """C^(1) for messages starting in states s0 (N,): 0 (the paper), or with
-        ``start_feedback`` the start state's features in the slot of a round's last s_{t+1}
-        (ours), zeros elsewhere. (N, steps * per_step)."""
+        ``model.net.start_feedback`` the start state's features in the slot of a round's last
+        s_{t+1} (ours), zeros elsewhere. (N, steps * per_step)."""
         rows = torch.zeros(s0.shape[0], self.feedback_width, device=s0.device)
         if self.start_feedback:
             rows[:, -self.features.state_dim :] = self.features.states(s0)

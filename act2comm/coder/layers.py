@@ -32,7 +32,7 @@ class PositionalEncoding(nn.Module):
 
 class Transformer(nn.TransformerEncoder):
     """torch's post-norm transformer encoder (its parameters and checkpoints), run by
-    :func:`post_norm_layer` when ``fast`` is set (``model.fast_path``, the default) and by
+    :func:`post_norm_layer` when ``fast`` is set (``model.net.fast_path``, the default) and by
     torch's own layers otherwise (the reference). The two compute the same function; the
     coder's sequences have one row per coding round (4 at k = 12, mu = 3), where torch's
     attention (its fused kernel, or batched products and a softmax over 4 keys) spent more
@@ -84,9 +84,9 @@ class StateFeatures(nn.Module):
     def __init__(self, repr_: str, n_states: int, n_actions: int, vectors: np.ndarray | None):
         super().__init__()
         if repr_ not in STATE_REPRS:
-            raise ConfigError(f"model.state_repr must be one of {STATE_REPRS}, got {repr_!r}")
+            raise ConfigError(f"model.net.state_repr must be one of {STATE_REPRS}, got {repr_!r}")
         if repr_ == "vector" and vectors is None:
-            raise ConfigError("model.state_repr=vector: this environment has no state vectors")
+            raise ConfigError("model.net.state_repr=vector: this environment has no state vectors")
         self.repr, self.n_states, self.n_actions = repr_, n_states, n_actions
         table = torch.tensor(vectors if repr_ == "vector" else np.zeros((n_states, 1)))
         self.register_buffer("table", table.float(), persistent=False)

@@ -1,4 +1,4 @@
-"""Start the encoder at a designed round code (``model.encoder_init``; ours, not in the paper).
+"""Start the encoder at a designed round code (``model.init.code``; ours, not in the paper).
 
 The critic and the union-bound search both move a hard-quantized code by local steps, and from
 a random start they settle in local optima of its sign pattern (README, "Why the critic's
@@ -11,9 +11,9 @@ code C[tau, v, s, t] -- the action of value v of block tau in state s at step t 
 * ``random_code``: entries drawn independently from the target policy pi(.|s) (pi*_V for
   ``code.target=capacity``), so the code earns V in expectation; of ``draws`` codes the one
   with the lowest union-Bhattacharyya bound (coder/bound.py) averaged over start states;
-* ``random_code`` with ``model.init_search`` > 0: one round code for every round, drawn so,
+* ``random_code`` with ``model.init.search`` > 0: one round code for every round, drawn so,
   then improved by greedy entry flips on its exact bound and long-run reward
-  (:func:`searched_round_code`); with ``model.init_by_start`` the searched code is then
+  (:func:`searched_round_code`); with ``model.init.by_start`` the searched code is then
   improved once more with one round code per start state s_tau (:func:`start_state_code`).
 
 The fit is a cross-entropy on the encoder's own rollouts (so it sees the feedback it will

@@ -11,23 +11,23 @@
 # unconstrained capacity-achieving policy for lambda = 0 rows).
 defaults:               # every row's unless it says otherwise
   budget: [iterations=600, data.batch_size=256,
-           model.lr_encoder=3e-3, model.lr_decoder=3e-3, model.lr_critic=3e-3]
+           model.optim.lr_encoder=3e-3, model.optim.lr_decoder=3e-3, model.optim.lr_critic=3e-3]
   messages: 100000      # neural decoder
   map: true
   map_messages: 10000   # exact MAP (the prefix tree of a feedback code is the slow one)
   random_code_messages: 20000
 
-# the trade-off rows: the control loss on the actions actually played (model.control_on=
+# the trade-off rows: the control loss on the actions actually played (model.control.of=
 # played: with the paper's codeword frequencies the zoo's codes matched f_U to pi and still
-# missed the reward by 0.2-0.5), lambda by dual ascent on the reward (model.lam_update=dual,
+# missed the reward by 0.2-0.5), lambda by dual ascent on the reward (model.control.update=dual,
 # from 20, after a 100-iteration warm-up; lambda = 20 from the start collapsed the code on
 # Catch the Ball, a fixed lambda = 200 met the reward but left BER 0.15-0.30: README,
 # "Reproducing the paper"). The robot rows take gamma = 10: at gamma = 50 and a fixed
 # lambda = 200 its 5-action f_hat moved too little (reward 0.37 of 0.45 after 600 iterations)
-tradeoff_budget: &tradeoff [iterations=600, data.batch_size=256, model.lam=20,
-                            model.lam_update=dual, model.lam_warmup=100,
-                            model.control_on=played, model.lr_encoder=3e-3,
-                            model.lr_decoder=3e-3, model.lr_critic=3e-3]
+tradeoff_budget: &tradeoff [iterations=600, data.batch_size=256, model.control.lam=20,
+                            model.control.update=dual, model.control.warmup=100,
+                            model.control.of=played, model.optim.lr_encoder=3e-3,
+                            model.optim.lr_decoder=3e-3, model.optim.lr_critic=3e-3]
 
 rows:
   # --- pure communication, Lucky Wheel, k = 12, mu = 3 (the paper's message-length table)
@@ -44,123 +44,123 @@ rows:
     train: [+experiment=wheel, code.rate=1/5]
     paper: 2.84e-5
   # --- the same three points with our model-based encoder objective (no critic): greedy
-  # flips on the rounds' union-Bhattacharyya bound (model.encoder_loss=search,
+  # flips on the rounds' union-Bhattacharyya bound (model.loss.encoder=search,
   # act2comm/coder/bound.py), four decoder steps per iteration; README, "Training"
   wheel_r12_search:
     what: Lucky Wheel, lambda = 0, R = 1/2, union-bound search encoder
-    train: [+experiment=wheel, code.rate=1/2, model.encoder_loss=search, model.bound_gamma=20,
-            model.decoder_steps=4]
+    train: [+experiment=wheel, code.rate=1/2, model.loss.encoder=search, model.loss.bound_gamma=20,
+            model.optim.decoder_steps=4]
     paper: 1.16e-2
-    budget: &search [iterations=600, data.batch_size=256, model.lr_encoder=3e-3,
-                     model.lr_decoder=3e-3]
+    budget: &search [iterations=600, data.batch_size=256, model.optim.lr_encoder=3e-3,
+                     model.optim.lr_decoder=3e-3]
     messages: 200000
   wheel_r13_search:
     what: Lucky Wheel, lambda = 0, R = 1/3, union-bound search encoder
     superseded_by: wheel_r13_search_xl  # the same point and kind, a lower BER: JSONs only
-    train: [+experiment=wheel, model.encoder_loss=search, model.bound_gamma=20,
-            model.decoder_steps=4]
+    train: [+experiment=wheel, model.loss.encoder=search, model.loss.bound_gamma=20,
+            model.optim.decoder_steps=4]
     paper: 1.06e-3
-    budget: [iterations=1000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
+    budget: [iterations=1000, data.batch_size=256, model.optim.lr_encoder=3e-3, model.optim.lr_decoder=3e-3]
     messages: 200000
   wheel_r13_search_long:
     what: Lucky Wheel, lambda = 0, R = 1/3, union-bound search encoder, 2000 iterations
     superseded_by: wheel_r13_search_xl  # the same point and kind, a lower BER: JSONs only
-    train: [+experiment=wheel, model.encoder_loss=search, model.bound_gamma=20,
-            model.decoder_steps=4]
+    train: [+experiment=wheel, model.loss.encoder=search, model.loss.bound_gamma=20,
+            model.optim.decoder_steps=4]
     paper: 1.06e-3
-    budget: [iterations=2000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
+    budget: [iterations=2000, data.batch_size=256, model.optim.lr_encoder=3e-3, model.optim.lr_decoder=3e-3]
     messages: 200000
   wheel_r15_search:
     what: Lucky Wheel, lambda = 0, R = 1/5, union-bound search encoder
     superseded_by: wheel_r15_search_xl  # the same point and kind, a lower BER: JSONs only
-    train: [+experiment=wheel, code.rate=1/5, model.encoder_loss=search, model.bound_gamma=20,
-            model.decoder_steps=4]
+    train: [+experiment=wheel, code.rate=1/5, model.loss.encoder=search, model.loss.bound_gamma=20,
+            model.optim.decoder_steps=4]
     paper: 2.84e-5
     budget: *search
     messages: 200000
   wheel_r15_search_ft:
     what: wheel_r15_search, then 1000 iterations of its decoder alone (rate decayed by cosine)
     superseded_by: wheel_r15_search_xl  # the same point and kind, a lower BER: JSONs only
-    train: [+experiment=wheel, code.rate=1/5, model.encoder_loss=search, model.bound_gamma=20,
-            model.decoder_steps=4, model.encoder_iterations=600]
+    train: [+experiment=wheel, code.rate=1/5, model.loss.encoder=search, model.loss.bound_gamma=20,
+            model.optim.decoder_steps=4, model.tail.encoder_iterations=600]
     paper: 2.84e-5
-    budget: [iterations=1600, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
+    budget: [iterations=1600, data.batch_size=256, model.optim.lr_encoder=3e-3, model.optim.lr_decoder=3e-3]
     messages: 200000
   wheel_r13_search_xl:
     what: wheel_r13_search_long resumed to 3500 encoder iterations, then 1500 of its decoder alone
-    train: [+experiment=wheel, model.encoder_loss=search, model.bound_gamma=20,
-            model.decoder_steps=4, model.encoder_iterations=3500]
+    train: [+experiment=wheel, model.loss.encoder=search, model.loss.bound_gamma=20,
+            model.optim.decoder_steps=4, model.tail.encoder_iterations=3500]
     paper: 1.06e-3
-    budget: [iterations=5000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
+    budget: [iterations=5000, data.batch_size=256, model.optim.lr_encoder=3e-3, model.optim.lr_decoder=3e-3]
     messages: 500000
   wheel_r15_search_xl:
     what: wheel_r15_search resumed to 1600 encoder iterations, then 2400 of its decoder alone
-    train: [+experiment=wheel, code.rate=1/5, model.encoder_loss=search, model.bound_gamma=20,
-            model.decoder_steps=4, model.encoder_iterations=1600]
+    train: [+experiment=wheel, code.rate=1/5, model.loss.encoder=search, model.loss.bound_gamma=20,
+            model.optim.decoder_steps=4, model.tail.encoder_iterations=1600]
     paper: 2.84e-5
-    budget: [iterations=4000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
+    budget: [iterations=4000, data.batch_size=256, model.optim.lr_encoder=3e-3, model.optim.lr_decoder=3e-3]
     messages: 500000
-  # --- the encoder started at the simplex code (model.encoder_init=simplex, ours; README,
+  # --- the encoder started at the simplex code (model.init.code=simplex, ours; README,
   # "Training"), kept fixed (encoder_iterations=0): only the decoder trains
   wheel_r12_simplex:
     what: Lucky Wheel, lambda = 0, R = 1/2, encoder fitted to the simplex (6, 3) code, decoder trained
-    train: [+experiment=wheel, code.rate=1/2, model.encoder_init=simplex,
-            model.encoder_iterations=0, model.decoder_steps=4]
+    train: [+experiment=wheel, code.rate=1/2, model.init.code=simplex,
+            model.tail.encoder_iterations=0, model.optim.decoder_steps=4]
     paper: 1.16e-2
-    budget: &simplex [iterations=1000, data.batch_size=256, model.lr_encoder=3e-3,
-                      model.lr_decoder=3e-3]
+    budget: &simplex [iterations=1000, data.batch_size=256, model.optim.lr_encoder=3e-3,
+                      model.optim.lr_decoder=3e-3]
     messages: 200000
   wheel_r13_simplex:
     what: Lucky Wheel, lambda = 0, R = 1/3, encoder fitted to the simplex (9, 3) code, decoder trained
-    train: [+experiment=wheel, model.encoder_init=simplex, model.encoder_iterations=0,
-            model.decoder_steps=4]
+    train: [+experiment=wheel, model.init.code=simplex, model.tail.encoder_iterations=0,
+            model.optim.decoder_steps=4]
     paper: 1.06e-3
     budget: *simplex
     messages: 200000
   wheel_r15_simplex:
     what: Lucky Wheel, lambda = 0, R = 1/5, encoder fitted to the simplex (15, 3) code, decoder trained
     superseded_by: wheel_r15_simplex_12000  # the same point and kind, a lower BER: JSONs only
-    train: [+experiment=wheel, code.rate=1/5, model.encoder_init=simplex,
-            model.encoder_iterations=0, model.decoder_steps=4]
+    train: [+experiment=wheel, code.rate=1/5, model.init.code=simplex,
+            model.tail.encoder_iterations=0, model.optim.decoder_steps=4]
     paper: 2.84e-5
-    budget: [iterations=2000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
+    budget: [iterations=2000, data.batch_size=256, model.optim.lr_encoder=3e-3, model.optim.lr_decoder=3e-3]
     messages: 400000
   wheel_r15_simplex_long:
     what: wheel_r15_simplex with a 5000-iteration budget (the decoder's curve was still falling)
     superseded_by: wheel_r15_simplex_12000  # the same point and kind, a lower BER: JSONs only
-    train: [+experiment=wheel, code.rate=1/5, model.encoder_init=simplex,
-            model.encoder_iterations=0, model.decoder_steps=4]
+    train: [+experiment=wheel, code.rate=1/5, model.init.code=simplex,
+            model.tail.encoder_iterations=0, model.optim.decoder_steps=4]
     paper: 2.84e-5
-    budget: [iterations=5000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
+    budget: [iterations=5000, data.batch_size=256, model.optim.lr_encoder=3e-3, model.optim.lr_decoder=3e-3]
     messages: 400000
   wheel_r15_simplex_8000:
     what: wheel_r15_simplex_long seed 0 resumed to 8000 iterations (its cosine goes on from 5000 of 8000)
     superseded_by: wheel_r15_simplex_12000  # the same point and kind, a lower BER: JSONs only
-    train: [+experiment=wheel, code.rate=1/5, model.encoder_init=simplex,
-            model.encoder_iterations=0, model.decoder_steps=4]
+    train: [+experiment=wheel, code.rate=1/5, model.init.code=simplex,
+            model.tail.encoder_iterations=0, model.optim.decoder_steps=4]
     paper: 2.84e-5
-    budget: [iterations=8000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
+    budget: [iterations=8000, data.batch_size=256, model.optim.lr_encoder=3e-3, model.optim.lr_decoder=3e-3]
     messages: 400000
   wheel_r15_simplex_12000:
     what: wheel_r15_simplex_8000 resumed to 12000 iterations (its cosine goes on from 8000 of 12000)
-    train: [+experiment=wheel, code.rate=1/5, model.encoder_init=simplex,
-            model.encoder_iterations=0, model.decoder_steps=4]
+    train: [+experiment=wheel, code.rate=1/5, model.init.code=simplex,
+            model.tail.encoder_iterations=0, model.optim.decoder_steps=4]
     paper: 2.84e-5
-    budget: [iterations=12000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
+    budget: [iterations=12000, data.batch_size=256, model.optim.lr_encoder=3e-3, model.optim.lr_decoder=3e-3]
     messages: 1600000
-  # --- stretch: Markov (model.feedback=false) against feedback codes, the search encoder at
+  # --- stretch: Markov (model.net.feedback=false) against feedback codes, the search encoder at
   # the budgets of wheel_r13_search and wheel_r15_search
   wheel_r13_search_markov:
     what: wheel_r13_search with a Markov encoder (no feedback)
-    train: [+experiment=wheel, model.encoder_loss=search, model.bound_gamma=20,
-            model.decoder_steps=4, model.feedback=false]
+    train: [+experiment=wheel, model.loss.encoder=search, model.loss.bound_gamma=20,
+            model.optim.decoder_steps=4, model.net.feedback=false]
     paper: 1.06e-3
-    budget: [iterations=1000, data.batch_size=256, model.lr_encoder=3e-3, model.lr_decoder=3e-3]
+    budget: [iterations=1000, data.batch_size=256, model.optim.lr_encoder=3e-3, model.optim.lr_decoder=3e-3]
     messages: 200000
   wheel_r15_search_markov:
     what: wheel_r15_search with a Markov encoder (no feedback)
-    train: [+experiment=wheel, code.rate=1/5, model.encoder_loss=search, model.bound_gamma=20,
-            model.decoder_steps=4, model.feedback=false]
+    train: [+experiment=wheel, code.rate=1/5, model.loss.encoder=search, model.loss.bound_gamma=20,
+            model.optim.decoder_steps=4, model.net.feedback=false]
     paper: 2.84e-5
     budget: *search
     messages: 200000
@@ -168,14 +168,14 @@ rows:
   wheel_v15_r13:
     what: Lucky Wheel, V = 1.5, R = 1/3
     superseded_by: recipe_wheel_v15_r13  # the same point and kind, a lower BER: JSONs only
-    train: [+experiment=wheel, code.target=capacity, code.min_reward=1.5, model.lam=20]
+    train: [+experiment=wheel, code.target=capacity, code.min_reward=1.5, model.control.lam=20]
     paper: 4.5e-2
     budget: *tradeoff
   wheel_v15_r15:
     what: Lucky Wheel, V = 1.5, R = 1/5
     superseded_by: recipe_wheel_v15_r15  # the same point and kind, a lower BER: JSONs only
     train: [+experiment=wheel, code.rate=1/5, code.target=capacity, code.min_reward=1.5,
-            model.lam=20]
+            model.control.lam=20]
     paper: 8.0e-3
     budget: *tradeoff
   ball_p0_v15_r15:
@@ -205,13 +205,13 @@ rows:
   robot_v045_r15:
     what: Erratic Robot p = 0.2, V = 0.45, R = 1/5
     superseded_by: recipe_robot_v045_r15  # the same point and kind, a lower BER: JSONs only
-    train: [+experiment=paper/robot_p02, model.gamma=10]
+    train: [+experiment=paper/robot_p02, model.loss.gamma=10]
     paper: 0.0
     budget: *tradeoff
   robot_v023_r13:
     what: Erratic Robot p = 0.2, V = 0.23, R = 1/3
     superseded_by: recipe_robot_v023_r13  # the same point and kind, a lower BER: JSONs only
-    train: [+experiment=paper/robot_p02, code.rate=1/3, code.min_reward=0.23, model.gamma=10]
+    train: [+experiment=paper/robot_p02, code.rate=1/3, code.min_reward=0.23, model.loss.gamma=10]
     paper: 0.0
     budget: *tradeoff
   # --- the trade-off recipe (conf/experiment/tradeoff.yaml) at every trade-off point of the

@@ -13,7 +13,6 @@ from act2comm.coder.decoder import Decoder
 from act2comm.coder.encoder import Encoder, belief_map
 from act2comm.coder.quantizer import quantize
 from act2comm.coder.system import labels_to_bits, message_blocks, transmit
-from act2comm.config import upgrade
 from act2comm.errors import Act2CommError
 from act2comm.schemes.map_decoder import (
     MAP_DECODERS,
@@ -22,7 +21,7 @@ from act2comm.schemes.map_decoder import (
     PrefixTreeDecoder,
     all_messages,
 )
-from act2comm.schemes.stored import read_checkpoint
+from act2comm.schemes.stored import read_checkpoint, stored_config
 
 DECODERS = ("neural", *MAP_DECODERS)
 
@@ -109,17 +108,17 @@ def load_coder(path: str | Path, seed: int = 0, device: str = "cpu") -> tuple[Ne
     read safely, :func:`read_checkpoint`), its networks on ``device``, and the checkpoint's
     contents."""
     ckpt = read_checkpoint(path)
-    config = ckpt["hyper_parameters"]["config"]
+    weights = ckpt["state_dict"]
+    target = weights["target"].numpy() if "target" in weights else None  # as trained towards
     try:
-        config = upgrade(config)
-        problem = problem_from_config(config["env"], config["code"])
-        encoder, decoder, _ = networks(problem, config["model"])
+        config = stored_config(ckpt)
+        problem = problem_from_config(config.env, config.code, target)  # pi not solved again
+        encoder, decoder, _ = networks(problem, config.model.net)
     except Act2CommError as e:
         raise Act2CommError(f"ckpt_path: {path}: its stored config is invalid ({e})") from None
     except (KeyError, TypeError, AttributeError, ValueError) as e:
         what = f"{type(e).__name__}: {e}"
         raise Act2CommError(f"ckpt_path: {path}: its stored config is invalid ({what})") from None
-    weights = ckpt["state_dict"]
     try:
         for name, net in (("encoder", encoder), ("decoder", decoder)):
             prefix = f"{name}."
@@ -128,6 +127,5 @@ def load_coder(path: str | Path, seed: int = 0, device: str = "cpu") -> tuple[Ne
             )
     except RuntimeError:
         raise Act2CommError(f"ckpt_path: {path}: its weights do not fit its config") from None
-    target = weights["target"].numpy() if "target" in weights else None  # as trained towards
     encoder, decoder = encoder.to(device).eval(), decoder.to(device).eval()
     return NeuralScheme(problem, encoder, decoder, seed, target), ckpt

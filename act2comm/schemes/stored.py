@@ -8,6 +8,7 @@ anything is built from it.
 
 from __future__ import annotations
 
+import copy
 import pickle
 import warnings
 import zipfile
@@ -15,6 +16,7 @@ from pathlib import Path
 
 import torch
 
+from act2comm.config import upgrade
 from act2comm.errors import Act2CommError
 
 
@@ -41,6 +43,13 @@ def read_checkpoint(path: str | Path) -> dict:
     if bad:
         raise Act2CommError(f"ckpt_path: {path} holds non-finite weights ({bad[0]})")
     return ckpt
+
+
+def stored_config(ckpt: dict):
+    """The run's typed config from a checkpoint's contents (of any age: one versioned
+    :func:`~act2comm.config.upgrade` of the dict it stores)."""
+    hparams = ckpt["hyper_parameters"]
+    return upgrade(copy.deepcopy(hparams["config"]), hparams.get("config_version", 1))
 
 
 TRAINING_ONLY = ("optimizer_states", "best_met")  # what only a resumed run reads

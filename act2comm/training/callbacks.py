@@ -21,7 +21,7 @@ class IterationProgressBar(TQDMProgressBar):
 
     @property
     def total_train_batches(self) -> int:
-        return int(self.trainer.lightning_module.hparams.config["iterations"])
+        return self.trainer.lightning_module.config.iterations
 
     def on_train_epoch_start(self, trainer: L.Trainer, *args) -> None:
         super().on_train_epoch_start(trainer, *args)
@@ -73,13 +73,13 @@ class WallTimeEstimate(L.Callback):
         if self._per_iteration is None or self._validation_started is None:
             return
         seconds, self._validation_started = time.monotonic() - self._validation_started, None
-        config = module.hparams.config
-        due = (int(config["iterations"]) - int(module.iteration)) // int(config["val_every"])
+        config = module.config
+        due = (config.iterations - int(module.iteration)) // config.val_every
         self._report(module, (due + 1) * seconds, f"{due + 1} validations of {seconds:.1f} s")
         self._per_iteration = None  # once
 
     def _report(self, module, extra: float, what: str) -> None:
-        left = int(module.hparams.config["iterations"]) - int(module.iteration)
+        left = module.config.iterations - int(module.iteration)
         minutes = (self._per_iteration * left + extra) / 60
         spent = (time.monotonic() - self._fit_started) / 60
         rank_zero_info(

@@ -7,9 +7,9 @@ import copy
 import time
 from pathlib import Path
 
-from act2comm.config import flatten, same, set_key, upgrade, validate
+from act2comm.config import TrainConfig, as_dict, flatten, same, set_key, validate
 from act2comm.errors import Act2CommError, ConfigError
-from act2comm.schemes.stored import read_checkpoint, resumable
+from act2comm.schemes.stored import read_checkpoint, resumable, stored_config
 
 # the settings a resumed run may change; everything else is the checkpoint's own
 RESUMABLE = (
@@ -21,11 +21,6 @@ RESUMABLE = (
 )
 
 
-def stored_config(ckpt: dict) -> dict:
-    """The run's config as the checkpoint stored it (a copy)."""
-    return copy.deepcopy(ckpt["hyper_parameters"]["config"])
-
-
 def run_folder(ckpt_path: str | Path) -> Path:
     """The folder of the run a checkpoint belongs to: RUN for RUN/checkpoints/x.ckpt, else
     the checkpoint's own folder."""
@@ -33,15 +28,15 @@ def run_folder(ckpt_path: str | Path) -> Path:
     return path.parent.parent if path.parent.name == "checkpoints" else path.parent
 
 
-TAIL_KEYS = ("model.encoder_iterations", "model.tail_optimizer", "model.tail_from")
+TAIL_KEYS = ("model.tail.encoder_iterations", "model.tail.optimizer", "model.tail.start")
 
 
 def _same_past(key: str, have: dict, asked: dict, done: int) -> bool:
     """The decoder-only tail's settings (``TAIL_KEYS``) may change on resume where the
-    iterations run so far are those of both settings: neither ``model.encoder_iterations``
+    iterations run so far are those of both settings: neither ``model.tail.encoder_iterations``
     (null: none) lies before the checkpoint's iteration, so a finished run gains a tail as
     the longer run would have."""
-    limits = (have.get("model.encoder_iterations"), asked.get("model.encoder_iterations"))
+    limits = (have.get(TAIL_KEYS[0]), asked.get(TAIL_KEYS[0]))
     return key in TAIL_KEYS and all(v is None or int(v) >= done for v in limits)
 
 
@@ -70,11 +65,11 @@ def resumed_config(stored: dict, composed: dict, default: dict, done: int = 0) -
     return config
 
 
-def run_config(config: dict, default: dict | None = None) -> tuple[dict, int]:
-    """The validated config a run trains with and the iterations it has done: ``config``
-    itself and 0 for a fresh run; with ``ckpt_path``, the checkpoint's own config (upgraded,
-    :func:`resumed_config` with ``default``, the config with no overrides, or ``config``)
-    and the checkpoint's iteration, which ``iterations`` may not lie below."""
+def run_config(config: dict, default: dict | None = None) -> tuple[TrainConfig, int]:
+    """The typed config a run trains with (validated here, once) and the iterations it has
+    done: ``config`` itself and 0 for a fresh run; with ``ckpt_path``, the checkpoint's own
+    config (upgraded, :func:`resumed_config` with ``default``, the config with no overrides,
+    or ``config``) and the checkpoint's iteration, which ``iterations`` may not lie below."""
     if not config.get("ckpt_path"):
         return validate(config), 0
     ckpt = read_checkpoint(config["ckpt_path"])
@@ -84,12 +79,12 @@ def run_config(config: dict, default: dict | None = None) -> tuple[dict, int]:
             "for evaluation): resume from the run's own checkpoints/last.ckpt"
         )
     done = int(ckpt["state_dict"]["iteration"])
-    stored = upgrade(stored_config(ckpt))
+    stored = as_dict(stored_config(ckpt))
     config = validate(resumed_config(stored, config, default or config, done))
-    if done > int(config["iterations"]):
+    if done > config.iterations:
         raise ConfigError(
             f"the checkpoint is at iteration {done}: iterations must be >= {done}, "
-            f"got {config['iterations']}"
+            f"got {config.iterations}"
         )
     return config, done
 

@@ -3,13 +3,14 @@
 Each iteration, all rollouts start from the same slot states (continuous operation):
 
 1. the main rollout: encode the messages round by round, quantize, play through the channel;
-2. the critic's ``s_in`` inner steps, on neighbours Z_k = Z + W_k, W_k ~ N(0, sigma_w^2),
+2. the critic's ``model.loss.s_in`` inner steps, on neighbours Z_k = Z + W_k, W_k ~ N(0, sigma_w^2),
    each labelled with the frozen decoder's logits of its own rollout (one batched decoder
    call for all s_in targets);
 3. one encoder step on L_com + lambda L_cont through the frozen critic, the feedback taken
-   from the main rollout (with ``encoder_loss=bound|search``, our addition, L_com is the
+   from the main rollout (with ``model.loss.encoder=bound|search``, our addition, L_com is the
    rounds' union-Bhattacharyya bound of coder/bound.py instead, and step 2 is skipped);
-4. ``decoder_steps`` decoder steps (two in the paper), each on a fresh rollout of the updated
+4. ``model.optim.decoder_steps`` decoder steps (two in the paper), each on a fresh rollout of the
+updated
    encoder;
 
 then the slots advance to the end states of the last decoder rollout. Lightning's
@@ -27,12 +28,12 @@ import torch.nn.functional as F
 from lightning.pytorch.trainer.states import TrainerFn
 from lightning.pytorch.utilities import rank_zero_info
 
-from act2comm.coder.build import networks, problem_from_config
+from act2comm.coder.build import Problem, networks
 from act2comm.coder.encoder import belief_map
 from act2comm.coder.quantizer import hard_frequencies, quantize
 from act2comm.coder.system import block_labels, labels_to_bits, message_blocks
 from act2comm.coder.warm_start import fit_to_code
-from act2comm.config import REWARD_SLACK, upgrade
+from act2comm.config import CONFIG_VERSION, REWARD_SLACK, ModelConfig, TrainConfig, as_dict
 from act2comm.errors import Act2CommError
 from act2comm.schemes.neural import NeuralScheme
 from act2comm.training.lookahead import Lookahead
@@ -47,32 +48,30 @@ from act2comm.training.strategies import (
 )
 
 
-def optimizer_steps(model: dict, iterations: int) -> int:
+def optimizer_steps(model: ModelConfig, iterations: int) -> int:
     """Lightning steps in ``iterations`` Act2Comm iterations: per iteration s_in
     critic steps (none without the critic), one encoder step and the decoder steps (two in
-    the paper); after ``encoder_iterations`` (ours) the decoder steps alone. ``model``: a
-    whole ``model.*`` (validated)."""
-    critic = int(model["s_in"]) if model["encoder_loss"] == "critic" else 0
-    decoder = int(model["decoder_steps"])
-    limit = model["encoder_iterations"]
-    full = iterations if limit is None else min(iterations, int(limit))
+    the paper); after ``tail.encoder_iterations`` (ours) the decoder steps alone."""
+    critic = model.loss.s_in if model.loss.encoder == "critic" else 0
+    decoder = model.optim.decoder_steps
+    limit = model.tail.encoder_iterations
+    full = iterations if limit is None else min(iterations, limit)
     return full * (critic + 1 + decoder) + (iterations - full) * decoder
 
 
 class Act2CommModule(L.LightningModule):
-    """Owns encoder, decoder and critic; ``config`` is the run's resolved config (a plain
-    dict, so a checkpoint alone rebuilds env, code, target policy and model)."""
+    """Owns encoder, decoder and critic for ``problem`` (built once, from ``config.env`` and
+    ``config.code``); ``config`` is the run's validated config, stored in the checkpoint as a
+    plain dict, so a checkpoint alone rebuilds the run."""
 
-    def __init__(self, config: dict):
+    def __init__(self, config: TrainConfig, problem: Problem):
         super().__init__()
-        config = upgrade(config)  # checked; a checkpoint's from before some settings: filled
-        self.save_hyperparameters({"config": config})
+        self.save_hyperparameters({"config": as_dict(config), "config_version": CONFIG_VERSION})
         self.automatic_optimization = False
-        model = config["model"]
-        self.problem = problem_from_config(config["env"], config["code"])
-        problem = self.problem
+        self.config, model = config, config.model
+        self.problem = problem
         self.mdp, self.spec, self.channel = problem.mdp, problem.spec, problem.channel
-        self.cfg = model
+        self.settings = model
         pi = self.problem.target
         self.register_buffer("target", torch.tensor(pi, dtype=torch.float32))
         self.register_buffer("T", torch.tensor(self.mdp.T, dtype=torch.float32), persistent=False)
@@ -80,13 +79,13 @@ class Act2CommModule(L.LightningModule):
         self.register_buffer("iteration", torch.tensor(0, dtype=torch.long))
         self.validated_at = -1  # the iteration of the last validation
         self.validation: dict = {}  # its numbers, saved with every checkpoint
-        self.tail = DecoderTail(model)  # encoder_iterations, tail_from (strategies.py)
-        self.lam = LambdaSchedule(model, self.mdp.average_reward(pi))  # lambda (strategies.py)
-        self.com = CommunicationLoss(model)  # L_com: through the critic, or the bound
+        self.tail = DecoderTail(model.tail)  # the decoder-only phase (strategies.py)
+        self.lam = LambdaSchedule(model.control, self.mdp.average_reward(pi))  # lambda
+        self.com = CommunicationLoss(model.loss, model.search)  # L_com: critic, or the bound
         self.control = ControlLoss(
-            model["control_on"], model["gamma"], self.mdp.n_states, self.mdp.n_actions
+            model.control.of, model.loss.gamma, self.mdp.n_states, self.mdp.n_actions
         )
-        self.encoder, self.decoder, self.critic = networks(self.problem, model)
+        self.encoder, self.decoder, self.critic = networks(problem, model.net, model.init.code)
         self.train_ber, self.train_bler = BitErrorRate(), BlockErrorRate()
         self.val_ber, self.val_bler = BitErrorRate(), BlockErrorRate()
 
@@ -96,18 +95,18 @@ class Act2CommModule(L.LightningModule):
         return NeuralScheme(self.problem, self.encoder, self.decoder, seed, target)
 
     def configure_optimizers(self):
-        m = self.cfg
+        o, fused = self.settings.optim, self.settings.net.fast_path or None
 
         def make(params, lr):  # fast_path: torch's fused Adam, the same update in one kernel
-            adam = torch.optim.Adam(params, lr=lr, fused=bool(m["fast_path"]) or None)
-            return Lookahead(adam, k=m["lookahead_k"], alpha=m["lookahead_alpha"])
+            adam = torch.optim.Adam(params, lr=lr, fused=fused)
+            return Lookahead(adam, k=o.lookahead_k, alpha=o.lookahead_alpha)
 
         optimizers = [
-            make(self.critic.parameters(), m["lr_critic"]),
-            make(self.encoder.parameters(), m["lr_encoder"]),
-            make(self.decoder.parameters(), m["lr_decoder"]),
+            make(self.critic.parameters(), o.lr_critic),
+            make(self.encoder.parameters(), o.lr_encoder),
+            make(self.decoder.parameters(), o.lr_decoder),
         ]
-        rates = LearningRates(m, self.hparams.config["iterations"], lambda: self.iteration)
+        rates = LearningRates(o, self.settings.tail, self.config.iterations, lambda: self.iteration)
         if rates.constant:  # the paper's setting
             return optimizers
         pairs = zip(optimizers, rates.factors(), strict=True)
@@ -129,7 +128,7 @@ class Act2CommModule(L.LightningModule):
         if self.tail.starts(i) and self.tail.fresh_optimizer:
             opt_decoder.optimizer.reset()  # ours: the decoder polishes the fixed code afresh
 
-        for _ in range(int(self.cfg["decoder_steps"])):  # App. D: two per encoder step
+        for _ in range(self.settings.optim.decoder_steps):  # App. D: two per encoder step
             sent = data.send(self.encoder, message)
             logits = self.decoder(sent.states)
             decoder_loss = F.cross_entropy(logits.flatten(0, 1), labels.flatten())
@@ -167,7 +166,7 @@ class Act2CommModule(L.LightningModule):
 
     def _encoder_phase(self, opt_critic, opt_encoder, message, labels, main, data) -> dict:
         """Steps 2-3: the critic's inner steps and one encoder step (none after
-        ``encoder_iterations``, ours: the decoder then trains alone on a fixed code).
+        ``model.tail.encoder_iterations``, ours: the decoder then trains alone on a fixed code).
         Returns what they log."""
         if self.tail.decoder_only(int(self.iteration)):
             return {}
@@ -177,8 +176,9 @@ class Act2CommModule(L.LightningModule):
         self.toggle_optimizer(opt_encoder)  # the critic is frozen: no gradients for it
         Z = belief_map(self.encoder.beliefs(message, main.feedback, list(range(self.spec.rounds))))
         lam = self.lam(int(self.iteration))
-        L_com, more = self.com(Z, labels, self.critic, self.encoder, self.T, self.r, message,
-                               main, lam)  # fmt: skip
+        L_com, more = self.com(
+            Z, labels, self.critic, self.encoder, self.T, self.r, message, main, lam=lam
+        )
         logged.update(more)
         L_cont = self.control(Z, main.states, self.target)
         self._step(opt_encoder, L_com + lam * L_cont, "encoder")  # L_all
@@ -191,39 +191,46 @@ class Act2CommModule(L.LightningModule):
         return encoder and self.com.uses_critic, encoder, True
 
     def on_fit_start(self) -> None:
-        """``encoder_init=simplex|random_code`` (ours): a fresh run's encoder first fits a
+        """``model.init.code=simplex|random_code`` (ours): a fresh run's encoder first fits a
         designed round code (coder/warm_start.py); a resumed run (iteration > 0) keeps its
         restored weights."""
-        init = self.cfg["encoder_init"]
-        if init is None or int(self.iteration) > 0:
+        init, seed = self.settings.init, self.config.seed
+        if init.code is None or int(self.iteration) > 0:
             return
-        config, seed = self.hparams.config, int(self.hparams.config["seed"])
         pi = self.target.double().cpu()
-        code = warm_start_code(self.cfg, config, self.spec, self.mdp, pi)
+        level = self.config.code.min_reward
+        code = warm_start_code(init, self.spec, self.mdp, pi, level, seed)
         adam = self.optimizers()[1].optimizer.inner  # the encoder's (inside Lookahead)
         agreement = fit_to_code(
-            self.encoder, self.channel, code, int(self.cfg["init_steps"]),
-            int(config["data"]["batch_size"]), seed + 20_000, adam,
-            float(self.cfg["init_lr"] or self.cfg["lr_encoder"]),
-        )  # fmt: skip
-        rank_zero_info(f"encoder_init={init}: {agreement:.4%} of the codeword entries agree")
+            self.encoder,
+            self.channel,
+            code,
+            steps=init.steps,
+            batch=self.config.data.batch_size,
+            seed=seed + 20_000,
+            opt=adam,
+            lr=init.lr or self.settings.optim.lr_encoder,
+        )
+        rank_zero_info(
+            f"model.init.code={init.code}: {agreement:.4%} of the codeword entries agree"
+        )
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         checkpoint["lam_now"] = self.lam.value  # a resumed dual run goes on from its lambda
         checkpoint["validation"] = dict(self.validation)  # what best.ckpt was chosen by
         if self.tail.best:
-            checkpoint["best_met"] = self.tail.best  # tail_from=best_met, on resume
+            checkpoint["best_met"] = self.tail.best  # model.tail.start=best_met, on resume
 
     def on_load_checkpoint(self, checkpoint: dict) -> None:
-        self.lam.value = float(checkpoint.get("lam_now", self.cfg["lam"]))
+        self.lam.value = float(checkpoint.get("lam_now", self.settings.control.lam))
         self.validation = dict(checkpoint.get("validation", {}))
         self.tail.best = checkpoint.get("best_met", {})
 
     def _critic_steps(self, opt, Z: torch.Tensor, data) -> torch.Tensor:
         """s_in inner steps on neighbours of Z; their targets come from one batched rollout
         from the slots and one call of the frozen decoder."""
-        K, (N, S, n) = int(self.cfg["s_in"]), Z.shape
-        W = data.randn(K, N, S, n, device=Z.device) * float(np.sqrt(self.cfg["sigma_w2"]))
+        K, (N, S, n) = self.settings.loss.s_in, Z.shape
+        W = data.randn(K, N, S, n, device=Z.device) * float(np.sqrt(self.settings.loss.sigma_w2))
         Zk = Z[None] + W  # Z_k = Z + W_k, W_k ~ N(0, sigma_w^2)
         states = data.play(quantize(Zk.flatten(0, 1), self.mdp.n_actions))
         with torch.no_grad():
@@ -285,10 +292,8 @@ class Act2CommModule(L.LightningModule):
         reward = self.trainer.strategy.reduce(
             torch.stack(self._val_reward).mean(), reduce_op="mean"
         )
-        validation = selection(
-            int(self.iteration), float(self.val_ber.compute()), float(reward),
-            self.hparams.config["code"].get("min_reward"),
-        )  # fmt: skip
+        ber, level = float(self.val_ber.compute()), self.config.code.min_reward
+        validation = selection(int(self.iteration), ber, float(reward), level)
         if self.trainer.state.fn == TrainerFn.FITTING:  # a validate() after fit reports only:
             # the run's last and best-met validations (what a tail starts from) stay its own,
             # so a run extended later is the run that had the longer budget from the start

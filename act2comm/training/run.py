@@ -23,7 +23,16 @@ from lightning.pytorch.utilities import rank_zero_only
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from act2comm.config import CONF_DIR, GPU_ACCELERATORS, TrainConfig, composition_error, validate
+from act2comm.coder.build import problem_from_config
+from act2comm.config import (
+    CONF_DIR,
+    GPU_ACCELERATORS,
+    TrainConfig,
+    as_dict,
+    composition_error,
+    flatten,
+    validate,
+)
 from act2comm.errors import ConfigError
 from act2comm.runtime.process import quiet_lightning, threads_for
 from act2comm.training.callbacks import (
@@ -40,14 +49,15 @@ from act2comm.training.data import MessageDataModule
 from act2comm.training.module import Act2CommModule, optimizer_steps
 
 
-def compose_config(*overrides: str) -> dict:
-    """conf/train.yaml with Hydra overrides, outside a Hydra app (benchmarks, tests); what
-    Hydra refuses is a ConfigError, as in the app."""
+def compose_config(*overrides: str) -> TrainConfig:
+    """conf/train.yaml with Hydra overrides, validated, outside a Hydra app (benchmarks,
+    tests): a fresh run's typed config; what Hydra refuses is a ConfigError, as in the app."""
     with initialize_config_dir(version_base="1.3", config_dir=str(CONF_DIR)):
         try:
-            return plain_config(compose("train", overrides=list(overrides)))
+            composed = plain_config(compose("train", overrides=list(overrides)))
         except (HydraException, OmegaConfBaseException) as e:
             raise ConfigError(composition_error(e, TrainConfig)) from None
+    return validate(composed)
 
 
 def plain_config(cfg: DictConfig) -> dict:
@@ -57,25 +67,27 @@ def plain_config(cfg: DictConfig) -> dict:
     return config
 
 
-def build(config: dict, iterations_done: int = 0) -> tuple[Act2CommModule, MessageDataModule]:
-    """Validate the config (ConfigError before any training) and build module and data."""
-    config = validate(config)
-    L.seed_everything(int(config["seed"]), verbose=False)
-    module = Act2CommModule(config)
-    data = config["data"]
+def build(
+    config: TrainConfig, iterations_done: int = 0
+) -> tuple[Act2CommModule, MessageDataModule]:
+    """The module and the data of a validated config (a ConfigError before any training)."""
+    L.seed_everything(config.seed, verbose=False)
+    problem = problem_from_config(config.env, config.code)  # the target pi: solved once
+    module = Act2CommModule(config, problem)
+    data = config.data
     datamodule = MessageDataModule(
-        module.channel,
-        k=module.spec.k,
-        batch_size=int(data["batch_size"]),
-        initial_state=module.mdp.initial_state,
-        seed=int(config["seed"]),
-        mode=data["mode"],
-        val_messages=int(data["val_messages"]),
-        val_batch_size=int(data["val_batch_size"]),
+        problem.channel,
+        k=problem.spec.k,
+        batch_size=data.batch_size,
+        initial_state=problem.mdp.initial_state,
+        seed=config.seed,
+        mode=data.mode,
+        val_messages=data.val_messages,
+        val_batch_size=data.val_batch_size,
         iterations_done=iterations_done,
     )
     check_memory(module, config)
-    check_capacity(module.mdp)
+    check_capacity(problem.mdp)
     return module, datamodule
 
 
@@ -91,21 +103,22 @@ def check_capacity(mdp) -> None:
         )
 
 
-def check_memory(module: Act2CommModule, config: dict) -> None:
+def check_memory(module: Act2CommModule, config: TrainConfig) -> None:
     """Refuse, before training, a run whose largest tensors would not fit in memory: the
     critic's s_in neighbour maps and their rollouts, (s_in + 2) B |S| n entries of belief
     map, noise and codeword, and the one-hot decoder inputs B (n + 1) |S|."""
     S, n = module.mdp.n_states, module.spec.n
-    B = max(int(config["data"]["batch_size"]), int(config["data"]["val_batch_size"]))
-    K = int(module.cfg["s_in"]) if module.cfg["encoder_loss"] == "critic" else 1
+    B = max(config.data.batch_size, config.data.val_batch_size)
+    loss = config.model.loss
+    K = loss.s_in if loss.encoder == "critic" else 1
     need = B * S * n * (16 * (K + 2) + 64)  # bytes: float32 Z, W, Z_k; int64 U; one-hots
-    gpu = config["trainer"].get("accelerator") in GPU_ACCELERATORS
+    gpu = config.trainer.accelerator in GPU_ACCELERATORS
     have = available_memory(gpu)
     if have is not None and need > have:
         raise ConfigError(
             f"this run needs about {need / 2**30:.1f} GiB for its batch of {B} messages over "
             f"{S} states and n = {n} steps, more than the {have / 2**30:.1f} GiB available"
-            f"{' on the GPU' if gpu else ''}: lower data.batch_size (or model.s_in)"
+            f"{' on the GPU' if gpu else ''}: lower data.batch_size (or model.loss.s_in)"
         )
 
 
@@ -140,16 +153,16 @@ def train(
     atexit.register(end_process_group)
     defaults = plain_config(default) if default is not None else None
     config, done = run_config(plain_config(cfg), defaults)
-    devices = config["trainer"].get("devices", 1)
-    if config["trainer"].get("accelerator") == "cpu" and isinstance(devices, int):
+    devices = config.trainer.devices
+    if config.trainer.accelerator == "cpu" and isinstance(devices, int):
         jobs *= devices  # CPU DDP: the processes share the cores too
-    torch.set_num_threads(threads_for(config["trainer"].get("threads"), jobs))
+    torch.set_num_threads(threads_for(config.trainer.threads, jobs))
     module, datamodule = build(config, done)
     out = Path(out_dir)
-    check_run_folder(out, resuming=bool(config.get("ckpt_path")))
+    check_run_folder(out, resuming=bool(config.ckpt_path))
     trainer = make_trainer(config, out, done)
     try:  # the checkpoint was read safely above; Lightning reads it again, as safely
-        trainer.fit(module, datamodule, ckpt_path=config.get("ckpt_path"), weights_only=True)
+        trainer.fit(module, datamodule, ckpt_path=config.ckpt_path, weights_only=True)
     except RunStopped:  # Ctrl-C or SIGTERM: last.ckpt is saved
         return {"iterations": int(module.iteration), "stopped": 1.0}
     if module.validated_at != int(module.iteration):  # the budget ended off val_every
@@ -200,14 +213,13 @@ def check_run_folder(out: Path, resuming: bool) -> None:
         )
 
 
-def make_trainer(config: dict, out: Path, done: int) -> L.Trainer:
+def make_trainer(config: TrainConfig, out: Path, done: int) -> L.Trainer:
     """Lightning's Trainer for a run folder; ``done``: the iterations a resumed run has
     (its TensorBoard events from there on, left by a killed run, are purged)."""
-    trainer_args = {k: v for k, v in config["trainer"].items() if k != "threads"}
-    progress_bar = trainer_args.get("enable_progress_bar", True)
+    trainer_args = {k: v for k, v in as_dict(config.trainer).items() if k != "threads"}
     logger = TensorBoardLogger(
         out,
-        name=config["logger"]["name"],
+        name=config.logger.name,
         version=0,
         default_hp_metric=False,
         purge_step=done + 1 if done else None,  # events are logged at the iteration done
@@ -217,22 +229,24 @@ def make_trainer(config: dict, out: Path, done: int) -> L.Trainer:
         return L.Trainer(
             **trainer_args,
             default_root_dir=out,
-            max_steps=optimizer_steps(config["model"], int(config["iterations"])),
-            val_check_interval=int(config["val_every"]),
+            max_steps=optimizer_steps(config.model, config.iterations),
+            val_check_interval=config.val_every,
             check_val_every_n_epoch=None,
             num_sanity_val_steps=0,
             logger=logger,
             callbacks=[
                 BestCheckpoint(
-                    dirpath=checkpoints, filename="best", **config["callbacks"]["checkpoint"]
+                    dirpath=checkpoints,
+                    filename="best",
+                    **as_dict(config.callbacks.checkpoint),
                 ),
-                RunCheckpoint(checkpoints / "last.ckpt", config.get("checkpoint_minutes")),
+                RunCheckpoint(checkpoints / "last.ckpt", config.checkpoint_minutes),
                 PolicyFigure(),
                 MessageFigure(),
                 WallTimeEstimate(),
             ]
-            + stop_when_reached(config["callbacks"].get("stop_below"))
-            + ([IterationProgressBar()] if progress_bar else []),
+            + stop_when_reached(config.callbacks.stop_below)
+            + ([IterationProgressBar()] if config.trainer.enable_progress_bar else []),
         )
     except (MisconfigurationException, ValueError, TypeError) as e:
         first = str(e).strip().splitlines()[0]
@@ -248,18 +262,15 @@ def stop_when_reached(level: float | None) -> list:
     return [EarlyStopping("val/select", mode="min", patience=10**9, stopping_threshold=level)]
 
 
-def hparams(config: dict) -> dict:
-    """The run's settings as flat scalars (``model.lam``), for TensorBoard's HParams view."""
-    flat = {"seed": config["seed"], "iterations": config["iterations"]}
-    for group in ("env", "code", "model", "data"):
-        for key, value in config[group].items():
-            flat[f"{group}.{key}"] = (
-                value if isinstance(value, int | float | str | bool) else str(value)
-            )
-    return flat
+def hparams(config: TrainConfig) -> dict:
+    """The run's settings as flat scalars (``model.control.lam``), for TensorBoard's HParams
+    view."""
+    groups = {k: v for k, v in as_dict(config).items() if k in ("env", "code", "model", "data")}
+    flat = {"seed": config.seed, "iterations": config.iterations, **flatten(groups)}
+    return {k: v if isinstance(v, int | float | str | bool) else str(v) for k, v in flat.items()}
 
 
-def log_hparams(logger, config: dict, metrics: dict, rate: float) -> None:
+def log_hparams(logger, config: TrainConfig, metrics: dict, rate: float) -> None:
     """The settings with the final validation BER, BLER, reward and the rate, so a sweep
     compares at a glance."""
     final = {f"hp/{k[4:]}": v for k, v in metrics.items() if k.startswith("val/")}

@@ -2,19 +2,21 @@
 (training/module.py) calls in one place. Each one's default is the paper's setting:
 
 * :class:`LambdaSchedule` -- the weight lambda of L_all = L_com + lambda L_cont: fixed (the
-  paper), ramped up over a warm-up, or moved by dual ascent on the reward (``lam_update``);
+  paper), ramped up over a warm-up, or moved by dual ascent on the reward
+  (``model.control.update``);
 * :class:`ControlLoss` -- L_cont on the codeword's frequencies f_U (the paper) or on the
-  actions the rollout played (``control_on=played``), and its hard counterpart, the
+  actions the rollout played (``model.control.of=played``), and its hard counterpart, the
   control MSE that is logged;
 * :class:`CommunicationLoss` -- L_com of the encoder step: through the critic (the paper)
-  or, with ``encoder_loss=bound|search``, the rounds' union-Bhattacharyya bound from the
+  or, with ``model.loss.encoder=bound|search``, the rounds' union-Bhattacharyya bound from the
   known T (coder/bound.py), which needs no critic;
-* :class:`DecoderTail` -- after ``encoder_iterations`` the decoder trains alone on the code
-  as it stands, or on the best one that met the reward level (``tail_from=best_met``);
+* :class:`DecoderTail` -- after ``model.tail.encoder_iterations`` the decoder trains alone on
+  the code as it stands, or on the best one that met the reward level
+  (``model.tail.start=best_met``);
 * :class:`LearningRates` -- constant rates (the paper), a cosine decay over the budget
-  (``lr_schedule=cosine``), and the decoder's own decay over the decoder-only tail;
+  (``model.optim.schedule=cosine``), and the decoder's own decay over the decoder-only tail;
 * :func:`warm_start_code` -- the designed round code a fresh run's encoder is first fitted
-  to (``encoder_init``; none in the paper).
+  to (``model.init.code``; none in the paper).
 """
 
 from __future__ import annotations
@@ -36,32 +38,41 @@ from act2comm.coder.quantizer import (
 )
 from act2comm.coder.system import Transmission
 from act2comm.coder.warm_start import random_round_code, searched_round_code, simplex_code
-from act2comm.config import REWARD_SLACK
+from act2comm.config import (
+    REWARD_SLACK,
+    ControlConfig,
+    InitConfig,
+    LossConfig,
+    OptimConfig,
+    SearchConfig,
+    TailConfig,
+)
 
 
 class LambdaSchedule:
     """lambda at each iteration. ``value`` is lambda before the warm-up ramp; with
-    ``lam_update=dual`` it moves after every iteration (and is saved with the checkpoint)."""
+    ``model.control.update=dual`` it moves after every iteration (and is saved with the
+    checkpoint)."""
 
-    def __init__(self, model: dict, reward_goal: float):
-        self.value = float(model["lam"])
-        self.warmup, self.update = int(model["lam_warmup"]), model["lam_update"]
-        self.dual_lr, self.floor = float(model["dual_lr"]), float(model["lam_min"])
-        self.reward_goal = reward_goal  # V(pi): what lam_update=dual aims at
+    def __init__(self, control: ControlConfig, reward_goal: float):
+        self.value = control.lam
+        self.warmup, self.update = control.warmup, control.update
+        self.dual_lr, self.floor = control.dual_lr, control.lam_min
+        self.reward_goal = reward_goal  # V(pi): what model.control.update=dual aims at
 
     def __call__(self, iteration: int) -> float:
-        """lambda, ramped up linearly over the first ``lam_warmup`` iterations (ours: the
+        """lambda, ramped up linearly over the first ``model.control.warmup`` iterations (ours: the
         code learns to communicate before the control loss pulls its rows to pi)."""
         ramp = 1.0 if self.warmup <= 0 else min(1.0, iteration / self.warmup)
         return self.value * ramp
 
     def step(self, iteration: int, reward: float) -> None:
-        """``lam_update=dual`` (ours, in place of a lambda search): after every iteration
+        """``model.control.update=dual`` (ours, in place of a lambda search): after every iteration
         log(lambda) += dual_lr (V(pi) - reward of the iteration's rollout), clipped to
         [lam_min, 1e4], a multiplicative dual-ascent step on the constraint reward >= V(pi);
         lambda grows while the code earns too little and shrinks while it earns more.
-        ``lam_min`` (1e-3 by default) keeps the reward in the search encoder's flips: at
-        lambda 0.04 they traded it for J until the code missed V (docs/tradeoff.md)."""
+        ``model.control.lam_min`` (1e-3 by default) keeps the reward in the search encoder's flips:
+        at lambda 0.04 they traded it for J until the code missed V (docs/tradeoff.md)."""
         if self.update == "dual" and iteration > self.warmup:
             lam = self.value * np.exp(self.dual_lr * (self.reward_goal - reward))
             self.value = float(np.clip(lam, self.floor, 1e4))
@@ -69,16 +80,15 @@ class LambdaSchedule:
 
 class LearningRates:
     """The factors on the critic's, encoder's and decoder's learning rates at each iteration:
-    1 throughout (the paper's setting), or with ``lr_schedule=cosine`` (ours) a cosine decay
-    to ``lr_min_ratio`` over the budget; after ``encoder_iterations`` the decoder's decays
-    over what is left. The iteration is read from ``iteration()`` (the module's count), so a
-    resumed run stays on its schedule."""
+    1 throughout (the paper's setting), or with ``model.optim.schedule=cosine`` (ours) a cosine
+    decay to ``model.optim.min_ratio`` over the budget; after ``model.tail.encoder_iterations`` the
+    decoder's decays over what is left. The iteration is read from ``iteration()`` (the module's
+    count), so a resumed run stays on its schedule."""
 
-    def __init__(self, model: dict, iterations: int, iteration):
-        self.cosine, self.floor = model["lr_schedule"] == "cosine", float(model["lr_min_ratio"])
-        limit = model["encoder_iterations"]
-        self.limit = None if limit is None else int(limit)
-        self.total, self.iteration = int(iterations), iteration
+    def __init__(self, optim: OptimConfig, tail: TailConfig, iterations: int, iteration):
+        self.cosine, self.floor = optim.schedule == "cosine", optim.min_ratio
+        self.limit = tail.encoder_iterations
+        self.total, self.iteration = iterations, iteration
 
     @property
     def constant(self) -> bool:
@@ -104,7 +114,7 @@ class LearningRates:
 
 class ControlLoss:
     """L_cont = MSE(pi, f_hat) (Sec. 5 (4)) on the codeword's frequencies (the paper), or
-    with ``control_on=played`` (ours) on the frequencies of the soft actions at the entries
+    with ``model.control.of=played`` (ours) on the frequencies of the soft actions at the entries
     the rollout played: a code can match f_U to pi in every row and still play other
     actions on the path (on Catch the Ball p = 0 at V = 1.5 a zoo code had MSE(f_U, pi) =
     6e-4 but 2.7e-2 on the played actions, and reward 1.0)."""
@@ -140,39 +150,47 @@ class CommunicationLoss:
     ``bound`` descends its gradient, ``search`` makes greedy flips on it that the encoder
     fits (``search_*``: how many flips, their weight, the messages scored, the anchor)."""
 
-    def __init__(self, model: dict):
-        self.mode, self.uses_critic = model["encoder_loss"], model["encoder_loss"] == "critic"
-        self.gamma, self.flips = float(model["bound_gamma"]), int(model["search_flips"])
-        self.weight, self.anchor = float(model["search_weight"]), float(model["search_anchor"])
-        self.messages = model["search_messages"]
+    def __init__(self, loss: LossConfig, search: SearchConfig):
+        self.mode, self.uses_critic = loss.encoder, loss.encoder == "critic"
+        self.gamma, self.search = loss.bound_gamma, search
 
     def __call__(self, Z, labels, critic, encoder, T, r, message, sent, lam: float) -> tuple:
         """(L_com, what it logs) for belief maps Z of the rollout ``sent``."""
         if self.uses_critic:
             return F.cross_entropy(critic(Z).flatten(0, 1), labels.flatten()), {}
         loss, J = encoder_objective(
-            encoder, T, message, sent.feedback, sent.states, self.mode, self.gamma,
-            self.flips, self.weight, r, lam, self.messages, self.anchor,
-        )  # fmt: skip
+            encoder,
+            T,
+            message,
+            sent.feedback,
+            sent.states,
+            mode=self.mode,
+            gamma=self.gamma,
+            flips=self.search.flips,
+            flip_weight=self.search.weight,
+            r=r,
+            reward_weight=lam,
+            messages=self.search.messages,
+            anchor=self.search.anchor,
+        )
         return loss, {"train/J": J}
 
 
 class DecoderTail:
-    """``encoder_iterations`` (ours): critic and encoder train only that many iterations,
+    """``model.tail.encoder_iterations`` (ours): critic and encoder train only that many iterations,
     then the decoder alone polishes the fixed code, with its optimizer as it was
-    (``tail_optimizer=resumed``) or anew (``fresh``). ``best`` holds the networks of the best
-    validation that met the reward level (``tail_from=best_met``; saved with the
+    (``model.tail.optimizer=resumed``) or anew (``fresh``). ``best`` holds the networks of the best
+    validation that met the reward level (``model.tail.start=best_met``; saved with the
     checkpoint)."""
 
-    def __init__(self, model: dict):
-        limit = model["encoder_iterations"]
-        self.limit = None if limit is None else int(limit)
-        self.fresh_optimizer = model["tail_optimizer"] == "fresh"
-        self.from_best = model["tail_from"] == "best_met"
+    def __init__(self, tail: TailConfig):
+        self.limit = tail.encoder_iterations
+        self.fresh_optimizer = tail.optimizer == "fresh"
+        self.from_best = tail.start == "best_met"
         self.best: dict = {}
 
     def decoder_only(self, iteration: int) -> bool:
-        """Past ``encoder_iterations``: the decoder trains alone."""
+        """Past ``model.tail.encoder_iterations``: the decoder trains alone."""
         return self.limit is not None and iteration >= self.limit
 
     def starts(self, iteration: int) -> bool:
@@ -193,7 +211,7 @@ class DecoderTail:
         self.best = kept
 
     def restore(self, validation: dict, encoder, decoder, decoder_optimizer) -> None:
-        """At the tail's start (``tail_from=best_met``): where the last validation missed
+        """At the tail's start (``model.tail.start=best_met``): where the last validation missed
         the reward level, the encoder and decoder go back to those of the best validation
         that met it, so the tail polishes a code that can be chosen (the decoder's optimizer
         starts anew: its state was that of the other weights). At Catch the Ball p = 0.2,
@@ -203,42 +221,52 @@ class DecoderTail:
         if not self.from_best or validation.get("meets_reward", True):
             return
         if not best:
-            rank_zero_info("tail_from=best_met: no validation met the reward level; the tail "
-                           "polishes the code as it stands")  # fmt: skip
+            rank_zero_info(
+                "tail.start=best_met: no validation met the reward level; the tail polishes "
+                "the code as it stands"
+            )
             return
         encoder.load_state_dict(best["encoder"])
         decoder.load_state_dict(best["decoder"])
         decoder_optimizer.reset()
         rank_zero_info(
-            f"tail_from=best_met: the code of iteration {best['iteration']} (reward "
+            f"model.tail.start=best_met: the code of iteration {best['iteration']} (reward "
             f"{best['reward']:.4f}, BER {best['ber']:.3g}) replaces the last one (reward "
             f"{validation['reward']:.4f}, below the level)"
         )
 
 
-def warm_start_code(model: dict, config: dict, spec, mdp, pi: torch.Tensor) -> torch.Tensor:
-    """``encoder_init=simplex|random_code`` (ours, coder/warm_start.py): the round code a
+def warm_start_code(
+    init: InitConfig, spec, mdp, pi: torch.Tensor, level: float | None, seed: int
+) -> torch.Tensor:
+    """``model.init.code=simplex|random_code`` (ours, coder/warm_start.py): the round code a
     fresh run's encoder is first fitted to -- the simplex code, one drawn from the target
-    policy pi (the best of ``init_draws`` by the union bound), or with ``init_search`` one
-    drawn and then searched on the exact bound and long-run reward (per start state with
-    ``init_by_start``)."""
-    init, seed = model["encoder_init"], int(config["seed"])
+    policy pi (the best of ``init.draws`` by the union bound), or with ``init.search`` one
+    drawn and then searched on the exact bound and long-run reward at the reward ``level``
+    (per start state with ``init.by_start``)."""
     T = torch.tensor(mdp.T)
-    if init == "simplex":
+    if init.code == "simplex":
         return simplex_code(spec, mdp.n_states)
-    if not model["init_search"]:
-        return random_round_code(spec, pi, T.float().double(), int(model["init_draws"]), seed)
-    level = config["code"].get("min_reward")
+    if not init.search:
+        return random_round_code(spec, pi, T.float().double(), init.draws, seed)
     if level is not None:  # aim above V: the fit and the flips may lose a little
-        level = float(level) + REWARD_SLACK / 2
+        level = level + REWARD_SLACK / 2
     rank_zero_info(
-        f"encoder_init={init}: searching one round code ({model['init_restarts']} "
-        f"searches of at most {model['init_search']} flips)"
-        + (", then one per start state" if model["init_by_start"] else "")
-        + f", then fitting the encoder to it ({model['init_steps']} steps)"
+        f"model.init.code={init.code}: searching one round code ({init.restarts} searches of "
+        f"at most {init.search} flips)"
+        + (", then one per start state" if init.by_start else "")
+        + f", then fitting the encoder to it ({init.steps} steps)"
     )
     return searched_round_code(
-        spec, pi, T, torch.tensor(mdp.r), level, int(model["init_draws"]),
-        int(model["init_search"]), int(model["init_restarts"]), mdp.initial_state, seed,
-        bool(model["init_by_start"]),
-    )  # fmt: skip
+        spec,
+        pi,
+        T,
+        torch.tensor(mdp.r),
+        level,
+        draws=init.draws,
+        flips=init.search,
+        restarts=init.restarts,
+        initial_state=mdp.initial_state,
+        seed=seed,
+        by_start=init.by_start,
+    )

@@ -14,7 +14,7 @@ import argparse
 import json
 from pathlib import Path
 
-from act2comm.config import REWARD_SLACK
+from act2comm.config import REWARD_SLACK, upgrade
 from act2comm.mdp import slug
 from act2comm.zoo.reproduce import ROOT, ROWS, load_rows, row_dir_name
 
@@ -86,31 +86,31 @@ def entries(zoo: Path, rows: dict[str, dict], pm: dict[tuple, dict] | None = Non
 
 def kind(config: dict) -> str:
     """``learned`` (the encoder trained), ``fixed_code`` (a designed code played, only the
-    decoder learned: ``encoder_iterations=0`` after an ``encoder_init``) or
+    decoder learned: ``model.tail.encoder_iterations=0`` after a ``model.init.code``) or
     ``paper_critic`` (the paper's recipe as written: the critic from a random start, the
-    control loss on the codeword, a fixed lambda)."""
-    model = config.get("model", {})
-    if model.get("encoder_init") and model.get("encoder_iterations") == 0:
+    control loss on the codeword, a fixed lambda). ``config``: a run's, of any version."""
+    model = upgrade(config).model
+    if model.init.code and model.tail.encoder_iterations == 0:
         return "fixed_code"
-    as_written = {
-        "encoder_loss": "critic", "encoder_init": None, "control_on": "codeword",
-        "lam_update": "none",
-    }  # fmt: skip
-    if all(model.get(key, value) == value for key, value in as_written.items()):
-        return "paper_critic"
-    return "learned"
+    as_written = (
+        model.loss.encoder == "critic"
+        and model.init.code is None
+        and model.control.of == "codeword"
+        and model.control.update == "none"
+    )
+    return "paper_critic" if as_written else "learned"
 
 
-def fitted_to(model: dict) -> str | None:
+def fitted_to(config: dict) -> str | None:
     """What the encoder was first fitted to: null (a random start), ``simplex``,
     ``random_code`` (drawn from the target policy), ``searched_code`` (drawn, then
-    searched on its union bound and long-run reward: ``model.init_search`` > 0) or
+    searched on its union bound and long-run reward: ``model.init.search`` > 0) or
     ``searched_start_code`` (that search, then one code per start state:
-    ``model.init_by_start``)."""
-    init = model.get("encoder_init")
-    if init != "random_code" or not model.get("init_search"):
-        return init
-    return "searched_start_code" if model.get("init_by_start") else "searched_code"
+    ``model.init.by_start``). ``config``: a run's, of any version."""
+    init = upgrade(config).model.init
+    if init.code != "random_code" or not init.search:
+        return init.code
+    return "searched_start_code" if init.by_start else "searched_code"
 
 
 def train_wall(train: dict) -> float | None:
@@ -139,7 +139,7 @@ def zoo_index(items: list[dict]) -> list[dict]:
                 "rate": report["rate"],
                 "min_reward": level,
                 "kind": kind(config),
-                "encoder_init": fitted_to(config.get("model", {})),
+                "encoder_init": fitted_to(config),
                 "checkpoint": checkpoint if kept else None,
                 "superseded_by": e["spec"].get("superseded_by"),
                 "ber": report["ber"],

@@ -1,10 +1,11 @@
 """From a Hydra sweep to the paper's trade-off figures: ``python -m act2comm.zoo.sweep DIR``.
 
-``python train.py -m hydra/launcher=joblib +experiment=wheel model.lam=0,2 code.rate=1/2,1/3``
-leaves one job folder per setting under ``multirun/DATE/TIME/N``. This evaluates each job's
-``checkpoints/best.ckpt`` (``last.ckpt`` where a job has none; ``evaluation.json`` beside
-it), prints one line per job with the overrides that define it, and draws the trade-off
-views of every environment in the sweep (``DIR/ENV_tradeoff.png``, see :mod:`act2comm.viz.plots`).
+``python train.py -m hydra/launcher=joblib +experiment=wheel model.control.lam=0,2
+code.rate=1/2,1/3`` leaves one job folder per setting under ``multirun/DATE/TIME/N``. This
+evaluates each job's ``checkpoints/best.ckpt`` (``last.ckpt`` where a job has none;
+``evaluation.json`` beside it), prints one line per job with the overrides that define it, and
+draws the trade-off views of every environment in the sweep (``DIR/ENV_tradeoff.png``, see
+:mod:`act2comm.viz.plots`).
 """
 
 from __future__ import annotations

@@ -6,10 +6,12 @@ defaults:
 code:
   rate: 1/3
 model:
-  lam: 0.0
-  lr_encoder: 3.0e-3   # 3x the paper's 1e-3 for this short budget (not tuned yet)
-  lr_decoder: 3.0e-3
-  lr_critic: 3.0e-3
+  control:
+    lam: 0.0
+  optim:
+    lr_encoder: 3.0e-3   # 3x the paper's 1e-3 for this short budget (not tuned yet)
+    lr_decoder: 3.0e-3
+    lr_critic: 3.0e-3
 data:
   batch_size: 256
 iterations: 300

@@ -9,7 +9,8 @@ code:
   target: capacity
   min_reward: 0.45
 model:
-  lam: 20.0
+  control:
+    lam: 20.0
 data:
   batch_size: 4096
 iterations: 20000

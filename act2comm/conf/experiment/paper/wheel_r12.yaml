@@ -7,7 +7,8 @@ defaults:
 code:
   rate: 1/2
 model:
-  lam: 0.0
+  control:
+    lam: 0.0
 data:
   batch_size: 4096
 iterations: 20000

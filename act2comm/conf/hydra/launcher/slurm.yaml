@@ -1,6 +1,6 @@
 # SLURM via submitit (pip install act2comm[slurm]; no cluster is reachable from our machines,
 # so this is configuration only): python train.py -m hydra/launcher=slurm \
-#     hydra.launcher.partition=gpu +experiment=wheel model.lam=0,2,10 code.rate=1/3,1/5
+#     hydra.launcher.partition=gpu +experiment=wheel model.control.lam=0,2,10 code.rate=1/3,1/5
 defaults:
   - submitit_slurm
 timeout_min: 720
