@@ -11,6 +11,7 @@ is refused). Booleans are read as OmegaConf reads them (true/false, yes/no, on/o
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 from dataclasses import FrozenInstanceError, dataclass, field, fields, is_dataclass
@@ -18,12 +19,11 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Any, get_type_hints
 
-import yaml
 from hydra.core.config_store import ConfigStore
 from omegaconf import OmegaConf
 from omegaconf.errors import ConfigKeyError, OmegaConfBaseException, ValidationError
 
-from act2comm.errors import Act2CommError, ConfigError
+from act2comm.errors import ConfigError
 
 CONF_DIR = Path(__file__).resolve().parent / "conf"  # Hydra's configs, shipped in the package
 # ${pid:} in the run folders' names (conf/train.yaml): two runs started in the same second
@@ -480,7 +480,7 @@ def as_dict(config) -> dict:
     return OmegaConf.to_container(OmegaConf.structured(config), resolve=True)
 
 
-# --- older checkpoints --------------------------------------------------------------------
+# --- resuming, and older checkpoints -----------------------------------------------------
 
 CONFIG_VERSION = 2  # stored beside every checkpoint's config (``hyper_parameters``)
 
@@ -549,6 +549,76 @@ def upgrade(config: dict, version: int | None = None):
     return validate(config)
 
 
+# The settings a resumed run may change; everything else is the checkpoint's own
+RESUMABLE = (
+    "iterations",
+    "ckpt_path",
+    "checkpoint_minutes",
+    "trainer.threads",
+    "trainer.enable_progress_bar",
+)
+
+
+TAIL_KEYS = ("model.tail.encoder_iterations", "model.tail.optimizer", "model.tail.start")
+
+
+def _same_past(key: str, have: dict, asked: dict, done: int) -> bool:
+    """The decoder-only tail's settings (``TAIL_KEYS``) may change on resume where the
+    iterations run so far are those of both settings: neither ``model.tail.encoder_iterations``
+    (null: none) lies before the checkpoint's iteration, so a finished run gains a tail as
+    the longer run would have."""
+    limits = (have.get(TAIL_KEYS[0]), asked.get(TAIL_KEYS[0]))
+    return key in TAIL_KEYS and all(v is None or int(v) >= done for v in limits)
+
+
+def resumed_config(stored: dict, composed: dict, default: dict, done: int = 0) -> dict:
+    """The stored config with the resumable settings of the command line.
+
+    ``composed`` is the command line's config and ``default`` the config with no overrides:
+    a setting the command line changed (they differ there) must either be resumable (at the
+    checkpoint's iteration ``done``) or agree with the stored value, else the resume is
+    refused rather than silently training another run."""
+    have, asked, base = flatten(stored), flatten(composed), flatten(default)
+    changed = sorted(k for k in asked.keys() | base.keys() if not same(asked.get(k), base.get(k)))
+    config = copy.deepcopy(stored)
+    for key in changed:
+        if key in RESUMABLE or _same_past(key, have, asked, done):
+            set_key(config, key, asked.get(key))
+        elif not same(asked.get(key), have.get(key)):
+            raise ConfigError(
+                f"{key}={asked.get(key)} contradicts the checkpoint's {key}={have.get(key)}; "
+                f"a resumed run keeps its own config, only {', '.join(RESUMABLE)} may change"
+            )
+    for key in RESUMABLE:  # settings older checkpoints lack take today's defaults
+        if key not in have and key not in changed:
+            set_key(config, key, asked.get(key))
+    config["ckpt_path"] = composed["ckpt_path"]
+    return config
+
+
+def run_settings(
+    composed: dict,
+    stored: dict | None = None,
+    version: int | None = None,
+    default: dict | None = None,
+    done: int = 0,
+) -> TrainConfig:
+    """The typed config a run trains with: ``composed`` (the command line's) checked, for a
+    fresh run; for a resumed one the ``stored`` config (of ``version``, upgraded) with the
+    command line's resumable settings (:func:`resumed_config`, ``default`` the config with
+    no overrides), checked, whose ``iterations`` may not lie below the ``done`` ones."""
+    if stored is None:
+        return validate(composed)
+    stored = as_dict(upgrade(copy.deepcopy(stored), version))
+    config = validate(resumed_config(stored, composed, default or composed, done))
+    if done > config.iterations:
+        raise ConfigError(
+            f"the checkpoint is at iteration {done}: iterations must be >= {done}, "
+            f"got {config.iterations}"
+        )
+    return config
+
+
 def flatten(config: dict, prefix: str = "") -> dict:
     """Nested dicts as one level of dotted keys (``{"model": {"d": 32}}`` -> ``model.net.d``)."""
     flat = {}
@@ -581,25 +651,3 @@ def same(a, b) -> bool:
         return abs(Fraction(str(a)) - Fraction(str(b))) < Fraction(1, 10**9)
     except (ValueError, ZeroDivisionError):
         return False
-
-
-class _NoAliasLoader(yaml.SafeLoader):
-    """YAML without anchors and aliases: a few hundred bytes of nested aliases expand to
-    gigabytes (the "billion laughs"), and no MDP or policy file needs them."""
-
-    def compose_node(self, parent, index):
-        if self.check_event(yaml.AliasEvent):
-            event = self.peek_event()
-            raise yaml.composer.ComposerError(
-                None, None, "aliases (*name) are not allowed", event.start_mark
-            )
-        return super().compose_node(parent, index)
-
-
-def load_yaml(text: str, what: str):
-    """A YAML document without aliases; ``Act2CommError`` naming ``what`` if it is not one."""
-    try:
-        return yaml.load(text, Loader=_NoAliasLoader)  # noqa: S506 (a SafeLoader subclass)
-    except yaml.YAMLError as e:
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise Act2CommError(f"{what}: cannot parse YAML ({first})") from None

@@ -19,9 +19,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import yaml
 from scipy.sparse.csgraph import connected_components
 
-from act2comm.config import load_yaml
 from act2comm.errors import Act2CommError
 
 ROW_SUM_TOL = 1e-9
@@ -337,3 +337,25 @@ def _check_finite(a: np.ndarray, what: str) -> None:
 def slug(name: str) -> str:
     """A file-name form of an MDP name: ``catch_ball(p=0.2)`` -> ``catch_ball_p0.2``."""
     return re.sub(r"[^A-Za-z0-9_.]+", "_", name.replace("=", "")).strip("_")
+
+
+class _NoAliasLoader(yaml.SafeLoader):
+    """YAML without anchors and aliases: a few hundred bytes of nested aliases expand to
+    gigabytes (the "billion laughs"), and no MDP or policy file needs them."""
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise yaml.composer.ComposerError(
+                None, None, "aliases (*name) are not allowed", event.start_mark
+            )
+        return super().compose_node(parent, index)
+
+
+def load_yaml(text: str, what: str):
+    """A YAML document without aliases; ``Act2CommError`` naming ``what`` if it is not one."""
+    try:
+        return yaml.load(text, Loader=_NoAliasLoader)  # noqa: S506 (a SafeLoader subclass)
+    except yaml.YAMLError as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise Act2CommError(f"{what}: cannot parse YAML ({first})") from None

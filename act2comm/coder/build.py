@@ -35,9 +35,10 @@ def problem_from_config(env: dict, code: CodeConfig, target: np.ndarray | None =
     """The problem of ``env`` (a conf/env config) and ``code``; ``target``: the policy pi as
     a run stored it, where given (a checkpoint's buffer: C(V) is not solved again)."""
     mdp = env_from_config(env)
+    channel = EASChannel(mdp)
     spec = CodeSpec.create(code.k, code.mu, code.rate)
     pi = target_policy(mdp, code.target, code.min_reward) if target is None else target
-    return Problem(mdp, spec, EASChannel(mdp), np.asarray(pi, dtype=float))
+    return Problem(mdp, spec, channel, np.asarray(pi, dtype=float))
 
 
 def networks(problem: Problem, net: NetConfig, init: str | None = None):

@@ -13,9 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from act2comm.config import load_yaml
 from act2comm.errors import Act2CommError, ConfigError
-from act2comm.mdp import MDPError, TabularMDP
+from act2comm.mdp import MDPError, TabularMDP, load_yaml
 from act2comm.theory import capacity, solve_optimum
 
 

@@ -3,22 +3,12 @@
 
 from __future__ import annotations
 
-import copy
 import time
 from pathlib import Path
 
-from act2comm.config import TrainConfig, as_dict, flatten, same, set_key, validate
+from act2comm.config import TrainConfig, run_settings
 from act2comm.errors import Act2CommError, ConfigError
-from act2comm.schemes.stored import read_checkpoint, resumable, stored_config
-
-# the settings a resumed run may change; everything else is the checkpoint's own
-RESUMABLE = (
-    "iterations",
-    "ckpt_path",
-    "checkpoint_minutes",
-    "trainer.threads",
-    "trainer.enable_progress_bar",
-)
+from act2comm.schemes.stored import read_checkpoint, resumable
 
 
 def run_folder(ckpt_path: str | Path) -> Path:
@@ -28,65 +18,22 @@ def run_folder(ckpt_path: str | Path) -> Path:
     return path.parent.parent if path.parent.name == "checkpoints" else path.parent
 
 
-TAIL_KEYS = ("model.tail.encoder_iterations", "model.tail.optimizer", "model.tail.start")
-
-
-def _same_past(key: str, have: dict, asked: dict, done: int) -> bool:
-    """The decoder-only tail's settings (``TAIL_KEYS``) may change on resume where the
-    iterations run so far are those of both settings: neither ``model.tail.encoder_iterations``
-    (null: none) lies before the checkpoint's iteration, so a finished run gains a tail as
-    the longer run would have."""
-    limits = (have.get(TAIL_KEYS[0]), asked.get(TAIL_KEYS[0]))
-    return key in TAIL_KEYS and all(v is None or int(v) >= done for v in limits)
-
-
-def resumed_config(stored: dict, composed: dict, default: dict, done: int = 0) -> dict:
-    """The stored config with the resumable settings of the command line.
-
-    ``composed`` is the command line's config and ``default`` the config with no overrides:
-    a setting the command line changed (they differ there) must either be resumable (at the
-    checkpoint's iteration ``done``) or agree with the stored value, else the resume is
-    refused rather than silently training another run."""
-    have, asked, base = flatten(stored), flatten(composed), flatten(default)
-    changed = sorted(k for k in asked.keys() | base.keys() if not same(asked.get(k), base.get(k)))
-    config = copy.deepcopy(stored)
-    for key in changed:
-        if key in RESUMABLE or _same_past(key, have, asked, done):
-            set_key(config, key, asked.get(key))
-        elif not same(asked.get(key), have.get(key)):
-            raise ConfigError(
-                f"{key}={asked.get(key)} contradicts the checkpoint's {key}={have.get(key)}; "
-                f"a resumed run keeps its own config, only {', '.join(RESUMABLE)} may change"
-            )
-    for key in RESUMABLE:  # settings older checkpoints lack take today's defaults
-        if key not in have and key not in changed:
-            set_key(config, key, asked.get(key))
-    config["ckpt_path"] = composed["ckpt_path"]
-    return config
-
-
 def run_config(config: dict, default: dict | None = None) -> tuple[TrainConfig, int]:
-    """The typed config a run trains with (validated here, once) and the iterations it has
-    done: ``config`` itself and 0 for a fresh run; with ``ckpt_path``, the checkpoint's own
-    config (upgraded, :func:`resumed_config` with ``default``, the config with no overrides,
-    or ``config``) and the checkpoint's iteration, which ``iterations`` may not lie below."""
-    if not config.get("ckpt_path"):
-        return validate(config), 0
-    ckpt = read_checkpoint(config["ckpt_path"])
-    if not resumable(ckpt):
+    """The typed config a run trains with and the iterations it has done: ``config`` and 0
+    for a fresh run; with ``ckpt_path``, the checkpoint's own config with the command line's
+    resumable settings (:func:`~act2comm.config.run_settings`; ``default``, the config with
+    no overrides, tells which settings the command line changed) and its iteration."""
+    ckpt = read_checkpoint(config["ckpt_path"]) if config.get("ckpt_path") else None
+    if ckpt is not None and not resumable(ckpt):
         raise ConfigError(
             f"ckpt_path: {config['ckpt_path']} holds no optimizer state (a zoo checkpoint, "
             "for evaluation): resume from the run's own checkpoints/last.ckpt"
         )
-    done = int(ckpt["state_dict"]["iteration"])
-    stored = as_dict(stored_config(ckpt))
-    config = validate(resumed_config(stored, config, default or config, done))
-    if done > config.iterations:
-        raise ConfigError(
-            f"the checkpoint is at iteration {done}: iterations must be >= {done}, "
-            f"got {config.iterations}"
-        )
-    return config, done
+    if ckpt is None:
+        return run_settings(config), 0
+    stored, done = ckpt["hyper_parameters"], int(ckpt["state_dict"]["iteration"])
+    version = stored.get("config_version", 1)
+    return run_settings(config, stored["config"], version, default, done), done
 
 
 def resume_arguments(argv: list[str]) -> list[str]:

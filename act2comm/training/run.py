@@ -9,6 +9,7 @@ and ends bit-identical to the same run never stopped.
 from __future__ import annotations
 
 import atexit
+from dataclasses import asdict
 from pathlib import Path
 
 import lightning as L
@@ -28,9 +29,7 @@ from act2comm.config import (
     CONF_DIR,
     GPU_ACCELERATORS,
     TrainConfig,
-    as_dict,
     composition_error,
-    flatten,
     validate,
 )
 from act2comm.errors import ConfigError
@@ -145,14 +144,15 @@ def train(
 
     With ``ckpt_path`` the run resumes from that checkpoint with the config stored in it;
     ``default`` (the config with no overrides) tells which settings the command line
-    changed, and those must be resumable (:data:`~act2comm.training.checkpoint.RESUMABLE`).
+    changed, and those must be resumable (:data:`~act2comm.config.RESUMABLE`).
     ``jobs``: the jobs a sweep runs at once, sharing the cores when ``trainer.threads`` is
     null."""
     quiet_lightning()
     atexit.unregister(end_process_group)  # once, however many runs a process trains
     atexit.register(end_process_group)
     defaults = plain_config(default) if default is not None else None
-    config, done = run_config(plain_config(cfg), defaults)
+    composed = plain_config(cfg)
+    config, done = run_config(composed, defaults)
     devices = config.trainer.devices
     if config.trainer.accelerator == "cpu" and isinstance(devices, int):
         jobs *= devices  # CPU DDP: the processes share the cores too
@@ -216,7 +216,7 @@ def check_run_folder(out: Path, resuming: bool) -> None:
 def make_trainer(config: TrainConfig, out: Path, done: int) -> L.Trainer:
     """Lightning's Trainer for a run folder; ``done``: the iterations a resumed run has
     (its TensorBoard events from there on, left by a killed run, are purged)."""
-    trainer_args = {k: v for k, v in as_dict(config.trainer).items() if k != "threads"}
+    trainer_args = {k: v for k, v in asdict(config.trainer).items() if k != "threads"}
     logger = TensorBoardLogger(
         out,
         name=config.logger.name,
@@ -238,7 +238,7 @@ def make_trainer(config: TrainConfig, out: Path, done: int) -> L.Trainer:
                 BestCheckpoint(
                     dirpath=checkpoints,
                     filename="best",
-                    **as_dict(config.callbacks.checkpoint),
+                    **asdict(config.callbacks.checkpoint),
                 ),
                 RunCheckpoint(checkpoints / "last.ckpt", config.checkpoint_minutes),
                 PolicyFigure(),
@@ -263,11 +263,10 @@ def stop_when_reached(level: float | None) -> list:
 
 
 def hparams(config: TrainConfig) -> dict:
-    """The run's settings as flat scalars (``model.control.lam``), for TensorBoard's HParams
-    view."""
-    groups = {k: v for k, v in as_dict(config).items() if k in ("env", "code", "model", "data")}
-    flat = {"seed": config.seed, "iterations": config.iterations, **flatten(groups)}
-    return {k: v if isinstance(v, int | float | str | bool) else str(v) for k, v in flat.items()}
+    """The run's settings for TensorBoard's HParams view; Lightning's logger flattens the
+    groups into scalars (``model/control/lam``)."""
+    groups = ("seed", "iterations", "env", "code", "model", "data")
+    return {name: getattr(config, name) for name in groups}
 
 
 def log_hparams(logger, config: TrainConfig, metrics: dict, rate: float) -> None:

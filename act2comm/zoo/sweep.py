@@ -15,8 +15,8 @@ import json
 from pathlib import Path
 
 from act2comm.apps.common import exit_on_error
-from act2comm.config import load_yaml
 from act2comm.errors import Act2CommError
+from act2comm.mdp import load_yaml
 from act2comm.runtime.files import write_atomic
 
 
