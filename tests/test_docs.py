@@ -37,3 +37,16 @@ def test_no_work_log_words(doc):
     words = r"this session|session before|SPEC|the issue"
     found = re.findall(words, doc.read_text())
     assert not found, f"{doc.name}: {found}"
+
+
+def test_every_model_setting_named_in_docs_configs_and_code_exists():
+    """A renamed or removed ``model.*`` setting leaves no stale name behind (docs, configs,
+    docstrings and messages): each one named is a setting or a group of the schema."""
+    from act2comm.config import as_dict, flatten, validate
+
+    settings = set(flatten(as_dict(validate({}))))
+    names = settings | {key.rsplit(".", 1)[0] for key in settings}
+    files = [*DOCS, *(ROOT / "act2comm").rglob("*.yaml"), *(ROOT / "act2comm").rglob("*.py")]
+    for file in files:
+        for name in re.findall(r"(?<![\w/.])model\.[a-z_0-9]+(?:\.[a-z_0-9]+)*", file.read_text()):
+            assert name in names or name == "model.get", f"{file.relative_to(ROOT)}: {name}"

@@ -263,8 +263,7 @@ class Act2CommModule(L.LightningModule):
 
     def on_validation_epoch_start(self) -> None:
         """The validation slots first send the evaluator's burn-in, not counted, so the
-        validation reward is the long-run one (without it a wheel code read 1.49-1.55 in
-        validation and 1.467 in evaluation)."""
+        validation reward is the long-run one, as the evaluator's is."""
         self.trainer.datamodule.start_validation(self.encoder, self._val_burn_in())
         self._val_reward, self._val_mse, self._val_freq = [], [], []
 

@@ -71,8 +71,8 @@ class LambdaSchedule:
         log(lambda) += dual_lr (V(pi) - reward of the iteration's rollout), clipped to
         [lam_min, 1e4], a multiplicative dual-ascent step on the constraint reward >= V(pi);
         lambda grows while the code earns too little and shrinks while it earns more.
-        ``model.control.lam_min`` (1e-3 by default) keeps the reward in the search encoder's flips:
-        at lambda 0.04 they traded it for J until the code missed V (docs/tradeoff.md)."""
+        ``model.control.lam_min`` (1e-3 by default) keeps the reward in the search encoder's flips
+        (docs/tradeoff.md)."""
         if self.update == "dual" and iteration > self.warmup:
             lam = self.value * np.exp(self.dual_lr * (self.reward_goal - reward))
             self.value = float(np.clip(lam, self.floor, 1e4))
@@ -116,8 +116,7 @@ class ControlLoss:
     """L_cont = MSE(pi, f_hat) (Sec. 5 (4)) on the codeword's frequencies (the paper), or
     with ``model.control.of=played`` (ours) on the frequencies of the soft actions at the entries
     the rollout played: a code can match f_U to pi in every row and still play other
-    actions on the path (on Catch the Ball p = 0 at V = 1.5 a zoo code had MSE(f_U, pi) =
-    6e-4 but 2.7e-2 on the played actions, and reward 1.0)."""
+    actions on the path (docs/tradeoff.md)."""
 
     def __init__(self, on: str, gamma: float, n_states: int, n_actions: int):
         self.on, self.gamma, self.n_states, self.n_actions = on, gamma, n_states, n_actions
@@ -214,9 +213,7 @@ class DecoderTail:
         """At the tail's start (``model.tail.start=best_met``): where the last validation missed
         the reward level, the encoder and decoder go back to those of the best validation
         that met it, so the tail polishes a code that can be chosen (the decoder's optimizer
-        starts anew: its state was that of the other weights). At Catch the Ball p = 0.2,
-        V = 1.0, R = 1/4 the flips had spent the reward from 1.014 to 0.965 by the tail
-        (docs/tradeoff.md)."""
+        starts anew: its state was that of the other weights; docs/tradeoff.md)."""
         best = self.best
         if not self.from_best or validation.get("meets_reward", True):
             return
