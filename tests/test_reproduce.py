@@ -6,6 +6,7 @@ import torch
 import yaml
 from conftest import TINY_TRAINING
 
+from act2comm.config import validate
 from act2comm.zoo.reproduce import main as reproduce
 from act2comm.zoo.reproduce import random_code_args
 from act2comm.zoo.results import main as results
@@ -61,10 +62,10 @@ def test_random_code_runs_at_the_rows_reward_level():
         "env": {"name": "catch_ball", "p": 0.0, "reward": 5.0},
         "code": {"k": 12, "mu": 3, "rate": "1/5", "target": "capacity", "min_reward": 1.5},
     }
-    args = random_code_args(config, 1000)
+    args = random_code_args(validate(config), 1000)
     assert "code.min_reward=1.5" in args and "env.p=0.0" in args and "n_messages=1000" in args
     config["code"]["target"] = "optimal"  # lambda = 0 rows: the unconstrained capacity policy
-    assert "code.min_reward=null" in random_code_args(config, 1000)
+    assert "code.min_reward=null" in random_code_args(validate(config), 1000)
 
 
 def test_an_unknown_row_is_refused(capsys):

@@ -163,8 +163,8 @@ def searched_round_code(
 ) -> torch.Tensor:
     """One round code for every round (ours): the lowest J met that meets the reward ``level``
     (J alone for None) of ``restarts`` independent searches (:func:`search_from_draws`, seeds
-    seed, seed + 1, ...), whose local optima differ widely (docs/tradeoff.md). ``by_start``: that code is then
-    searched further as one code per start state (:func:`start_state_code`). Returns
+    seed, seed + 1, ...), whose local optima differ widely (docs/tradeoff.md). ``by_start``: that
+    code is then searched further as one code per start state (:func:`start_state_code`). Returns
     (l, S_start, V, S, n)."""
     floor = -float("inf") if level is None else level
     found = []

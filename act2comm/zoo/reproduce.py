@@ -22,11 +22,11 @@ from pathlib import Path
 
 import yaml
 
-from act2comm.config import CONF_DIR
+from act2comm.config import CONF_DIR, TrainConfig
 from act2comm.errors import Act2CommError, ConfigError
 from act2comm.runtime.files import write_atomic
 from act2comm.runtime.process import threads_for
-from act2comm.schemes.stored import slim_checkpoint
+from act2comm.schemes.stored import read_checkpoint, slim_checkpoint, stored_config
 
 ROOT = Path.cwd()  # the checkout whose zoo this is: make runs the tools from its top folder
 ROWS = CONF_DIR / "rows.yaml"
@@ -77,12 +77,12 @@ def _python(*args: str) -> float:
     return time.perf_counter() - t0
 
 
-def random_code_args(config: dict, messages: int) -> list[str]:
+def random_code_args(config: TrainConfig, messages: int) -> list[str]:
     """``evaluate.py scheme=random_code`` at a checkpoint's env, k, mu, R and reward level."""
-    env, code = config["env"], config["code"]
+    env, code = config.env, config.code
     args = [f"env={env['name']}", *[f"env.{k}={v}" for k, v in env.items() if k != "name"]]
-    args += [f"code.{k}={code[k]}" for k in ("k", "mu", "rate")]
-    level = code.get("min_reward") if code.get("target") == "capacity" else None
+    args += [f"code.k={code.k}", f"code.mu={code.mu}", f"code.rate={code.rate}"]
+    level = code.min_reward if code.target == "capacity" else None
     args += ["code.target=capacity", f"code.min_reward={'null' if level is None else level}"]
     return ["scheme=random_code", *args, f"n_messages={messages}"]
 
@@ -137,11 +137,9 @@ def evaluated_checkpoint(out: Path) -> Path:
 def evaluate(row: dict, out: Path, scratch: Path, only=EVALUATIONS) -> None:
     """The row's evaluations of its checkpoint (:func:`evaluated_checkpoint`; those named in
     ``only``): the neural decoder, exact MAP and the random-coding baseline at the point."""
-    import torch
 
     path = evaluated_checkpoint(out)
-    ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    config = ckpt["hyper_parameters"]["config"]
+    config = stored_config(read_checkpoint(path))
     ckpt_arg = f"ckpt_path={path}"
     evaluations = {
         "evaluation.json": [ckpt_arg, f"n_messages={row['messages']}"],

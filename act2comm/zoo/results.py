@@ -14,7 +14,7 @@ import argparse
 import json
 from pathlib import Path
 
-from act2comm.config import REWARD_SLACK, upgrade
+from act2comm.config import REWARD_SLACK, TrainConfig, upgrade
 from act2comm.mdp import slug
 from act2comm.zoo.reproduce import ROOT, ROWS, load_rows, row_dir_name
 
@@ -84,12 +84,12 @@ def entries(zoo: Path, rows: dict[str, dict], pm: dict[tuple, dict] | None = Non
     return out
 
 
-def kind(config: dict) -> str:
+def kind(config: TrainConfig) -> str:
     """``learned`` (the encoder trained), ``fixed_code`` (a designed code played, only the
     decoder learned: ``model.tail.encoder_iterations=0`` after a ``model.init.code``) or
     ``paper_critic`` (the paper's recipe as written: the critic from a random start, the
-    control loss on the codeword, a fixed lambda). ``config``: a run's, of any version."""
-    model = upgrade(config).model
+    control loss on the codeword, a fixed lambda)."""
+    model = config.model
     if model.init.code and model.tail.encoder_iterations == 0:
         return "fixed_code"
     as_written = (
@@ -101,13 +101,13 @@ def kind(config: dict) -> str:
     return "paper_critic" if as_written else "learned"
 
 
-def fitted_to(config: dict) -> str | None:
+def fitted_to(config: TrainConfig) -> str | None:
     """What the encoder was first fitted to: null (a random start), ``simplex``,
     ``random_code`` (drawn from the target policy), ``searched_code`` (drawn, then
     searched on its union bound and long-run reward: ``model.init.search`` > 0) or
     ``searched_start_code`` (that search, then one code per start state:
-    ``model.init.by_start``). ``config``: a run's, of any version."""
-    init = upgrade(config).model.init
+    ``model.init.by_start``)."""
+    init = config.model.init
     if init.code != "random_code" or not init.search:
         return init.code
     return "searched_start_code" if init.by_start else "searched_code"
@@ -124,7 +124,7 @@ def zoo_index(items: list[dict]) -> list[dict]:
     out = []
     for e in items:
         report, train = e["neural"], e["train"]
-        config = report["config"]
+        config = upgrade(report["config"])
         level = report["min_reward"] if (report.get("lam") or 0) > 0 else None
         wall = train_wall(train)
         path = Path(report.get("checkpoint", {}).get("path") or e["folder"] / "last.ckpt")
@@ -133,8 +133,8 @@ def zoo_index(items: list[dict]) -> list[dict]:
         out.append(
             {
                 "name": e["row"] if e["seed"] == 0 else f"{e['row']}_s{e['seed']}",
-                "env": config["env"]["name"],
-                "p": config["env"].get("p"),
+                "env": config.env["name"],
+                "p": config.env.get("p"),
                 "k": report["k"],
                 "rate": report["rate"],
                 "min_reward": level,
@@ -323,10 +323,10 @@ def write(zoo: Path, out: Path, rows: dict[str, dict]) -> Path:
     reports = [r for e in items for r in (e["neural"], e["random"]) if r]
     for r in reports:  # the figures label each act2comm point by its kind
         if r["scheme"] == "act2comm":
-            r["kind"] = kind(r["config"])
+            r["kind"] = kind(upgrade(r["config"]))
     swept = grid_reports(out / "sweeps")
     for r in swept:
-        r["kind"] = kind(r["config"])
+        r["kind"] = kind(upgrade(r["config"]))
     reports += list(pm.values()) + grid_reports(out / "baselines") + swept
     pictures = plot_by_env(reports, figures)
     for old in figures.glob("learning_curves*.png"):  # points may have left the zoo
