@@ -1,157 +1,79 @@
-"""The ``act2comm`` command line: ``act2comm capacity`` computes V* and C(V); ``act2comm
-study`` writes the C(V) curves of the paper's environments; ``act2comm TOOL ...`` runs the
-project's other tools (``TOOLS``: the same as ``python -m act2comm.TOOL ...``). Training and
-evaluation are ``act2comm-train`` and ``act2comm-evaluate``.
+"""The ``act2comm`` command line (also ``python -m act2comm.cli``): one program, one
+subcommand per tool, ``act2comm COMMAND --help`` for each.
 
-Bad input (unreadable or malformed MDP file, non-stochastic T, unknown env, V > V*) gives one
-line ``error: ...`` on stderr and exit code 2.
+Each command is a module of :mod:`act2comm.apps` with ``add_arguments(parser)`` and
+``run(args) -> int``, named in ``COMMANDS`` and imported only when chosen, so that
+``act2comm capacity`` does not load torch and Lightning. ``train`` and ``evaluate`` are the
+Hydra apps (``act2comm-train``, ``act2comm-evaluate``, ``python train.py``, ``python
+evaluate.py``): their arguments are Hydra overrides, handed on unparsed.
+
+Bad input (a bad argument, an unreadable or malformed MDP file, an unknown env, V > V*, ...)
+gives one line ``error: ...`` on stderr and exit code 2.
 """
 
 from __future__ import annotations
 
-import argparse
 import importlib
-import json
+import os
 import sys
 
-from act2comm.apps.common import exit_on_error
-from act2comm.envs import env_names, make_env
-from act2comm.mdp import MDPError, TabularMDP
-from act2comm.theory import SOLVERS, capacity_curve
-from act2comm.zoo.study import capacity_report, plot_report, run_capacity_study
+from act2comm.apps.common import ArgumentParser, exit_on_error
+from act2comm.runtime.allocator import keep_freed_memory
 
-TOOLS = {  # name: (module with main(argv), what it does)
-    "plots": ("act2comm.viz.plots", "the trade-off views of a folder of evaluation JSONs"),
+COMMANDS = {  # name: (module with add_arguments and run, what it does)
+    "capacity": ("act2comm.apps.capacity", "the optimum V* and the capacity-reward curve C(V)"),
+    "study": ("act2comm.apps.study", "C(V) of every environment of the paper, JSON + PNG"),
+    "train": ("act2comm.apps.train", "train Act2Comm (Hydra, conf/train.yaml)"),
+    "evaluate": ("act2comm.apps.evaluate", "evaluate a checkpoint or a baseline (Hydra)"),
     "demo": ("act2comm.apps.demo", "one message through a checkpoint's coder, animated"),
-    "reproduce": ("act2comm.zoo.reproduce", "train and evaluate one row of the zoo"),
-    "results": ("act2comm.zoo.results", "results/README.md, zoo.json and figures from the zoo"),
-    "sweep": ("act2comm.zoo.sweep", "evaluate every run of a Hydra sweep"),
-    "bench": ("act2comm.bench.__main__", "the benchmarks: capacity, decode, train"),
+    "plots": ("act2comm.apps.plots", "the trade-off views of a folder of evaluation JSONs"),
+    "reproduce": ("act2comm.apps.reproduce", "train and evaluate one row of the zoo"),
+    "results": ("act2comm.apps.results", "results/README.md, zoo.json and figures from the zoo"),
+    "sweep": ("act2comm.apps.sweep", "evaluate every run of a Hydra sweep, draw its trade-off"),
+    "bench": ("act2comm.apps.bench", "the benchmarks: capacity, decode, train, target"),
+    "erasure": ("act2comm.apps.erasure", "the best block code of a wheel round (2 minutes)"),
 }
+HYDRA_APPS = ("train", "evaluate")  # their arguments are Hydra's
 
 
-def run_tool(name: str, argv: list[str]) -> int:
-    """Hand ``argv`` to the tool's own ``main``; imported only when asked for, so that
-    ``act2comm capacity`` does not load torch and Lightning."""
-    return importlib.import_module(TOOLS[name][0]).main(argv)
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):  # one line, exit 2 (argparse prints usage too)
-        raise MDPError(message)
-
-
-def _build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(
+def build_parser(chosen: str | None = None) -> ArgumentParser:
+    """Every command, with its help line; only ``chosen``'s module is imported, to add its
+    arguments."""
+    parser = ArgumentParser(
         prog="act2comm",
-        description="act2comm capacity computes V* and C(V); act2comm study writes the C(V) "
-        "curves of the paper's environments; the other commands are the project's tools "
-        "(act2comm TOOL --help). Training and evaluation: act2comm-train, act2comm-evaluate.",
+        description="Communication through actions in MDPs (Act2Comm): the capacity-reward "
+        "trade-off, training, evaluation and the project's tools. act2comm COMMAND --help "
+        "for each command's arguments.",
     )
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    cap = sub.add_parser("capacity", help="the optimum V* and the capacity-reward curve C(V)")
-    src = cap.add_mutually_exclusive_group(required=True)
-    src.add_argument("--env", help=f"a registered environment ({', '.join(env_names())}) or gym:ID")
-    src.add_argument("--mdp", help="an MDP file (.npz, .json or .yaml with T, r)")
-    cap.add_argument("--p", type=float, help="the environment's slip probability p")
-    cap.add_argument(
-        "--min-reward",
-        type=float,
-        action="append",
-        default=[],
-        metavar="V",
-        help="reward level V (repeatable)",
-    )
-    cap.add_argument(
-        "--curve",
-        type=int,
-        metavar="N",
-        help="N levels from the unconstrained optimum's reward up to V*",
-    )
-    cap.add_argument("--solver", choices=SOLVERS, default="cvxpy")
-    cap.add_argument("--json", action="store_true", help="print one JSON object")
-    cap.add_argument("--plot", metavar="FILE.png", help="draw C(V) (a 50-point curve if no V)")
-    study = sub.add_parser("study", help="C(V) of every environment of the paper, JSON + PNG")
-    study.add_argument("--out", default="results/capacity", help="output folder")
-    study.add_argument("--points", type=int, default=50, help="levels per curve")
-    study.add_argument("--solver", choices=SOLVERS, default="cvxpy")
-    for name, (_, what) in TOOLS.items():  # listed in --help; run_tool parses their arguments
-        sub.add_parser(name, help=what, add_help=False)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, (module, what) in COMMANDS.items():
+        command = sub.add_parser(name, help=what, description=what)
+        if name == chosen:
+            importlib.import_module(module).add_arguments(command)
     return parser
 
 
-PAPER_ENVS = (
-    ("lucky_wheel", {}),
-    ("catch_ball", {"p": 0.0}),
-    ("catch_ball", {"p": 0.2}),
-    ("erratic_robot", {}),
-)
+def hand_to_hydra(name: str, argv: list[str]):
+    """``act2comm train ARGS`` is ``python -m act2comm.apps.train ARGS``: this process becomes
+    that one (``exec``), so that Hydra sees ARGS as its command line, and DDP's workers,
+    started again from that command line, are the same app."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    python = sys.executable
+    os.execv(python, [python, "-m", COMMANDS[name][0], *argv])
 
 
-def run_study(args) -> None:
-    if args.points < 2:
-        raise MDPError(f"--points needs N >= 2, got {args.points}")
-    for name, kw in PAPER_ENVS:
-        report = run_capacity_study(make_env(name, **kw), args.out, args.points, args.solver)
-        print(
-            f"{report['env']}: V* = {report['max_reward']:.4f}, "
-            f"C = {report['capacity_bits']:.4f} bits/step -> {args.out}"
-        )
-
-
-def load_env(args) -> TabularMDP:
-    if args.mdp is not None:
-        if args.p is not None:
-            raise MDPError("--p applies to --env, not to --mdp")
-        return make_env("file", path=args.mdp)
-    if args.env == "file":
-        raise MDPError("use --mdp FILE for an MDP file")
-    return make_env(args.env, **({} if args.p is None else {"p": args.p}))
-
-
-def run_capacity(args) -> dict:
-    mdp = load_env(args)
-    report, points = capacity_report(mdp, args.min_reward, args.curve, args.solver)
-    if args.plot:  # nothing asked for: draw a 50-point curve
-        plot_report(report, points or capacity_curve(mdp, 50, args.solver), args.plot)
-    return report
-
-
-def _print_table(out: dict) -> None:
-    print(
-        f"{out['env']}: |S| = {out['n_states']}, |X| = {out['n_actions']}, "
-        f"communicating: {out['communicating']}"
-    )
-    print(
-        f"V* = {out['max_reward']:.6f}   C = {out['capacity_bits']:.6f} bits/step "
-        f"(at reward {out['capacity_reward']:.6f})"
-    )
-    if out["points"]:
-        print(f"{'V':>12} {'C(V) bits':>12} {'reward':>12} {'upper bound':>12}")
-        for p in out["points"]:
-            print(
-                f"{p['min_reward']:12.6f} {p['capacity_bits']:12.6f} {p['reward']:12.6f} "
-                f"{p['upper_bound_bits']:12.6f}"
-            )
-
-
-@exit_on_error
+@exit_on_error(keep_memory=False)  # kept before the command runs, unless it keeps its own
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    if argv and argv[0] in TOOLS:
-        return run_tool(argv[0], argv[1:])
-    args = _build_parser().parse_args(argv)
-    if args.command == "study":
-        run_study(args)
-        return 0
-    if args.curve is not None and args.curve < 2:
-        raise MDPError(f"--curve needs N >= 2, got {args.curve}")
-    out = run_capacity(args)
-    if args.json:
-        print(json.dumps(out))
-    else:
-        _print_table(out)
-    return 0
+    argv = sys.argv[1:] if argv is None else list(argv)
+    chosen = argv[0] if argv and argv[0] in COMMANDS else None
+    if chosen in HYDRA_APPS:
+        hand_to_hydra(chosen, argv[1:])
+    args = build_parser(chosen).parse_args(argv)
+    module = importlib.import_module(COMMANDS[args.command][0])
+    if not getattr(module, "OWN_ALLOCATOR", False):
+        keep_freed_memory()
+    return module.run(args)
 
 
 if __name__ == "__main__":

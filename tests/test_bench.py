@@ -4,13 +4,13 @@ import json
 
 import pytest
 
-from act2comm.bench.__main__ import main
+from act2comm.cli import main
 
 
 def test_decode_benchmark_writes_its_rows(tmp_path, capsys):
     out = tmp_path / "decode.json"
     args = ["decode", "--envs", "wheel", "--repeats", "1", "--map-batch", "8", "--tree-batch", "2"]
-    assert main([*args, "--output", str(out)]) == 0
+    assert main(["bench", *args, "--output", str(out)]) == 0
     rows = json.loads(out.read_text())["rows"]
     kinds = {(r["code"], r["decoder"], r["batch"]) for r in rows}
     assert kinds == {
@@ -29,7 +29,7 @@ def test_decode_benchmark_writes_its_rows(tmp_path, capsys):
 def test_decode_compare_times_both_forms_and_finds_the_same_bits(tmp_path):
     out = tmp_path / "compare.json"
     args = ["decode", "--compare", "--points", "wheel", "--repeats", "1", "--output", str(out)]
-    assert main(args) == 0
+    assert main(["bench", *args]) == 0
     result = json.loads(out.read_text())
     assert result["gemm_gflops"] > 0
     rows = result["rows"]
@@ -43,7 +43,7 @@ def test_train_compare_writes_its_fields(tmp_path):
     out = tmp_path / "train.json"
     args = ["train", "--compare", "--experiments", "wheel", "--batch-sizes", "8",
             "--iterations", "1", "--repeats", "1", "--output", str(out)]  # fmt: skip
-    assert main(args) == 0
+    assert main(["bench", *args]) == 0
     result = json.loads(out.read_text())
     assert result["gemm_gflops"] > 0
     assert {r["encoder_loss"] for r in result["rows"]} == {"critic", "search"}

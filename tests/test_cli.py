@@ -1,11 +1,12 @@
 import json
+import re
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 
-from act2comm.cli import main
+from act2comm.cli import COMMANDS, HYDRA_APPS, main
 from act2comm.envs import make_env
 from act2comm.mdp import save_mdp
 
@@ -146,6 +147,51 @@ def test_console_script_exit_code_and_no_traceback(tmp_path):
     assert "Traceback" not in proc.stderr
 
 
+def act2comm(*argv, python=()):
+    """``act2comm ARGV`` in a fresh process (``python -m act2comm.cli``)."""
+    return subprocess.run(
+        [sys.executable, *python, "-m", "act2comm.cli", *argv],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+
+
+def test_help_lists_every_command_without_loading_torch():
+    proc = act2comm("--help", python=("-X", "importtime"))
+    assert proc.returncode == 0
+    listed = re.findall(r"^    (\w+)", proc.stdout, flags=re.M)
+    assert listed == list(COMMANDS)
+    assert {"capacity", "study", "train", "evaluate", "demo", "plots", "reproduce"} <= set(listed)
+    assert {"results", "sweep", "bench"} <= set(listed)
+    assert "torch" not in proc.stderr  # -X importtime: the commands are imported when chosen
+    proc = act2comm(
+        "capacity", "--env", "lucky_wheel", "--min-reward", "1.5", python=("-X", "importtime")
+    )
+    assert proc.returncode == 0 and "0.559606" in proc.stdout
+    assert not [line for line in proc.stderr.splitlines() if "torch" in line]
+
+
+@pytest.mark.parametrize("name", [name for name in COMMANDS if name not in HYDRA_APPS])
+def test_a_bad_argument_to_any_command_is_one_error_line(capsys, name):
+    code, out, err = run(capsys, name, "--no-such-option")
+    assert code == 2 and err.startswith("error: ") and len(err.strip().splitlines()) == 1, err
+    assert out == ""
+
+
+def test_bad_arguments_in_a_fresh_process_exit_2_in_one_line():
+    for argv in (
+        ["demo", "--ckpt-path", "x.ckpt", "--fps", "four"],  # argparse's check
+        ["demo", "--ckpt-path", "x.ckpt", "--output", "x.png"],  # the command's own
+        ["train", "iterations=x"],  # handed to Hydra
+        ["nope"],
+    ):
+        proc = act2comm(*argv)
+        assert proc.returncode == 2, (argv, proc.stderr)
+        assert proc.stderr.startswith("error: ") and len(proc.stderr.strip().splitlines()) == 1
+        assert proc.stdout == ""
+
+
 def test_the_tools_are_subcommands_with_their_own_arguments(capsys):
     code, out, _ = run(capsys, "--help")
     assert code == 0 and all(name in out for name in ("reproduce", "results", "sweep", "bench"))
@@ -153,3 +199,5 @@ def test_the_tools_are_subcommands_with_their_own_arguments(capsys):
     assert code == 2 and err.startswith("error: no row 'no_such_row'")
     code, out, _ = run(capsys, "bench", "--help")
     assert code == 0 and "capacity,decode,train" in out
+    proc = act2comm("evaluate", "--help")  # Hydra's own help
+    assert proc.returncode == 0 and "powered by Hydra" in proc.stdout

@@ -4,15 +4,15 @@ import pytest
 from conftest import tiny_checkpoint
 from PIL import Image
 
-from act2comm.apps.demo import main
-from act2comm.viz.trace import draw_state, plt
+from act2comm.cli import main
 from act2comm.envs import make_env
+from act2comm.viz.trace import draw_state, plt
 
 
 def test_the_demo_gif_shows_every_step(tmp_path, capsys):
     ckpt = tiny_checkpoint(tmp_path / "run")
     out = tmp_path / "demo.gif"
-    assert main([f"ckpt_path={ckpt}", f"output={out}", "fps=8"]) == 0
+    assert main(["demo", "--ckpt-path", str(ckpt), "--output", str(out), "--fps", "8"]) == 0
     assert Image.open(out).n_frames == 36 + 1  # s_0 and one frame per step (n = 36)
     assert "decoded" in capsys.readouterr().out
 
@@ -30,8 +30,14 @@ def test_every_environment_can_be_drawn(name):
 
 
 def test_bad_demo_arguments(capsys):
-    for args in (["output=x.gif"], ["ckpt_path=x", "output=x.png"], ["colour=red"]):
+    for args in (
+        ["--output", "x.gif"],
+        ["--ckpt-path", "x", "--output", "x.png"],
+        ["--ckpt-path", "x", "--colour", "red"],
+        ["--ckpt-path", "x", "--seed", "one"],
+    ):
         with pytest.raises(SystemExit) as exit_:
-            main(args)
+            main(["demo", *args])
         assert exit_.value.code == 2
-        assert capsys.readouterr().err.startswith("error: ")
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and len(err.strip().splitlines()) == 1, (args, err)

@@ -295,8 +295,8 @@ def test_plugin_runs_the_random_code_like_the_evaluator():
 
 
 def test_plots_from_a_folder_of_evaluations(tmp_path, capsys):
+    from act2comm.cli import main
     from act2comm.evaluation.evaluate import run_baseline
-    from act2comm.viz.plots import main
 
     config = {
         "env": {"name": "catch_ball", "p": 0.0, "reward": 5.0},
@@ -306,12 +306,12 @@ def test_plots_from_a_folder_of_evaluations(tmp_path, capsys):
         report = run_baseline("random_code", config, 500, 500, seed=seed, mode="continuous")
         (tmp_path / f"e{seed}.json").write_text(json.dumps(report))
     (tmp_path / "other.json").write_text('{"not": "a report"}')
-    assert main([str(tmp_path)]) == 0
+    assert main(["plots", str(tmp_path)]) == 0
     assert (tmp_path / "catch_ball_p0_tradeoff.png").stat().st_size > 20_000
     empty = tmp_path / "empty"
     empty.mkdir()
     with pytest.raises(SystemExit) as exit_:
-        main([str(empty)])
+        main(["plots", str(empty)])
     assert exit_.value.code == 2 and capsys.readouterr().err.startswith("error: no evaluation")
 
 

@@ -6,9 +6,8 @@ import torch
 import yaml
 from conftest import TINY_TRAINING
 
-from act2comm.zoo.reproduce import main as reproduce
+from act2comm.cli import main
 from act2comm.zoo.reproduce import random_code_args
-from act2comm.zoo.results import main as results
 
 TINY = [*TINY_TRAINING, "code.k=6"]
 
@@ -22,7 +21,7 @@ def test_a_row_is_trained_evaluated_and_tabulated(tmp_path):
     rows.write_text(yaml.safe_dump(doc))
     zoo = tmp_path / "zoo"
     args = ["tiny", "--rows", str(rows), "--zoo", str(zoo), "--runs", str(tmp_path / "runs")]
-    assert reproduce(args) == 0
+    assert main(["reproduce", *args]) == 0
     folder = zoo / "tiny"
     train = json.loads((folder / "train.json").read_text())
     assert train["iterations"] == 2 and train["command"].startswith("python train.py env=")
@@ -32,7 +31,7 @@ def test_a_row_is_trained_evaluated_and_tabulated(tmp_path):
     random = json.loads((folder / "random_code.json").read_text())
     assert random["scheme"] == "random_code" and random["k"] == 6 and random["rate"] == 1 / 3
     out = tmp_path / "results"
-    assert results(["--zoo", str(zoo), "--out", str(out), "--rows", str(rows)]) == 0
+    assert main(["results", "--zoo", str(zoo), "--out", str(out), "--rows", str(rows)]) == 0
     text = (out / "README.md").read_text()
     assert "| tiny | 0 | 0.00106 |" in text
     neural = json.loads((folder / "evaluation.json").read_text())
@@ -71,7 +70,7 @@ def test_an_unknown_row_is_refused(capsys):
     import pytest
 
     with pytest.raises(SystemExit) as exit_:
-        reproduce(["nope"])
+        main(["reproduce", "nope"])
     assert exit_.value.code == 2 and "no row 'nope'" in capsys.readouterr().err
 
 

@@ -4,7 +4,7 @@ import json
 
 from conftest import TINY_TRAINING, run_python
 
-from act2comm.zoo.sweep import main as collect
+from act2comm.cli import main
 
 
 def test_a_joblib_sweep_goes_to_its_tradeoff_figure(tmp_path, capsys):
@@ -23,7 +23,7 @@ def test_a_joblib_sweep_goes_to_its_tradeoff_figure(tmp_path, capsys):
     assert proc.returncode == 0, proc.stderr[-2000:]
     copies = tmp_path / "copies"
     argv = [str(sweep), "--n-messages", "200", "--batch-size", "200", "--copy-to", str(copies)]
-    assert collect(argv) == 0
+    assert main(["sweep", *argv]) == 0
     reports = [json.loads((sweep / str(n) / "evaluation.json").read_text()) for n in range(4)]
     assert [json.loads((copies / f"{n}.json").read_text()) for n in range(4)] == reports
     points = {(r["lam"], r["rate"]) for r in reports}

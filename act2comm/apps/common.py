@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import functools
 import os
 import sys
@@ -22,15 +23,28 @@ def _warn_line(message, category, filename, lineno, file=None, line=None):
     print(f"warning: {message}", file=sys.stderr)
 
 
-def exit_on_error(fn):
-    """Run ``fn`` (with freed memory kept, :mod:`act2comm.runtime.allocator`); an Act2CommError (bad
-    MDP, config or input) prints ``error: ...``, exits 2."""
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse whose errors (a missing or malformed argument) are an Act2CommError: one
+    line ``error: ...`` and exit code 2 under :func:`exit_on_error`, without the usage."""
+
+    def error(self, message: str):
+        raise Act2CommError(message)
+
+
+def exit_on_error(fn=None, *, keep_memory: bool = True):
+    """Run ``fn`` (with freed memory kept, :mod:`act2comm.runtime.allocator`, unless
+    ``keep_memory`` is false: the caller decides); an Act2CommError (bad MDP, config or
+    input) prints ``error: ...``, exits 2. ``@exit_on_error`` or
+    ``@exit_on_error(keep_memory=False)``."""
+    if fn is None:
+        return functools.partial(exit_on_error, keep_memory=keep_memory)
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         global _task_started
         _task_started = True
-        keep_freed_memory()
+        if keep_memory:
+            keep_freed_memory()
         warnings.showwarning = _warn_line
         # a deprecation inside Lightning's use of torch's pytree, not ours to fix
         warnings.filterwarnings("ignore", message=".*LeafSpec.*")

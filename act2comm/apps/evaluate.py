@@ -1,6 +1,6 @@
-"""Evaluate a checkpoint or a baseline scheme (``act2comm-evaluate`` or ``python
-evaluate.py``): ``ckpt_path=PATH`` or ``scheme=random_code env=... code.k=...`` (Hydra,
-conf/evaluate.yaml)."""
+"""Evaluate a checkpoint or a baseline scheme (``act2comm-evaluate``, ``act2comm evaluate`` or
+``python evaluate.py``): ``ckpt_path=PATH`` or ``scheme=random_code env=... code.k=...``
+(Hydra, conf/evaluate.yaml)."""
 
 import json
 
@@ -57,3 +57,7 @@ def run() -> None:
     """The console script ``act2comm-evaluate`` and ``python evaluate.py``."""
     with hydra_exit_codes(EvaluateConfig):
         main()
+
+
+if __name__ == "__main__":  # act2comm evaluate
+    run()

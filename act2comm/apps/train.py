@@ -1,6 +1,6 @@
-"""Train Act2Comm (``act2comm-train`` or ``python train.py``): ``+experiment=ball_p02
-[overrides]`` (Hydra, conf/train.yaml); resume a run with ``ckpt_path=RUN/checkpoints/last.ckpt
-[iterations=N]``."""
+"""Train Act2Comm (``act2comm-train``, ``act2comm train`` or ``python train.py``):
+``+experiment=ball_p02 [overrides]`` (Hydra, conf/train.yaml); resume a run with
+``ckpt_path=RUN/checkpoints/last.ckpt [iterations=N]``."""
 
 import sys
 from pathlib import Path
@@ -34,7 +34,10 @@ def main(cfg: DictConfig) -> None:
 
 
 def command() -> str:
-    """How this app was started: ``python train.py`` or ``act2comm-train``."""
+    """How this app was started: ``python train.py``, ``act2comm-train`` or ``act2comm train``
+    (which runs this module as ``python -m act2comm.apps.train``)."""
+    if __name__ == "__main__":
+        return "act2comm train"
     name = Path(sys.argv[0]).name
     return f"python {name}" if name.endswith(".py") else name
 
@@ -44,3 +47,7 @@ def run() -> None:
     sys.argv[1:] = resume_arguments(sys.argv[1:])  # a resumed run writes into its own folder
     with hydra_exit_codes(TrainConfig):
         main()
+
+
+if __name__ == "__main__":  # act2comm train
+    run()

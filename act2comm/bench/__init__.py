@@ -1,1 +1,1 @@
-"""Benchmarks: ``python -m act2comm.bench NAME`` prints a table and writes JSON."""
+"""Benchmarks: ``act2comm bench NAME`` prints a table and writes JSON."""

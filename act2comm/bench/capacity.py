@@ -1,4 +1,4 @@
-"""Time a C(V) curve per environment and solver: ``python -m act2comm.bench capacity``.
+"""Time a C(V) curve per environment and solver: ``act2comm bench capacity``.
 
 Each (MDP, solver) curve is timed ``--repeats`` times; the table shows the median and the
 JSON keeps every run. The two solvers' curves are compared point by point.

@@ -1,4 +1,4 @@
-"""Time sending and decoding messages: ``python -m act2comm.bench decode``.
+"""Time sending and decoding messages: ``act2comm bench decode``.
 
 For Lucky Wheel and Erratic Robot at k = 12, mu = 3, R = 1/3 (the paper's complexity
 setting, App. F), Markov and feedback codes: the latency per message of encoding (encoder,

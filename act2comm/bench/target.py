@@ -1,4 +1,4 @@
-"""Time to a target BER: ``python -m act2comm.bench target``.
+"""Time to a target BER: ``act2comm bench target``.
 
 The wall time and the iterations that the lambda = 0 Lucky Wheel recipe at R = 1/3 (the zoo's
 ``wheel_r13_search`` row: the union-bound search encoder, batch 256) needs until a validation

@@ -1,4 +1,4 @@
-"""Time Act2Comm training iterations: ``python -m act2comm.bench train``.
+"""Time Act2Comm training iterations: ``act2comm bench train``.
 
 For each experiment and batch size: iterations/s and environment steps/s (median of
 ``--repeats`` timed runs of ``--iterations`` iterations each, after one warm-up iteration),

@@ -3,8 +3,8 @@
 Not in the paper. On the Lucky Wheel every state's channel is a BEC(0.2) for the binary
 action (the pointer moves the chosen way or stays), so one round of a Markov code is a
 binary (mu / R, mu) block code, and the best such code bounds a round's BER without
-feedback. ``python -m act2comm.theory.erasure_codes`` prints that floor next to the paper's
-numbers.
+feedback. ``act2comm erasure`` (:mod:`act2comm.apps.erasure`) prints that floor next to the
+paper's numbers.
 """
 
 from __future__ import annotations
@@ -68,8 +68,11 @@ def best_linear_code(n: int, k: int, erasure: float) -> tuple[np.ndarray, float]
     return best
 
 
-def main() -> None:
-    paper = {"1/2": 1.16e-2, "1/3": 1.06e-3, "1/5": 2.84e-5}  # the paper's BERs, k = 12, mu = 3
+PAPER_BER = {"1/2": 1.16e-2, "1/3": 1.06e-3, "1/5": 2.84e-5}  # the paper's, k = 12, mu = 3
+
+
+def round_floors() -> list[tuple[str, str, float]]:
+    """(rate, code, BER of one round on BEC(0.2)) at R = 1/2, 1/3 and 1/5 (2 minutes)."""
     rows = [
         (r, f"best linear ({n}, 3)", best_linear_code(n, 3, 0.2)[1])
         for r, n in (("1/2", 6), ("1/3", 9))
@@ -79,10 +82,4 @@ def main() -> None:
     rows.append(
         ("1/5", "simplex x 2 + 1 column (15, 3)", bitwise_map_ber(message_bits(3) @ G % 2, 0.2))
     )
-    print(f"{'rate':5} {'code':31} {'BER, one round on BEC(0.2)':>27} {'paper, k = 12':>14}")
-    for rate, name, ber in rows:
-        print(f"{rate:5} {name:31} {ber:27.3g} {paper[rate]:14.3g}")
-
-
-if __name__ == "__main__":
-    main()
+    return rows

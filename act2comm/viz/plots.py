@@ -251,39 +251,3 @@ def plot_by_env(reports: list[dict], out_dir: str | Path) -> list[Path]:
         for group in by_env.values()
         for path in plot_evaluations(group, env_from_config(group[0]["config"]["env"]), out_dir)
     ]
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m act2comm.viz.plots DIR [--out DIR]``: the trade-off views of every
-    environment found among DIR's evaluation JSONs."""
-    import argparse
-    import json
-
-    from act2comm.apps.common import exit_on_error
-    from act2comm.errors import Act2CommError
-
-    @exit_on_error
-    def run() -> int:
-        parser = argparse.ArgumentParser(prog="python -m act2comm.viz.plots")
-        parser.add_argument("dir")
-        parser.add_argument("--out", default=None, help="output folder (default: DIR)")
-        args = parser.parse_args(argv)
-        reports = []
-        for path in sorted(Path(args.dir).rglob("*.json")):
-            try:
-                doc = json.loads(path.read_text())
-            except (OSError, ValueError):
-                continue
-            if isinstance(doc, dict) and {"ber", "scheme", "config", "rate"} <= set(doc):
-                reports.append(doc)
-        if not reports:
-            raise Act2CommError(f"no evaluation JSON under {args.dir}")
-        for path in plot_by_env(reports, args.out or args.dir):
-            print(f"wrote {path}")
-        return 0
-
-    return run()
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -1,5 +1,5 @@
-"""Re-run one row of results/README.md: ``python -m act2comm.zoo.reproduce ROW [--seed N]``
-(``make reproduce ROW=…``).
+"""Re-run one row of results/README.md: ``act2comm reproduce ROW [--seed N]``
+(``make reproduce ROW=…``; the command line is :mod:`act2comm.apps.reproduce`).
 
 The row (``conf/rows.yaml``) is trained with ``train.py`` (resuming its run folder under
 ``outputs/reproduce/`` if a killed run left a checkpoint there), then evaluated with
@@ -11,7 +11,6 @@ exact command, iterations, wall time on this machine and the validation learning
 
 from __future__ import annotations
 
-import argparse
 import json
 import shlex
 import shutil
@@ -23,7 +22,7 @@ from pathlib import Path
 import yaml
 
 from act2comm.config import CONF_DIR
-from act2comm.errors import Act2CommError, ConfigError
+from act2comm.errors import Act2CommError
 from act2comm.runtime.files import write_atomic
 from act2comm.runtime.process import threads_for
 from act2comm.schemes.stored import slim_checkpoint
@@ -155,43 +154,3 @@ def evaluate(row: dict, out: Path, scratch: Path, only=EVALUATIONS) -> None:
         if filename in evaluations:
             args = evaluations[filename]
             _python("evaluate.py", *args, f"output={out / filename}", f"hydra.run.dir={scratch}")
-
-
-def main(argv: list[str] | None = None) -> int:
-    from act2comm.apps.common import exit_on_error
-
-    @exit_on_error
-    def run() -> int:
-        parser = argparse.ArgumentParser(prog="python -m act2comm.zoo.reproduce")
-        parser.add_argument("row", help="a row of conf/rows.yaml")
-        parser.add_argument("--seed", type=int, default=0)
-        parser.add_argument("--zoo", default=str(ROOT / "checkpoints"))
-        parser.add_argument("--runs", default=str(ROOT / "outputs" / "reproduce"))
-        parser.add_argument("--rows", default=str(ROWS), help="the rows file")
-        parser.add_argument(
-            "--evaluate-only",
-            nargs="*",
-            choices=EVALUATIONS,
-            help="re-run these evaluations (all if none named) of the zoo checkpoint, no training",
-        )
-        args = parser.parse_args(argv)
-        rows = load_rows(Path(args.rows))
-        if args.row not in rows:
-            raise ConfigError(f"no row {args.row!r}; the rows are: {', '.join(rows)}")
-        if args.evaluate_only is not None:
-            out = Path(args.zoo) / row_dir_name(args.row, args.seed)
-            if not evaluated_checkpoint(out).is_file():
-                raise ConfigError(f"no checkpoint {evaluated_checkpoint(out)} to evaluate")
-            scratch = Path(args.runs) / out.name / "eval"
-            evaluate(rows[args.row], out, scratch, args.evaluate_only or EVALUATIONS)
-            print(f"wrote {out}")
-            return 0
-        out = reproduce(args.row, rows[args.row], args.seed, Path(args.zoo), Path(args.runs))
-        print(f"wrote {out}")
-        return 0
-
-    return run()
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

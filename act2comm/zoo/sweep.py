@@ -1,4 +1,5 @@
-"""From a Hydra sweep to the paper's trade-off figures: ``python -m act2comm.zoo.sweep DIR``.
+"""From a Hydra sweep to the paper's trade-off figures: ``act2comm sweep DIR``
+(:mod:`act2comm.apps.sweep`).
 
 ``python train.py -m hydra/launcher=joblib +experiment=wheel model.lam=0,2 code.rate=1/2,1/3``
 leaves one job folder per setting under ``multirun/DATE/TIME/N``. This evaluates each job's
@@ -9,11 +10,9 @@ views of every environment in the sweep (``DIR/ENV_tradeoff.png``, see :mod:`act
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
-from act2comm.apps.common import exit_on_error
 from act2comm.config import load_yaml
 from act2comm.errors import Act2CommError
 from act2comm.runtime.files import write_atomic
@@ -38,7 +37,7 @@ def collect(
 ):  # fmt: skip
     """Evaluate every job; a job that cannot be evaluated (a corrupt checkpoint, say) is
     reported and skipped. ``copy_to``: each report also goes to ``copy_to/JOB.json`` (e.g.
-    ``results/sweeps/NAME``, which ``python -m act2comm.zoo.results`` draws). Returns the reports
+    ``results/sweeps/NAME``, which ``act2comm results`` draws). Returns the reports
     and the broken jobs' folders."""
     from act2comm.evaluation.evaluate import run_checkpoint
 
@@ -68,34 +67,3 @@ def collect(
         print(" ".join(report["overrides"]))
         reports.append(report)
     return reports, broken
-
-
-def main(argv: list[str] | None = None) -> int:
-    @exit_on_error
-    def run() -> int:
-        parser = argparse.ArgumentParser(prog="python -m act2comm.zoo.sweep")
-        parser.add_argument("dir", help="a sweep folder (multirun/DATE/TIME)")
-        parser.add_argument("--n-messages", type=int, default=20000)
-        parser.add_argument("--batch-size", type=int, default=4096)
-        parser.add_argument("--decoder", default="neural")
-        parser.add_argument("--seed", type=int, default=0)
-        parser.add_argument("--copy-to", type=Path, help="also write each report to DIR/JOB.json")
-        args = parser.parse_args(argv)
-        sweep_dir = Path(args.dir)
-        reports, broken = collect(
-            sweep_dir, args.n_messages, args.batch_size, args.decoder, args.seed, args.copy_to
-        )
-        from act2comm.viz.plots import plot_by_env
-
-        for path in plot_by_env(reports, sweep_dir) if reports else ():
-            print(f"wrote {path}")
-        if broken:
-            print(f"{len(broken)} of {len(broken) + len(reports)} jobs could not be evaluated")
-            return 1
-        return 0
-
-    return run()
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

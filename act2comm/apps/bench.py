@@ -1,41 +1,33 @@
-"""``python -m act2comm.bench capacity|decode|train|target [options]``: a table, and JSON to a
-file."""
+"""``act2comm bench capacity|decode|train|target [options]`` (``make bench``): a table, and
+JSON to a file (``--output``). Each benchmark is a module of :mod:`act2comm.bench` with its
+own ``add_arguments`` and ``run``."""
 
 from __future__ import annotations
 
-import argparse
 import json
-import sys
 from pathlib import Path
 
 from act2comm.bench import capacity, decode, target, train
-from act2comm.errors import Act2CommError
 from act2comm.runtime.allocator import keep_freed_memory
 from act2comm.runtime.process import quiet_lightning
 
 BENCHMARKS = {"capacity": capacity, "decode": decode, "train": train, "target": target}
+OWN_ALLOCATOR = True  # the comparisons time the allocator's default as well: run() decides
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m act2comm.bench")
+def add_arguments(parser) -> None:
     sub = parser.add_subparsers(dest="name", required=True)
     for name, module in BENCHMARKS.items():
         module.add_arguments(sub.add_parser(name, help=module.__doc__.splitlines()[0]))
-    args = parser.parse_args(argv)
+
+
+def run(args) -> int:
     quiet_lightning()
     if not (args.name == "target" or getattr(args, "compare", False)):
-        keep_freed_memory()  # as every entry point runs; the comparisons set it themselves
-    try:
-        result = BENCHMARKS[args.name].run(args)
-    except Act2CommError as e:  # bad input: one line, exit code 2
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+        keep_freed_memory()  # as every command runs; the comparisons set it themselves
+    result = BENCHMARKS[args.name].run(args)
     out = Path(args.output)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=1) + "\n")
     print(f"wrote {out}")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

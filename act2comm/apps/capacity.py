@@ -1,0 +1,89 @@
+"""``act2comm capacity``: the optimum V* and the capacity-reward curve C(V) of one MDP.
+
+    act2comm capacity --env catch_ball --p 0 --min-reward 1.5   # C(V) at V = 1.5
+    act2comm capacity --env erratic_robot --curve 20 --json     # 20 levels up to V*
+    act2comm capacity --mdp my_mdp.npz --solver gradient --plot cv.png
+
+Bad input (unreadable or malformed MDP file, non-stochastic T, unknown env, V > V*) gives one
+line ``error: ...`` on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import json
+
+from act2comm.envs import env_names, make_env
+from act2comm.mdp import MDPError, TabularMDP
+from act2comm.theory import SOLVERS, capacity_curve
+from act2comm.zoo.study import capacity_report, plot_report
+
+
+def add_arguments(parser) -> None:
+    src = parser.add_mutually_exclusive_group(required=True)
+    src.add_argument("--env", help=f"a registered environment ({', '.join(env_names())}) or gym:ID")
+    src.add_argument("--mdp", help="an MDP file (.npz, .json or .yaml with T, r)")
+    parser.add_argument("--p", type=float, help="the environment's slip probability p")
+    parser.add_argument(
+        "--min-reward",
+        type=float,
+        action="append",
+        default=[],
+        metavar="V",
+        help="reward level V (repeatable)",
+    )
+    parser.add_argument(
+        "--curve",
+        type=int,
+        metavar="N",
+        help="N levels from the unconstrained optimum's reward up to V*",
+    )
+    parser.add_argument("--solver", choices=SOLVERS, default="cvxpy")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--plot", metavar="FILE.png", help="draw C(V) (a 50-point curve if no V)")
+
+
+def load_env(args) -> TabularMDP:
+    if args.mdp is not None:
+        if args.p is not None:
+            raise MDPError("--p applies to --env, not to --mdp")
+        return make_env("file", path=args.mdp)
+    if args.env == "file":
+        raise MDPError("use --mdp FILE for an MDP file")
+    return make_env(args.env, **({} if args.p is None else {"p": args.p}))
+
+
+def run_capacity(args) -> dict:
+    mdp = load_env(args)
+    report, points = capacity_report(mdp, args.min_reward, args.curve, args.solver)
+    if args.plot:  # nothing asked for: draw a 50-point curve
+        plot_report(report, points or capacity_curve(mdp, 50, args.solver), args.plot)
+    return report
+
+
+def _print_table(out: dict) -> None:
+    print(
+        f"{out['env']}: |S| = {out['n_states']}, |X| = {out['n_actions']}, "
+        f"communicating: {out['communicating']}"
+    )
+    print(
+        f"V* = {out['max_reward']:.6f}   C = {out['capacity_bits']:.6f} bits/step "
+        f"(at reward {out['capacity_reward']:.6f})"
+    )
+    if out["points"]:
+        print(f"{'V':>12} {'C(V) bits':>12} {'reward':>12} {'upper bound':>12}")
+        for p in out["points"]:
+            print(
+                f"{p['min_reward']:12.6f} {p['capacity_bits']:12.6f} {p['reward']:12.6f} "
+                f"{p['upper_bound_bits']:12.6f}"
+            )
+
+
+def run(args) -> int:
+    if args.curve is not None and args.curve < 2:
+        raise MDPError(f"--curve needs N >= 2, got {args.curve}")
+    out = run_capacity(args)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        _print_table(out)
+    return 0
