@@ -7,6 +7,8 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV ?= .venv
 TORCH ?= torch==2.13.0
 PY := $(VENV)/bin/python
+# the act2comm program (act2comm --help lists its commands)
+ACT2COMM := $(PY) -m act2comm.cli
 STAMP := $(VENV)/.installed-stamp
 
 .PHONY: install train capacity test lint docker-check bench gpu-check reproduce results baselines mutants clean
@@ -24,11 +26,11 @@ $(STAMP): pyproject.toml
 # minutes on 2 cores; its run folder is under outputs/). The work tree stays as it was:
 # `make capacity` rewrites the committed study in results/capacity/.
 train: $(STAMP)
-	$(PY) -m act2comm.cli study --out outputs/capacity
+	$(ACT2COMM) study --out outputs/capacity
 	$(PY) train.py +experiment=wheel
 
 capacity: $(STAMP)
-	$(PY) -m act2comm.cli study --out results/capacity
+	$(ACT2COMM) study --out results/capacity
 
 test: $(STAMP)
 	$(PY) -m pytest
@@ -46,26 +48,26 @@ docker-check: $(STAMP)
 	$(PY) .ci/docker_steps.py --build-arg TORCH_INDEX_URL=$(DOCKER_TORCH_INDEX)
 
 bench: $(STAMP)
-	$(PY) -m act2comm.bench capacity
-	$(PY) -m act2comm.bench train
-	$(PY) -m act2comm.bench decode
-	$(PY) -m act2comm.bench train --compare --batch-sizes 256 1024 4096
-	$(PY) -m act2comm.bench decode --compare
-	$(PY) -m act2comm.bench target
+	$(ACT2COMM) bench capacity
+	$(ACT2COMM) bench train
+	$(ACT2COMM) bench decode
+	$(ACT2COMM) bench train --compare --batch-sizes 256 1024 4096
+	$(ACT2COMM) bench decode --compare
+	$(ACT2COMM) bench target
 
 # On a machine with a CUDA GPU (make TORCH=torch gpu-check): the device tests, which are
 # skipped or stand-ins without one, and the training iterations with the networks on the GPU.
 gpu-check: $(STAMP)
 	$(PY) -m pytest tests/test_devices.py
-	$(PY) -m act2comm.bench train --accelerator gpu --output results/bench/train_gpu.json
+	$(ACT2COMM) bench train --accelerator gpu --output results/bench/train_gpu.json
 
 # One row of results/README.md (conf/rows.yaml): make reproduce ROW=wheel_r13 [SEED=1]
 SEED ?= 0
 reproduce: $(STAMP)
-	$(PY) -m act2comm.zoo.reproduce $(ROW) --seed $(SEED)
+	$(ACT2COMM) reproduce $(ROW) --seed $(SEED)
 
 results: $(STAMP)
-	$(PY) -m act2comm.zoo.results
+	$(ACT2COMM) results
 
 # The random code and posterior matching over each setting's reward range, R = 1/2 ... 1/5
 # (conf/baselines/*.yaml; no training): results/baselines/, drawn by `make results`.

@@ -137,7 +137,7 @@ def main() -> int:
          "data.batch_size=64", "trainer.threads=1", "hydra.run.dir=smoke/run"],
         ["act2comm-evaluate", "ckpt_path=smoke/run/checkpoints/last.ckpt", "n_messages=64",
          "hydra.run.dir=smoke/eval"],
-        ["act2comm-evaluate", f"ckpt_path={zoo}", "n_messages=512", "hydra.run.dir=smoke/zoo"],
+        ["act2comm", "evaluate", f"ckpt_path={zoo}", "n_messages=512", "hydra.run.dir=smoke/zoo"],
     ]  # fmt: skip
     for command in smoke:
         print(f"--- smoke: {' '.join(command)}", flush=True)

@@ -1,5 +1,5 @@
 # The rows of results/README.md: how each is trained and evaluated, and the paper's number
-# (the paper's reported BERs). `make reproduce ROW=name [SEED=n]` (python -m act2comm.zoo.reproduce) re-runs one:
+# (the paper's reported BERs). `make reproduce ROW=name [SEED=n]` (act2comm reproduce) re-runs one:
 #   train:   overrides of `python train.py` that define the point
 #   budget:  overrides that size the training for 2 CPU cores (appended to train)
 #   map:     also evaluate with decoder=ml (exact MAP) on map_messages messages
