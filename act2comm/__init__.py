@@ -14,7 +14,8 @@ Markov Decision Processes" (ICLR 2025). Where each part of the paper lives:
 * ``act2comm.training`` -- Algorithm 1 as a LightningModule, the data, Lookahead, metrics
 * ``act2comm.evaluation`` -- the evaluation loop, intervals, reports
 * ``act2comm.viz``, ``act2comm.zoo`` -- figures; the committed results and their re-runs
-* ``act2comm.apps``, ``act2comm.cli``, ``act2comm.bench`` -- the commands
+* ``act2comm.bench`` -- the benchmarks
+* ``act2comm.apps``, ``act2comm.cli`` -- the commands of the ``act2comm`` program
 * ``act2comm.runtime`` -- threads, allocator and atomic outputs of the process
 """
 
