@@ -71,8 +71,13 @@ class EASChannel:
         states[:, 0] = s0.cpu()
         u = torch.rand(B, n, generator=gen, dtype=torch.float64, device="cpu")
         threads()
-        _play(self.cdf_rows.numpy(), U.cpu().contiguous().numpy(), u.numpy(), states.numpy(),
-              actions.numpy())  # fmt: skip
+        _play(
+            self.cdf_rows.numpy(),
+            U.cpu().contiguous().numpy(),
+            u.numpy(),
+            states.numpy(),
+            actions.numpy(),
+        )
         return states.to(U.device), actions.to(U.device)
 
     def rewards(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:

@@ -25,8 +25,10 @@ def main(cfg: DictConfig) -> None:
     if metrics.pop("stopped", None):  # Ctrl-C or SIGTERM
         last = f"{hc.runtime.output_dir}/checkpoints/last.ckpt"
         done = int(metrics["iterations"])
-        print(f"stopped at iteration {done}; resume with: {command()} ckpt_path={last}",
-              file=sys.stderr)  # fmt: skip
+        print(
+            f"stopped at iteration {done}; resume with: {command()} ckpt_path={last}",
+            file=sys.stderr,
+        )
         sys.exit(130)
     if metrics:  # rank 0 of a DDP run, or the only process
         shown = ", ".join(f"{k} = {v:.4g}" for k, v in sorted(metrics.items()))

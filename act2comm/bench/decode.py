@@ -186,8 +186,10 @@ def compare(args) -> dict:
             }
         )
     peak = matmul_gflops()  # beside the table, as bench train gives it
-    print(f"float32 matmul (1024^3) on this machine, same run: {peak:.1f} GFLOP/s; "
-          f"freed memory kept for the second and third columns: {kept}")  # fmt: skip
+    print(
+        f"float32 matmul (1024^3) on this machine, same run: {peak:.1f} GFLOP/s; "
+        f"freed memory kept for the second and third columns: {kept}"
+    )
     print(
         f"{'point':<9} {'scheme':<27} {'batch':>5} {'reference':>10} {'ref, kept':>10} "
         f"{'fast':>9} {'speedup':>8} {'same alloc':>10}  bits differing"
@@ -198,8 +200,10 @@ def compare(args) -> dict:
             f"{r['reference_kept_msg_per_s']:10.0f} {r['msg_per_s']:9.0f} {r['speedup']:7.1f}x "
             f"{r['speedup_same_allocator']:9.1f}x  {r['bits_differing']}"
         )
-    print("(messages/s, sent and decoded by block and bitwise MAP, medians of "
-          f"{args.repeats}; bits differing: the fast forms against the reference)")  # fmt: skip
+    print(
+        "(messages/s, sent and decoded by block and bitwise MAP, medians of "
+        f"{args.repeats}; bits differing: the fast forms against the reference)"
+    )
     return {
         "benchmark": "decode --compare",
         "machine": platform.machine(),

@@ -22,10 +22,15 @@ from act2comm.runtime.allocator import keep_freed_memory
 from act2comm.training.run import compose_config, train
 
 RECIPE = (  # conf/rows.yaml: wheel_r13_search
-    "+experiment=wheel", "model.loss.encoder=search", "model.loss.bound_gamma=20",
-    "model.optim.decoder_steps=4", "data.batch_size=256", "model.optim.lr_encoder=3e-3",
-    "model.optim.lr_decoder=3e-3", "trainer.enable_progress_bar=false",
-)  # fmt: skip
+    "+experiment=wheel",
+    "model.loss.encoder=search",
+    "model.loss.bound_gamma=20",
+    "model.optim.decoder_steps=4",
+    "data.batch_size=256",
+    "model.optim.lr_encoder=3e-3",
+    "model.optim.lr_decoder=3e-3",
+    "trainer.enable_progress_bar=false",
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -52,8 +57,10 @@ def run(args) -> dict:
         kept = keep_freed_memory()
         fast = _run(overrides, f"{tmp}/fast")
     rows = [{"path": "eager", **eager}, {"path": "fast", "allocator_kept": kept, **fast}]
-    print(f"time to validation BER < {args.ber:g}: Lucky Wheel, lambda = 0, R = 1/3, search "
-          f"encoder, batch 256, at most {args.iterations} iterations")  # fmt: skip
+    print(
+        f"time to validation BER < {args.ber:g}: Lucky Wheel, lambda = 0, R = 1/3, search "
+        f"encoder, batch 256, at most {args.iterations} iterations"
+    )
     print(f"{'path':<6} {'wall s':>8} {'iterations':>10} {'val BER':>9}")
     for r in rows:
         print(f"{r['path']:<6} {r['wall_s']:8.1f} {r['iterations']:>10} {r['val_ber']:9.3g}")

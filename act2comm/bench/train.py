@@ -214,8 +214,10 @@ def compare(args) -> dict:
     peak = matmul_gflops()
     for r in rows:
         r["share_of_gemm"] = r["gflop_per_iteration"] / r["s_per_iteration"] / peak
-    print(f"float32 matmul (1024^3) on this machine, same run: {peak:.1f} GFLOP/s; "
-          f"freed memory kept for the last two columns: {kept}")  # fmt: skip
+    print(
+        f"float32 matmul (1024^3) on this machine, same run: {peak:.1f} GFLOP/s; "
+        f"freed memory kept for the last two columns: {kept}"
+    )
     print(
         f"{'experiment':<10} {'loss':<7} {'batch':>5} {'eager s/it':>10} {'kept s/it':>9} "
         f"{'fast s/it':>9} {'speedup':>8} {'GFLOP/it':>8} {'of GEMM':>8}"

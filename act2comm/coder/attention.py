@@ -108,9 +108,13 @@ class _Attention(torch.autograd.Function):
         grad = torch.empty_like(qkv)
         threads()
         _backward(
-            qkv.numpy(), p.numpy(), grad_out.contiguous().numpy(), ctx.heads, ctx.scale,
+            qkv.numpy(),
+            p.numpy(),
+            grad_out.contiguous().numpy(),
+            ctx.heads,
+            ctx.scale,
             grad.numpy(),
-        )  # fmt: skip
+        )
         return grad, None, None
 
 

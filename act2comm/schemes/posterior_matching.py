@@ -89,16 +89,30 @@ class PosteriorMatching:
         threads()
         for t in range(n):
             kernels.matching_step(
-                post.numpy(), order, alive, x, self.cuts, self.T, self.cdf_rows,
-                states.numpy(), u.numpy(), noise.numpy(), true_col, send, actions, U, t,
-            )  # fmt: skip
+                post.numpy(),
+                order,
+                alive,
+                x,
+                self.cuts,
+                self.T,
+                self.cdf_rows,
+                states.numpy(),
+                u.numpy(),
+                noise.numpy(),
+                true_col,
+                send,
+                actions,
+                U,
+                t,
+            )
             z = post.sum(1)  # Bayes' normaliser, summed as the tensor form sums it
             kernels.matching_order(post.numpy(), order, alive, x, z.numpy(), groups, by_posterior)
             width = int(alive.max())
             if width <= post.shape[1] // 2:
                 new = torch.empty(B, width, dtype=torch.float64), torch.empty(B, width).long()
-                kernels.compact(post.numpy(), cand.numpy(), order, alive, true_col,
-                                *(a.numpy() for a in new))  # fmt: skip
+                kernels.compact(
+                    post.numpy(), cand.numpy(), order, alive, true_col, *(a.numpy() for a in new)
+                )
                 post, cand = new
         full = torch.zeros(B, M, dtype=torch.float64).scatter_(1, cand, post)
         return full, torch.from_numpy(actions), torch.from_numpy(U)

@@ -109,8 +109,15 @@ def rate_color(rate: float) -> str:
 
 def _draw(ax, x: float, y: float, p: dict, color: str) -> None:
     """Marker by scheme; hollow where the BER is a zero-error bound."""
-    ax.plot(x, y, marker=MARKERS.get(p["label"], "o"), ls="none", color=color, ms=7,
-            mfc="none" if p["bound"] else color)  # fmt: skip
+    ax.plot(
+        x,
+        y,
+        marker=MARKERS.get(p["label"], "o"),
+        ls="none",
+        color=color,
+        ms=7,
+        mfc="none" if p["bound"] else color,
+    )
 
 
 def _curves(ax, pts: list[dict]) -> None:
@@ -122,8 +129,13 @@ def _curves(ax, pts: list[dict]) -> None:
             groups.setdefault((p["label"], p["rate"]), []).append(p)
     for (label, rate), group in groups.items():
         group.sort(key=lambda p: p["reward"])
-        ax.plot([p["reward"] for p in group], [p["ber"] for p in group],
-                ls=CURVE_STYLE.get(label, "-"), color=rate_color(rate), lw=1)  # fmt: skip
+        ax.plot(
+            [p["reward"] for p in group],
+            [p["ber"] for p in group],
+            ls=CURVE_STYLE.get(label, "-"),
+            color=rate_color(rate),
+            lw=1,
+        )
 
 
 def _envelope(ax, pts: list[dict], target: float) -> None:
@@ -137,8 +149,13 @@ def _envelope(ax, pts: list[dict], target: float) -> None:
                 at[p["rate"]] = p
     for label, at in best.items():
         rates = sorted(at)
-        ax.plot(rates, [at[r]["reward"] for r in rates], color=TARGET_COLORS[target], lw=1,
-                ls=CURVE_STYLE.get(label, "-"))  # fmt: skip
+        ax.plot(
+            rates,
+            [at[r]["reward"] for r in rates],
+            color=TARGET_COLORS[target],
+            lw=1,
+            ls=CURVE_STYLE.get(label, "-"),
+        )
         for r in rates:
             _draw(ax, r, at[r]["reward"], at[r], TARGET_COLORS[target])
 
@@ -159,14 +176,17 @@ def _legend(fig, ax_handles: list, labels: set[str]) -> None:
             mfc="none",
             color="gray",
             label="hollow: no error seen, 95% upper end",
-        ),  # fmt: skip
+        ),
         plt.Line2D([], [], marker="x", ls="none", color="k", label="the paper"),
         plt.Line2D([], [], color="k", lw=1.2, label="C(V): no rate beyond"),
     ]
     fig.legend(handles=handles, loc="lower center", ncol=5, fontsize=9)
     for ax, entries in ax_handles:
-        ax.legend(handles=[plt.Line2D([], [], color=c, lw=3, label=n) for n, c in entries],
-                  fontsize=8, loc="best")  # fmt: skip
+        ax.legend(
+            handles=[plt.Line2D([], [], color=c, lw=3, label=n) for n, c in entries],
+            fontsize=8,
+            loc="best",
+        )
 
 
 def plot_evaluations(reports: list[dict], mdp, out_dir: str | Path) -> list[Path]:
@@ -222,11 +242,15 @@ def plot_evaluations(reports: list[dict], mdp, out_dir: str | Path) -> list[Path
     for ax in (axes[0], axes[2]):
         ax.set_yscale("log")
     rates = sorted({p["rate"] for p in pts}, reverse=True)
-    _legend(fig, [
-        (axes[0], [(f"R = {r:.3g}", rate_color(r)) for r in rates]),
-        (axes[1], [(f"BER <= {t:g}", c) for t, c in TARGET_COLORS.items()]),
-        (axes[2], [(_level_name(v), shade[v]) for v in levels]),
-    ], {p["label"] for p in pts})  # fmt: skip
+    _legend(
+        fig,
+        [
+            (axes[0], [(f"R = {r:.3g}", rate_color(r)) for r in rates]),
+            (axes[1], [(f"BER <= {t:g}", c) for t, c in TARGET_COLORS.items()]),
+            (axes[2], [(_level_name(v), shade[v]) for v in levels]),
+        ],
+        {p["label"] for p in pts},
+    )
     fig.suptitle(mdp.name)
     fig.tight_layout(rect=(0, 0.1, 1, 1))
     path = out / f"{slug(mdp.name)}_tradeoff.png"

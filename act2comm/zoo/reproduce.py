@@ -146,8 +146,11 @@ def evaluate(row: dict, out: Path, scratch: Path, only=EVALUATIONS) -> None:
     }
     if row["map"]:
         evaluations["evaluation_ml.json"] = [
-            ckpt_arg, "decoder=ml", f"n_messages={row['map_messages']}", "batch_size=1024",
-        ]  # fmt: skip
+            ckpt_arg,
+            "decoder=ml",
+            f"n_messages={row['map_messages']}",
+            "batch_size=1024",
+        ]
     for filename in only:
         if filename in evaluations:
             args = evaluations[filename]

@@ -33,9 +33,13 @@ def overrides(job: Path) -> list[str]:
 
 
 def collect(
-    sweep_dir: Path, n_messages: int, batch_size: int, decoder: str, seed: int,
+    sweep_dir: Path,
+    n_messages: int,
+    batch_size: int,
+    decoder: str,
+    seed: int,
     copy_to: Path | None = None,
-):  # fmt: skip
+):
     """Evaluate every job; a job that cannot be evaluated (a corrupt checkpoint, say) is
     reported and skipped. ``copy_to``: each report also goes to ``copy_to/JOB.json`` (e.g.
     ``results/sweeps/NAME``, which ``act2comm results`` draws). Returns the reports
