@@ -334,7 +334,8 @@ def test_a_point_is_labelled_by_its_scheme_and_kind_and_draws_its_headline_decod
 
 
 def test_requested_settings_name_what_the_command_line_set():
-    from act2comm.evaluation.evaluate import check_requested, requested_settings
+    from act2comm.apps.evaluate import requested_settings
+    from act2comm.evaluation.evaluate import check_requested
 
     config = {"env": {"name": "catch_ball", "p": 0.2}, "code": {"k": 12, "rate": "1/3"}}
     wanted = requested_settings(config, ["env=catch_ball", "code.rate=1/3", "seed=2"])

@@ -3,6 +3,7 @@ evaluate.py``): ``ckpt_path=PATH`` or ``scheme=random_code env=... code.k=...`` 
 conf/evaluate.yaml)."""
 
 import json
+from dataclasses import dataclass
 
 import hydra
 import torch
@@ -12,14 +13,83 @@ from omegaconf import DictConfig, OmegaConf
 from act2comm.apps.common import exit_on_error, hydra_exit_codes
 from act2comm.config import CONF_DIR, EvaluateConfig, validate
 from act2comm.errors import ConfigError
-from act2comm.evaluation.evaluate import (
-    format_table,
-    requested_settings,
-    run_baseline,
-    run_checkpoint,
-)
+from act2comm.evaluation.evaluate import BASELINES, run_baseline, run_checkpoint
+from act2comm.evaluation.report import format_table
 from act2comm.runtime.files import prepare_output, write_atomic
 from act2comm.runtime.process import threads_for
+
+
+@dataclass(frozen=True)
+class Job:
+    """What one evaluation run takes from its settings."""
+
+    scheme: str
+    ckpt_path: str | None
+    decoder: str | None
+    order: str
+    device: str
+    threads: int | None
+    output: str | None
+    groups: dict  # {"env": ..., "code": ...}: a baseline's problem, as plain dicts
+    common: dict  # n_messages, batch_size, seed, mode
+    sampling: dict  # burn_in, target_errors, max_messages, target_unit, progress
+
+
+def read_settings(config: dict) -> Job:
+    """The one place that reads the validated config."""
+    return Job(
+        scheme=config["scheme"],
+        ckpt_path=config["ckpt_path"],
+        decoder=config["decoder"],
+        order=config["order"],
+        device=config["device"],
+        threads=config["threads"],
+        output=config["output"],
+        groups={"env": config["env"], "code": config["code"]},
+        common={k: config[k] for k in ("n_messages", "batch_size", "seed", "mode")},
+        sampling={
+            k: config[k]
+            for k in ("burn_in", "target_errors", "max_messages", "target_unit", "progress")
+        },
+    )
+
+
+def requested_settings(groups: dict, overrides) -> dict[str, object]:
+    """The env and code settings named on the command line (Hydra's task ``overrides``),
+    flattened (``env.p``), with their values in ``groups`` ({"env": ..., "code": ...}); a
+    whole group (``env=catch_ball``) names every setting of that group."""
+    wanted = {}
+    for item in overrides:
+        key = item.split("=", 1)[0].lstrip("+~")
+        group = key.split(".", 1)[0]
+        if group in ("env", "code"):
+            names = groups[group].keys() if key == group else [key.split(".", 1)[1]]
+            wanted.update({f"{group}.{name}": groups[group].get(name) for name in names})
+    return wanted
+
+
+def evaluate_job(job: Job, overrides) -> dict:
+    """Run the scheme the settings name: a baseline, or the checkpoint at ``ckpt_path``
+    (refused where a setting on the command line differs from the checkpoint's own)."""
+    if job.scheme in BASELINES:
+        decoder = job.decoder or "ml"
+        return run_baseline(
+            job.scheme, job.groups, **job.common, decoder=decoder, order=job.order, **job.sampling
+        )
+    if job.scheme == "act2comm":
+        if job.ckpt_path is None:
+            raise ConfigError("scheme=act2comm needs ckpt_path=PATH")
+        return run_checkpoint(
+            job.ckpt_path,
+            **job.common,
+            decoder=job.decoder or "neural",
+            requested=requested_settings(job.groups, overrides),
+            device=job.device,
+            **job.sampling,
+        )
+    raise ConfigError(
+        f"scheme must be act2comm, random_code or posterior_matching, got {job.scheme!r}"
+    )
 
 
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="evaluate")
@@ -27,27 +97,11 @@ from act2comm.runtime.process import threads_for
 def main(cfg: DictConfig) -> None:
     config = OmegaConf.to_container(cfg, resolve=True)
     config.pop("hydra", None)
-    config = validate(config, EvaluateConfig)
-    out = prepare_output(cfg.output or f"{HydraConfig.get().runtime.output_dir}/evaluation.json")
+    job = read_settings(validate(config, EvaluateConfig))
+    out = prepare_output(job.output or f"{HydraConfig.get().runtime.output_dir}/evaluation.json")
     # (before any work: an unwritable output is found now)
-    torch.set_num_threads(threads_for(cfg.threads))
-    common = (cfg.n_messages, cfg.batch_size, cfg.seed, cfg.mode)
-    sampling = {k: config[k] for k in ("burn_in", "target_errors", "max_messages", "target_unit")}
-    sampling["progress"] = cfg.progress
-    if cfg.scheme in ("random_code", "posterior_matching"):
-        code = {"env": config["env"], "code": config["code"]}
-        decoder = cfg.decoder or "ml"
-        report = run_baseline(cfg.scheme, code, *common, decoder, cfg.order, **sampling)
-    elif cfg.scheme == "act2comm":
-        if cfg.ckpt_path is None:
-            raise ConfigError("scheme=act2comm needs ckpt_path=PATH")
-        requested = requested_settings(config, HydraConfig.get().overrides.task)
-        decoder = cfg.decoder or "neural"
-        report = run_checkpoint(cfg.ckpt_path, *common, decoder, requested, cfg.device, **sampling)
-    else:
-        raise ConfigError(
-            f"scheme must be act2comm, random_code or posterior_matching, got {cfg.scheme!r}"
-        )
+    torch.set_num_threads(threads_for(job.threads))
+    report = evaluate_job(job, HydraConfig.get().overrides.task)
     print(format_table(report))
     write_atomic(out, json.dumps(report, indent=1) + "\n")
     print(f"wrote {out}")
