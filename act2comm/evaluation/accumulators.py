@@ -36,11 +36,8 @@ class BitErrors(Metric):
     def update(self, batch) -> None:
         self.errors.append((batch.decoded[self.rule] != batch.bits).sum(1))
 
-    def per_message(self) -> np.ndarray:
-        return _per_message(self.errors)
-
     def compute(self) -> dict:
-        errors = self.per_message()
+        errors = _per_message(self.errors)
         N, block_errors = len(errors), int((errors > 0).sum())
         return {
             "ber": float(errors.sum() / (N * self.k)),
