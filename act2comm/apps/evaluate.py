@@ -11,7 +11,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from act2comm.apps.common import exit_on_error, hydra_exit_codes
-from act2comm.config import CONF_DIR, EvaluateConfig, validate
+from act2comm.config import CONF_DIR, CodeConfig, EvaluateConfig, as_dict, validate
 from act2comm.errors import ConfigError
 from act2comm.evaluation.evaluate import BASELINES, run_baseline, run_checkpoint
 from act2comm.evaluation.report import format_table
@@ -30,25 +30,27 @@ class Job:
     device: str
     threads: int | None
     output: str | None
-    groups: dict  # {"env": ..., "code": ...}: a baseline's problem, as plain dicts
+    env: dict  # a baseline's problem: the MDP
+    code: CodeConfig  # and the code
     common: dict  # n_messages, batch_size, seed, mode
     sampling: dict  # burn_in, target_errors, max_messages, target_unit, progress
 
 
-def read_settings(config: dict) -> Job:
+def read_settings(config: EvaluateConfig) -> Job:
     """The one place that reads the validated config."""
     return Job(
-        scheme=config["scheme"],
-        ckpt_path=config["ckpt_path"],
-        decoder=config["decoder"],
-        order=config["order"],
-        device=config["device"],
-        threads=config["threads"],
-        output=config["output"],
-        groups={"env": config["env"], "code": config["code"]},
-        common={k: config[k] for k in ("n_messages", "batch_size", "seed", "mode")},
+        scheme=config.scheme,
+        ckpt_path=config.ckpt_path,
+        decoder=config.decoder,
+        order=config.order,
+        device=config.device,
+        threads=config.threads,
+        output=config.output,
+        env=config.env,
+        code=config.code,
+        common={k: getattr(config, k) for k in ("n_messages", "batch_size", "seed", "mode")},
         sampling={
-            k: config[k]
+            k: getattr(config, k)
             for k in ("burn_in", "target_errors", "max_messages", "target_unit", "progress")
         },
     )
@@ -74,7 +76,13 @@ def evaluate_job(job: Job, overrides) -> dict:
     if job.scheme in BASELINES:
         decoder = job.decoder or "ml"
         return run_baseline(
-            job.scheme, job.groups, **job.common, decoder=decoder, order=job.order, **job.sampling
+            job.scheme,
+            job.env,
+            job.code,
+            **job.common,
+            decoder=decoder,
+            order=job.order,
+            **job.sampling,
         )
     if job.scheme == "act2comm":
         if job.ckpt_path is None:
@@ -83,7 +91,7 @@ def evaluate_job(job: Job, overrides) -> dict:
             job.ckpt_path,
             **job.common,
             decoder=job.decoder or "neural",
-            requested=requested_settings(job.groups, overrides),
+            requested=requested_settings({"env": job.env, "code": as_dict(job.code)}, overrides),
             device=job.device,
             **job.sampling,
         )

@@ -18,7 +18,7 @@ from pathlib import Path
 import torch
 
 from act2comm.coder.build import problem_from_config
-from act2comm.config import MODES, REWARD_SLACK, same
+from act2comm.config import MODES, REWARD_SLACK, CodeConfig, ModelConfig, TrainConfig, as_dict, same
 from act2comm.errors import ConfigError
 from act2comm.evaluation import loop
 from act2comm.evaluation.accumulators import (
@@ -34,6 +34,7 @@ from act2comm.schemes.map_decoder import MAP_DECODERS, check_enumerable
 from act2comm.schemes.neural import load_coder
 from act2comm.schemes.posterior_matching import PosteriorMatching
 from act2comm.schemes.random_code import RandomCode
+from act2comm.schemes.stored import stored_config
 
 BASELINES = ("random_code", "posterior_matching")
 
@@ -152,25 +153,24 @@ def decoders_for(decoder: str, offered) -> tuple[str, ...]:
     return (decoder, *[d for d in offered if d != decoder])
 
 
-def _defining(config: dict) -> dict:
-    """The settings that define a point, from a config's ``code`` (and ``model``)."""
-    code, model = config["code"], config.get("model", {})
+def _defining(code: CodeConfig, model: ModelConfig | None = None) -> dict:
+    """The settings that define a point: the code's (and a trained coder's ``model``)."""
     return {
-        "lam": model.get("lam"),
-        "mu": code["mu"],
-        "feedback": model.get("feedback"),
-        "target": code["target"],
-        "min_reward": code.get("min_reward"),
+        "lam": None if model is None else model.control.lam,
+        "mu": code.mu,
+        "feedback": None if model is None else model.net.feedback,
+        "target": code.target,
+        "min_reward": code.min_reward,
     }
 
 
-def check_requested(config: dict, requested: dict[str, object]) -> None:
+def check_requested(config: TrainConfig, requested: dict[str, object]) -> None:
     """Refuse a checkpoint whose env or code differs from a setting asked for on the command
     line (``requested``: flattened keys such as ``env.p``), rather than silently evaluating
     something else."""
     for key, want in requested.items():
         group, name = key.split(".", 1)
-        have = config.get(group, {}).get(name)
+        have = config.env.get(name) if group == "env" else getattr(config.code, name, None)
         if not same(have, want):
             raise ConfigError(
                 f"the checkpoint was trained with {key}={have}, not the requested {key}={want} "
@@ -193,7 +193,7 @@ def run_checkpoint(
     env/code settings must match; ``sampling``: burn-in, target errors and progress
     (:func:`evaluate`)."""
     scheme, ckpt = load_coder(ckpt_path, seed, device)
-    config = ckpt["hyper_parameters"]["config"]
+    config = stored_config(ckpt)
     check_requested(config, requested or {})
     rules = decoders_for(decoder, scheme.decoders)
     if decoder in MAP_DECODERS:
@@ -204,9 +204,9 @@ def run_checkpoint(
         seed=seed,
         env=scheme.mdp.name,
         scheme="act2comm",
-        config=config,
+        config=ckpt["hyper_parameters"]["config"],  # as the checkpoint stored it
         checkpoint_sha256=digest,
-        **_defining(config),
+        **_defining(config.code, config.model),
     )
     return {**report, **point, "checkpoint": checkpoint_choice(ckpt_path, ckpt)}
 
@@ -229,7 +229,7 @@ def checkpoint_choice(path: str | Path, ckpt: dict) -> dict:
     return {"path": str(path), "validation": ckpt.get("validation") or None, "chosen_by": why}
 
 
-def baseline_scheme(name: str, env: dict, code: dict, seed: int, order: str = "posterior"):
+def baseline_scheme(name: str, env: dict, code: CodeConfig, seed: int, order: str = "posterior"):
     """A scheme that needs no training, on the problem that ``env`` and ``code`` settings
     define: ``random_code`` or ``posterior_matching`` (messages laid out in ``order``)."""
     problem = problem_from_config(env, code)
@@ -243,7 +243,8 @@ def baseline_scheme(name: str, env: dict, code: dict, seed: int, order: str = "p
 
 def run_baseline(
     scheme_name: str,
-    config: dict,
+    env: dict,
+    code: CodeConfig,
     n_messages: int,
     batch_size: int,
     seed: int,
@@ -252,13 +253,14 @@ def run_baseline(
     order: str = "posterior",
     **sampling,
 ) -> dict:
-    """Evaluate a baseline scheme (:func:`baseline_scheme`) on the ``env`` and ``code`` of
-    ``config``, decoded by block (``ml``) or bitwise (``ml_bitwise``) MAP."""
-    scheme = baseline_scheme(scheme_name, config["env"], config["code"], seed, order)
+    """Evaluate a baseline scheme (:func:`baseline_scheme`) on the problem of ``env`` and
+    ``code``, decoded by block (``ml``) or bitwise (``ml_bitwise``) MAP."""
+    scheme = baseline_scheme(scheme_name, env, code, seed, order)
     rules = decoders_for(decoder, scheme.decoders)
     report = evaluate(scheme, n_messages, batch_size, seed, mode, rules, **sampling)
+    config = {"env": env, "code": as_dict(code)}
     point = provenance(
-        seed=seed, env=scheme.mdp.name, scheme=scheme_name, config=config, **_defining(config)
+        seed=seed, env=scheme.mdp.name, scheme=scheme_name, config=config, **_defining(code)
     )
     extra = {"order": order} if scheme_name == "posterior_matching" else {}
     return {**report, **point, **extra}
