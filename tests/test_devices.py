@@ -139,7 +139,7 @@ def test_trainer_gpu_trains_and_evaluates_on_the_gpu(tmp_path):
         cwd=ROOT, capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     assert train.returncode == 0, train.stderr
-    from act2comm.evaluation.evaluate import run_checkpoint
+    from act2comm.evaluation.runs import run_checkpoint
 
     ckpt = str(run / "checkpoints" / "last.ckpt")
     gpu = run_checkpoint(ckpt, 256, 64, 0, "continuous", "neural", device="cuda")

@@ -10,8 +10,9 @@ import pytest
 import torch
 from conftest import run_python, tiny_checkpoint
 
+from act2comm.config import CodeConfig, validate
 from act2comm.errors import Act2CommError
-from act2comm.evaluation.evaluate import run_checkpoint as run
+from act2comm.evaluation.runs import run_checkpoint as run
 from act2comm.evaluation.stats import ber_interval, clopper_pearson, mean_interval
 
 
@@ -220,14 +221,11 @@ def test_map_decoding_of_a_feedback_code_beats_its_neural_decoder(checkpoint):
 
 
 def test_map_refuses_long_messages():
-    from act2comm.evaluation.evaluate import run_baseline
+    from act2comm.evaluation.runs import run_baseline
 
-    config = {
-        "env": {"name": "lucky_wheel", "p": 0.2},
-        "code": {"k": 18, "mu": 3, "rate": "1/3", "target": "optimal", "min_reward": None},
-    }
+    env, code = {"name": "lucky_wheel", "p": 0.2}, CodeConfig(k=18, mu=3, rate="1/3")
     with pytest.raises(Act2CommError, match="k = 18 > 16"):
-        run_baseline("random_code", config, 100, 100, seed=0, mode="continuous")
+        run_baseline("random_code", env, code, 100, 100, seed=0, mode="continuous")
 
 
 def test_plugin_step_by_step_agrees_with_the_batched_coder(checkpoint):
@@ -296,14 +294,12 @@ def test_plugin_runs_the_random_code_like_the_evaluator():
 
 def test_plots_from_a_folder_of_evaluations(tmp_path, capsys):
     from act2comm.cli import main
-    from act2comm.evaluation.evaluate import run_baseline
+    from act2comm.evaluation.runs import run_baseline
 
-    config = {
-        "env": {"name": "catch_ball", "p": 0.0, "reward": 5.0},
-        "code": {"k": 6, "mu": 3, "rate": "1/5", "target": "capacity", "min_reward": 1.5},
-    }
+    env = {"name": "catch_ball", "p": 0.0, "reward": 5.0}
+    code = CodeConfig(k=6, mu=3, rate="1/5", target="capacity", min_reward=1.5)
     for seed in (0, 1):
-        report = run_baseline("random_code", config, 500, 500, seed=seed, mode="continuous")
+        report = run_baseline("random_code", env, code, 500, 500, seed=seed, mode="continuous")
         (tmp_path / f"e{seed}.json").write_text(json.dumps(report))
     (tmp_path / "other.json").write_text('{"not": "a report"}')
     assert main(["plots", str(tmp_path)]) == 0
@@ -335,15 +331,15 @@ def test_a_point_is_labelled_by_its_scheme_and_kind_and_draws_its_headline_decod
 
 def test_requested_settings_name_what_the_command_line_set():
     from act2comm.apps.evaluate import requested_settings
-    from act2comm.evaluation.evaluate import check_requested
+    from act2comm.evaluation.runs import check_requested
 
     config = {"env": {"name": "catch_ball", "p": 0.2}, "code": {"k": 12, "rate": "1/3"}}
     wanted = requested_settings(config, ["env=catch_ball", "code.rate=1/3", "seed=2"])
     assert wanted == {"env.name": "catch_ball", "env.p": 0.2, "code.rate": "1/3"}
     trained = {"env": {"name": "catch_ball", "p": 0.2}, "code": {"k": 12, "rate": 1 / 3}}
-    check_requested(trained, wanted)  # 1/3 and 0.333... are the same rate
+    check_requested(validate(trained), wanted)  # 1/3 and 0.333... are the same rate
     with pytest.raises(Act2CommError, match="trained with env.p=0.0"):
-        check_requested({**trained, "env": {"name": "catch_ball", "p": 0.0}}, wanted)
+        check_requested(validate({**trained, "env": {"name": "catch_ball", "p": 0.0}}), wanted)
 
 
 def test_the_reward_is_the_long_run_reward_of_the_policy_whatever_the_message_count():

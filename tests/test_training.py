@@ -515,7 +515,7 @@ def test_encoder_init_bad_config_is_one_error_line(tmp_path, override):
 def test_best_ckpt_is_the_lowest_validation_ber_among_those_that_meet_the_reward(tmp_path):
     """val/select: the validation BER where the reward meets code.min_reward within 0.02,
     1 + BER where it does not; best.ckpt holds the lowest, and the evaluator says so."""
-    from act2comm.evaluation.evaluate import run_checkpoint
+    from act2comm.evaluation.runs import run_checkpoint
     from act2comm.training.module import selection
 
     assert selection(3, 0.1, 1.49, 1.5)["score"] == 0.1  # within 0.02 of V

@@ -13,8 +13,8 @@ from omegaconf import DictConfig, OmegaConf
 from act2comm.apps.common import exit_on_error, hydra_exit_codes
 from act2comm.config import CONF_DIR, CodeConfig, EvaluateConfig, as_dict, validate
 from act2comm.errors import ConfigError
-from act2comm.evaluation.evaluate import BASELINES, run_baseline, run_checkpoint
 from act2comm.evaluation.report import format_table
+from act2comm.evaluation.runs import BASELINES, run_baseline, run_checkpoint
 from act2comm.runtime.files import prepare_output, write_atomic
 from act2comm.runtime.process import threads_for
 

@@ -1,5 +1,5 @@
-"""Evaluate a scheme at a point: a trained checkpoint (:func:`run_checkpoint`), a baseline
-built from env and code settings (:func:`run_baseline`), or any scheme (:func:`evaluate`).
+"""Evaluate any scheme at a point (:func:`evaluate`); a checkpoint's and a baseline's runs
+are built in :mod:`~act2comm.evaluation.runs`.
 
 Messages are sent back to back (continuous operation) from up to ``batch_size`` independent
 slots, each starting in the MDP's initial state and counted only after a burn-in, or each
@@ -12,13 +12,9 @@ provenance of the numbers. The loop is :mod:`~act2comm.evaluation.loop`, what it
 
 from __future__ import annotations
 
-import hashlib
-from pathlib import Path
-
 import torch
 
-from act2comm.coder.build import problem_from_config
-from act2comm.config import MODES, REWARD_SLACK, CodeConfig, ModelConfig, TrainConfig, as_dict, same
+from act2comm.config import MODES
 from act2comm.errors import ConfigError
 from act2comm.evaluation import loop
 from act2comm.evaluation.accumulators import (
@@ -28,15 +24,9 @@ from act2comm.evaluation.accumulators import (
     PlayedFrequencies,
     Reward,
 )
-from act2comm.evaluation.report import measurements, provenance
+from act2comm.evaluation.report import measurements
 from act2comm.schemes import Scheme
-from act2comm.schemes.map_decoder import MAP_DECODERS, check_enumerable
-from act2comm.schemes.neural import load_coder
-from act2comm.schemes.posterior_matching import PosteriorMatching
-from act2comm.schemes.random_code import RandomCode
-from act2comm.schemes.stored import stored_config
-
-BASELINES = ("random_code", "posterior_matching")
+from act2comm.schemes.map_decoder import MAP_DECODERS
 
 
 class SchemeSource:
@@ -151,116 +141,3 @@ def decoders_for(decoder: str, offered) -> tuple[str, ...]:
     if decoder not in MAP_DECODERS:
         return (decoder,)
     return (decoder, *[d for d in offered if d != decoder])
-
-
-def _defining(code: CodeConfig, model: ModelConfig | None = None) -> dict:
-    """The settings that define a point: the code's (and a trained coder's ``model``)."""
-    return {
-        "lam": None if model is None else model.control.lam,
-        "mu": code.mu,
-        "feedback": None if model is None else model.net.feedback,
-        "target": code.target,
-        "min_reward": code.min_reward,
-    }
-
-
-def check_requested(config: TrainConfig, requested: dict[str, object]) -> None:
-    """Refuse a checkpoint whose env or code differs from a setting asked for on the command
-    line (``requested``: flattened keys such as ``env.p``), rather than silently evaluating
-    something else."""
-    for key, want in requested.items():
-        group, name = key.split(".", 1)
-        have = config.env.get(name) if group == "env" else getattr(config.code, name, None)
-        if not same(have, want):
-            raise ConfigError(
-                f"the checkpoint was trained with {key}={have}, not the requested {key}={want} "
-                "(a checkpoint carries its own env and code)"
-            )
-
-
-def run_checkpoint(
-    ckpt_path: str,
-    n_messages: int,
-    batch_size: int,
-    seed: int,
-    mode: str,
-    decoder: str,
-    requested: dict[str, object] | None = None,
-    device: str = "cpu",
-    **sampling,
-) -> dict:
-    """Evaluate a trained Act2Comm checkpoint, its networks on ``device``; ``requested``
-    env/code settings must match; ``sampling``: burn-in, target errors and progress
-    (:func:`evaluate`)."""
-    scheme, ckpt = load_coder(ckpt_path, seed, device)
-    config = stored_config(ckpt)
-    check_requested(config, requested or {})
-    rules = decoders_for(decoder, scheme.decoders)
-    if decoder in MAP_DECODERS:
-        check_enumerable(scheme.spec.k)  # before any message is sent
-    report = evaluate(scheme, n_messages, batch_size, seed, mode, rules, **sampling)
-    digest = hashlib.sha256(Path(ckpt_path).read_bytes()).hexdigest()
-    point = provenance(
-        seed=seed,
-        env=scheme.mdp.name,
-        scheme="act2comm",
-        config=ckpt["hyper_parameters"]["config"],  # as the checkpoint stored it
-        checkpoint_sha256=digest,
-        **_defining(config.code, config.model),
-    )
-    return {**report, **point, "checkpoint": checkpoint_choice(ckpt_path, ckpt)}
-
-
-def checkpoint_choice(path: str | Path, ckpt: dict) -> dict:
-    """Which checkpoint was evaluated and why: the validation it was saved at (iteration,
-    BER, reward, whether the reward met the level) and the rule that chose it."""
-    callbacks = ckpt.get("callbacks", {})
-    monitors = [s.get("monitor") for name, s in callbacks.items() if "ModelCheckpoint" in name]
-    best = Path(path).name.startswith("best")
-    if best and "val/select" in monitors:
-        why = (
-            "best.ckpt: the lowest validation BER among validations whose reward met "
-            f"code.min_reward within {REWARD_SLACK} (all of them without a level)"
-        )
-    elif best:
-        why = f"best.ckpt: the lowest {monitors[0] if monitors else 'monitored value'}"
-    else:
-        why = "the weights the checkpoint holds (not chosen by validation)"
-    return {"path": str(path), "validation": ckpt.get("validation") or None, "chosen_by": why}
-
-
-def baseline_scheme(name: str, env: dict, code: CodeConfig, seed: int, order: str = "posterior"):
-    """A scheme that needs no training, on the problem that ``env`` and ``code`` settings
-    define: ``random_code`` or ``posterior_matching`` (messages laid out in ``order``)."""
-    problem = problem_from_config(env, code)
-    mdp, spec, policy = problem.mdp, problem.spec, problem.target
-    if name == "random_code":
-        return RandomCode(mdp, spec, policy, seed)
-    if name == "posterior_matching":
-        return PosteriorMatching(mdp, spec, policy, seed, order)
-    raise ConfigError(f"no baseline scheme {name!r}")
-
-
-def run_baseline(
-    scheme_name: str,
-    env: dict,
-    code: CodeConfig,
-    n_messages: int,
-    batch_size: int,
-    seed: int,
-    mode: str,
-    decoder: str = "ml",
-    order: str = "posterior",
-    **sampling,
-) -> dict:
-    """Evaluate a baseline scheme (:func:`baseline_scheme`) on the problem of ``env`` and
-    ``code``, decoded by block (``ml``) or bitwise (``ml_bitwise``) MAP."""
-    scheme = baseline_scheme(scheme_name, env, code, seed, order)
-    rules = decoders_for(decoder, scheme.decoders)
-    report = evaluate(scheme, n_messages, batch_size, seed, mode, rules, **sampling)
-    config = {"env": env, "code": as_dict(code)}
-    point = provenance(
-        seed=seed, env=scheme.mdp.name, scheme=scheme_name, config=config, **_defining(code)
-    )
-    extra = {"order": order} if scheme_name == "posterior_matching" else {}
-    return {**report, **point, **extra}

@@ -44,7 +44,7 @@ def collect(
     reported and skipped. ``copy_to``: each report also goes to ``copy_to/JOB.json`` (e.g.
     ``results/sweeps/NAME``, which ``act2comm results`` draws). Returns the reports
     and the broken jobs' folders."""
-    from act2comm.evaluation.evaluate import run_checkpoint
+    from act2comm.evaluation.runs import run_checkpoint
 
     reports, broken = [], []
     for job in jobs(sweep_dir):
