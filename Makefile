@@ -1,5 +1,6 @@
-# Quick start: `make train` (the main job) and `make test` (the whole suite).
-# Both create .venv if missing and install the package with its extras.
+# Quick start: `make train` (the main job), `make test` (the suite less its slow end-to-end
+# tests) and `make test-slow` (those: kill -9 and SIGTERM resumes, DDP).
+# All three create .venv if missing and install the package with its extras.
 #
 # TORCH is installed first so pip never replaces it: the default pins the CPU build that
 # lies on this project's machines. Elsewhere, e.g. on a GPU box: make TORCH=torch test
@@ -9,7 +10,7 @@ TORCH ?= torch==2.13.0
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: install train capacity test lint docker-check bench gpu-check reproduce results baselines mutants clean
+.PHONY: install train capacity test test-slow lint docker-check bench gpu-check reproduce results baselines mutants clean
 
 install: $(STAMP)
 
@@ -31,7 +32,10 @@ capacity: $(STAMP)
 	$(PY) -m act2comm.cli study --out results/capacity
 
 test: $(STAMP)
-	$(PY) -m pytest
+	$(PY) -m pytest -m "not slow"
+
+test-slow: $(STAMP)
+	$(PY) -m pytest -m slow
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

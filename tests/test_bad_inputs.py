@@ -1,6 +1,6 @@
 """Every bad input to train.py and evaluate.py is refused with one ``error: ...`` line and exit
 code 2: no traceback, no silent wrong answer. All command lines run in one process
-(tests/entry_driver.py), each exactly as typed by a user."""
+(tests/helpers/entry_driver.py), each exactly as typed by a user."""
 
 import json
 import pickle
@@ -10,9 +10,9 @@ import sys
 import numpy as np
 import pytest
 import torch
-from conftest import ROOT, TINY_TRAINING, tiny_checkpoint
 
 from act2comm.schemes.stored import slim_checkpoint
+from tests.helpers.runs import ROOT, TINY_TRAINING, tiny_checkpoint
 
 
 class Payload:
@@ -187,7 +187,7 @@ def outcomes(tmp_path_factory):
     d = tmp_path_factory.mktemp("bad")
     cases = _cases(d)
     proc = subprocess.run(
-        [sys.executable, "tests/entry_driver.py"],
+        [sys.executable, "tests/helpers/entry_driver.py"],
         input=json.dumps([[c[0], [str(a) for a in c[1]], c[2]] for c in cases]),
         capture_output=True,
         text=True,

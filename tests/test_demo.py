@@ -1,16 +1,15 @@
 """The demo: one message going through, as a GIF; every environment can be drawn."""
 
 import pytest
-from conftest import tiny_checkpoint
 from PIL import Image
 
 from act2comm.apps.demo import main
-from act2comm.viz.trace import draw_state, plt
 from act2comm.envs import make_env
+from act2comm.viz.trace import draw_state, plt
 
 
-def test_the_demo_gif_shows_every_step(tmp_path, capsys):
-    ckpt = tiny_checkpoint(tmp_path / "run")
+def test_the_demo_gif_shows_every_step(tmp_path, capsys, wheel_checkpoint):
+    ckpt = wheel_checkpoint
     out = tmp_path / "demo.gif"
     assert main([f"ckpt_path={ckpt}", f"output={out}", "fps=8"]) == 0
     assert Image.open(out).n_frames == 36 + 1  # s_0 and one frame per step (n = 36)

@@ -26,7 +26,7 @@ from act2comm.schemes.map_decoder import CodebookDecoder, MapDecoder, PrefixTree
 from act2comm.schemes.neural import NeuralScheme
 from act2comm.training.module import optimizer_steps
 from act2comm.training.run import build, compose_config
-from tests.conftest import ROOT
+from tests.helpers.runs import ROOT
 
 SMALL = ("data.batch_size=16", "data.val_messages=32", "data.val_batch_size=16", "model.s_in=2")
 

@@ -5,11 +5,11 @@ import json
 import numpy as np
 import pytest
 import torch
-from conftest import run_python
 
 from act2comm.errors import ConfigError
 from act2comm.mdp import MDPError
 from act2comm.training.run import build, compose_config
+from tests.helpers.runs import run_python
 
 run = run_python
 

@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from conftest import run_python, tiny_checkpoint
 
 from act2comm.errors import Act2CommError
 from act2comm.evaluation.evaluate import run_checkpoint as run
 from act2comm.evaluation.stats import ber_interval, clopper_pearson, mean_interval
+from tests.helpers.runs import run_python, tiny_checkpoint
 
 
 def test_clopper_pearson():
@@ -41,9 +41,9 @@ def test_mean_interval():
     assert lo < 1.0 < hi and hi - lo < 0.3
 
 
-@pytest.fixture(scope="module")
-def checkpoint(tmp_path_factory):
-    return tiny_checkpoint(tmp_path_factory.mktemp("run"))
+@pytest.fixture
+def checkpoint(wheel_checkpoint):
+    return wheel_checkpoint
 
 
 def test_report_fields_and_reproducibility(checkpoint):

@@ -3,11 +3,11 @@ solvers (relative value iteration for V*; the two C(V) solvers against each othe
 
 import numpy as np
 import pytest
-from conftest import grid_world, value_iteration_gain
 
 from act2comm.envs import random_mdp
 from act2comm.mdp import TabularMDP, load_mdp, save_mdp
 from act2comm.theory import capacity, solve_optimum
+from tests.helpers.mdps import grid_world, value_iteration_gain
 
 CASES = {
     "random_5x2_dense": lambda: random_mdp(5, 2, 5, seed=1),
@@ -34,7 +34,7 @@ def test_optimum_agrees_with_value_iteration(npz_mdp):
     assert npz_mdp.average_reward(opt.policy) == pytest.approx(opt.value, abs=1e-8)
 
 
-@pytest.mark.slow
+@pytest.mark.solver
 def test_capacity_solvers_agree(npz_mdp):
     v_star = solve_optimum(npz_mdp).value
     free = capacity(npz_mdp, None, "cvxpy")

@@ -4,11 +4,11 @@ import json
 
 import torch
 import yaml
-from conftest import TINY_TRAINING
 
 from act2comm.zoo.reproduce import main as reproduce
 from act2comm.zoo.reproduce import random_code_args
 from act2comm.zoo.results import main as results
+from tests.helpers.runs import TINY_TRAINING
 
 TINY = [*TINY_TRAINING, "code.k=6"]
 

@@ -2,9 +2,8 @@
 
 import json
 
-from conftest import TINY_TRAINING, run_python
-
 from act2comm.zoo.sweep import main as collect
+from tests.helpers.runs import TINY_TRAINING, run_python
 
 
 def test_a_joblib_sweep_goes_to_its_tradeoff_figure(tmp_path, capsys):

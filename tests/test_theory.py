@@ -75,7 +75,7 @@ def test_lemma_2_gradient_is_a_tangent():
     assert (g * d).sum() / np.log(2) == pytest.approx(fd, rel=1e-5)
 
 
-@pytest.mark.slow
+@pytest.mark.solver
 @pytest.mark.parametrize("name, kw, v_star, cap", PAPER_ENVS, ids=IDS)
 def test_two_solvers_agree_and_meet_the_reward(name, kw, v_star, cap):
     mdp = make_env(name, **kw)
@@ -103,7 +103,7 @@ def test_capacity_at_the_optimum_boundary():
         capacity(wheel, 2.5 + 1e-6)
 
 
-@pytest.mark.slow
+@pytest.mark.solver
 @pytest.mark.parametrize("solver", ["cvxpy", "gradient"])
 def test_curve_is_non_increasing_and_concave(solver):
     mdp = make_env("erratic_robot")

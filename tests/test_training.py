@@ -7,14 +7,21 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import pytest
 import torch
 
 from act2comm.training.run import compose_config
+from tests.helpers.runs import (
+    ROOT,
+    console_messages,
+    run_python,
+    tiny_checkpoint,
+    train_in_process,
+)
 
-ROOT = Path(__file__).resolve().parents[1]
 SMALL = [
     "env=lucky_wheel",
     "data.batch_size=64",
@@ -102,6 +109,7 @@ def kill_after_checkpoint(run_dir: Path, proc: subprocess.Popen, at_least: int) 
     return done
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "config",
     [
@@ -127,6 +135,7 @@ def test_a_killed_run_resumed_from_its_checkpoint_alone_ends_bit_identical(tmp_p
     assert_same_run(tmp_path / "whole", tmp_path / "cut")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("at", [5, 4], ids=["plain_iteration", "validating_iteration"])
 def test_a_run_killed_right_after_its_checkpoint_callback_resumes_with_every_curve_point(
     tmp_path, at
@@ -137,7 +146,7 @@ def test_a_run_killed_right_after_its_checkpoint_callback_resumes_with_every_cur
     config = [*SMALL, "val_every=4", "seed=3", "iterations=8"]
     whole = train(*config, f"hydra.run.dir={tmp_path / 'whole'}")
     killed = subprocess.run(
-        [sys.executable, "tests/killed_at.py", *config, "checkpoint_minutes=1e-6",
+        [sys.executable, "tests/helpers/killed_at.py", *config, "checkpoint_minutes=1e-6",
          f"hydra.run.dir={tmp_path / 'cut'}"],
         cwd=ROOT, env={**os.environ, "KILL_AT": str(at)}, capture_output=True, text=True,
     )  # fmt: skip
@@ -150,12 +159,11 @@ def test_a_run_killed_right_after_its_checkpoint_callback_resumes_with_every_cur
 def test_a_finished_run_extended_to_more_iterations_is_the_longer_run(tmp_path):
     """... also after its folder was moved: best.ckpt still counts the validations run
     before the move (Lightning's ModelCheckpoint forgets them when the dirpath changed)."""
-    whole = train(*SMALL, "iterations=8", "val_every=2", f"hydra.run.dir={tmp_path / 'whole'}")
-    short = train(*SMALL, "iterations=4", "val_every=2", f"hydra.run.dir={tmp_path / 'short'}")
-    finish(short)
+    train_in_process(tmp_path / "whole", *SMALL, "iterations=8", "val_every=2")
+    train_in_process(tmp_path / "short", *SMALL, "iterations=4", "val_every=2")
     shutil.move(tmp_path / "short", tmp_path / "ext")
-    finish(train(f"ckpt_path={tmp_path / 'ext' / 'checkpoints' / 'last.ckpt'}", "iterations=8"))
-    finish(whole)
+    last = tmp_path / "ext" / "checkpoints" / "last.ckpt"
+    train_in_process(tmp_path / "ext", f"ckpt_path={last}", "iterations=8")
     assert_same_run(tmp_path / "whole", tmp_path / "ext")
 
 
@@ -164,14 +172,12 @@ def test_a_finished_run_given_a_decoder_only_tail_is_the_run_with_that_limit(tmp
     reach into the iterations already run; one that does is refused. tail_optimizer=fresh:
     the decoder's optimizer counts only the tail's steps."""
     tail = ["model.encoder_iterations=4", "model.tail_optimizer=fresh", "iterations=8"]
-    whole = train(*SMALL, *tail, "val_every=4", f"hydra.run.dir={tmp_path / 'whole'}")
-    short = train(*SMALL, "iterations=4", "val_every=4", f"hydra.run.dir={tmp_path / 'ext'}")
-    finish(short)
+    train_in_process(tmp_path / "whole", *SMALL, *tail, "val_every=4")
+    train_in_process(tmp_path / "ext", *SMALL, "iterations=4", "val_every=4")
     last = f"ckpt_path={tmp_path / 'ext' / 'checkpoints' / 'last.ckpt'}"
-    early = train(last, "model.encoder_iterations=3", "iterations=8")
-    assert early.wait(timeout=300) == 2 and "contradicts" in early.stderr.read()
-    finish(train(last, *tail))
-    finish(whole)
+    early = run_python("train.py", last, "model.encoder_iterations=3", "iterations=8")
+    assert early.returncode == 2 and "contradicts" in early.stderr  # the refusal's exit code
+    train_in_process(tmp_path / "ext", last, *tail)
     # initial_lr: the key LambdaLR adds to a param group when built, which the optimizer
     # state of a run first built without schedulers does not hold; the rates ("lr") match
     assert_same_run(tmp_path / "whole", tmp_path / "ext", curves=False, ignore=("initial_lr",))
@@ -188,6 +194,7 @@ def test_a_finished_run_given_a_decoder_only_tail_is_the_run_with_that_limit(tmp
         assert whole_tb[tag] == ext_tb[tag] and len(whole_tb[tag]) in (2, 8), tag
 
 
+@pytest.mark.slow
 def test_sigterm_stops_after_the_iteration_saves_and_resumes_exactly(tmp_path):
     """SIGTERM after the first validation (iteration 10) of a run planned for 300 iterations;
     the resume, cut to the 30 iterations of the run it is compared with, ends as that run."""
@@ -207,29 +214,29 @@ def test_sigterm_stops_after_the_iteration_saves_and_resumes_exactly(tmp_path):
     assert_same_run(tmp_path / "whole", tmp_path / "cut")
 
 
-def test_short_training_on_the_noiseless_ball_learns(tmp_path):
+def test_short_training_on_the_noiseless_ball_learns(tmp_path, capfd):
     """Catch the Ball p = 0, R = 1/5, lambda = 0: validation BER falls far below 0.5."""
-    proc = train(
-        "env=catch_ball",
-        "env.p=0",
-        "code.rate=1/5",
-        "model.lam=0",
-        "iterations=40",
-        "val_every=40",
-        "data.batch_size=256",
-        "data.val_messages=1024",
-        "data.val_batch_size=512",
-        "model.s_in=5",
-        "model.lr_encoder=3e-3",
-        "model.lr_decoder=3e-3",
-        "model.lr_critic=3e-3",
-        "trainer.enable_progress_bar=false",
-        f"hydra.run.dir={tmp_path}",
-    )
-    out, err = proc.communicate(timeout=600)
-    assert proc.returncode == 0, err
-    ber = float(out.split("val/ber = ")[1].split(",")[0])
-    assert ber < 0.2, out
+    with console_messages() as logged:
+        metrics = train_in_process(
+            tmp_path,
+            "env=catch_ball",
+            "env.p=0",
+            "code.rate=1/5",
+            "model.lam=0",
+            "iterations=40",
+            "val_every=40",
+            "data.batch_size=256",
+            "data.val_messages=1024",
+            "data.val_batch_size=512",
+            "model.s_in=5",
+            "model.lr_encoder=3e-3",
+            "model.lr_decoder=3e-3",
+            "model.lr_critic=3e-3",
+            "trainer.enable_progress_bar=false",
+        )
+    out, err = capfd.readouterr()
+    out += "\n".join(logged)  # what the app's console prints of the log
+    assert metrics["val/ber"] < 0.2, metrics
     assert "Tip:" not in out + err and "max_steps=" not in out + err  # Lightning's noise
     assert list((tmp_path / "tb").rglob("events.out.tfevents.*"))  # TensorBoard scalars
 
@@ -272,7 +279,6 @@ def test_a_nonfinite_loss_stops_the_run_after_saving(tmp_path):
 def test_cosine_schedule_and_what_tensorboard_gets(tmp_path):
     """The cosine schedule ends each rate at its floor; TensorBoard gets the f_U and message
     figures and the HParams summary with the final metrics."""
-    from conftest import tiny_checkpoint
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     ckpt = tiny_checkpoint(
@@ -299,6 +305,7 @@ def test_cosine_schedule_and_what_tensorboard_gets(tmp_path):
     assert "_hparams_/session_start_info" in plugins
 
 
+@pytest.mark.slow
 def test_ddp_on_two_cpu_processes_keeps_ranks_in_step(tmp_path):
     """gloo DDP: identical parameters on both ranks after training, different messages per
     rank, and the torchmetrics BER equal to the BER pooled over both ranks' messages."""
@@ -308,7 +315,7 @@ def test_ddp_on_two_cpu_processes_keeps_ranks_in_step(tmp_path):
     proc = subprocess.run(
         [
             sys.executable,
-            "tests/ddp_check.py",
+            "tests/helpers/ddp_check.py",
             str(out),
             "iterations=3",
             "data.batch_size=64",
@@ -329,6 +336,7 @@ def test_ddp_on_two_cpu_processes_keeps_ranks_in_step(tmp_path):
     assert result["rank_bers"][0] != result["rank_bers"][1]
 
 
+@pytest.mark.slow
 def test_the_train_app_runs_ddp_on_two_cpu_processes(tmp_path):
     """python train.py trainer=ddp: the second process starts in the run folder the first
     has begun (no "already holds a run"), the validation reward is reduced over the ranks,
@@ -361,6 +369,7 @@ def test_the_final_unlogged_validation_leaves_the_run_s_own_validation_record():
     assert module.validation == last and module.tail.best == {"iteration": 4, "ber": 0.25}
 
 
+@pytest.mark.slow
 def test_a_finished_ddp_run_extended_to_more_iterations_is_the_longer_run(tmp_path):
     """A DDP run whose budget ends off val_every validates once more before its last save;
     extended with ckpt_path= and a larger budget it is the DDP run that had it from the
@@ -373,6 +382,7 @@ def test_a_finished_ddp_run_extended_to_more_iterations_is_the_longer_run(tmp_pa
     assert_same_run(tmp_path / "whole", tmp_path / "ext")
 
 
+@pytest.mark.slow
 def test_a_ddp_run_whose_second_process_alone_gets_sigterm_stops_and_resumes_exactly(tmp_path):
     """Every rank stops (and saves, a save ending in a barrier) when one rank is asked to (a
     rank that stopped alone left the other waiting in the next collective), and the resume
@@ -403,14 +413,12 @@ def test_a_ddp_run_whose_second_process_alone_gets_sigterm_stops_and_resumes_exa
 
 
 def test_a_gymnasium_frozen_lake_trains_and_evaluates(tmp_path):
-    from conftest import run_python, tiny_checkpoint
+    from act2comm.evaluation.evaluate import format_table, run_checkpoint
 
     ckpt = tiny_checkpoint(tmp_path, "env=gym", "env.id=FrozenLake-v1", "code.rate=1/5")
-    proc = run_python(
-        "evaluate.py", f"ckpt_path={ckpt}", "n_messages=200", f"hydra.run.dir={tmp_path}/e"
-    )
-    assert proc.returncode == 0, proc.stderr
-    assert "gym:FrozenLake-v1" in proc.stdout
+    # evaluate.py ckpt_path=... n_messages=200, the rest its defaults (conf/evaluate.yaml)
+    report = run_checkpoint(str(ckpt), 200, 4096, 0, "continuous", "neural")
+    assert "gym:FrozenLake-v1" in format_table(report)
 
 
 def test_the_union_bound_search_trains_without_a_critic(tmp_path):
@@ -419,16 +427,16 @@ def test_the_union_bound_search_trains_without_a_critic(tmp_path):
     learns, and no scheduler steps without its optimizer (PyTorch warns if one does)."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    proc = train(
-        *SMALL, "code.k=6", "model.encoder_loss=search", "model.decoder_steps=3",
-        "model.lr_encoder=3e-3", "model.lr_decoder=3e-3", "data.batch_size=128",
-        "iterations=40", "model.encoder_iterations=32", "val_every=40",
-        f"hydra.run.dir={tmp_path}",
-    )  # fmt: skip
-    out, err = proc.communicate(timeout=600)
-    assert proc.returncode == 0, err
-    assert "lr_scheduler.step()" not in err, err
-    assert float(out.split("val/ber = ")[1].split(",")[0]) < 0.2, out
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        metrics = train_in_process(
+            tmp_path, *SMALL, "code.k=6", "model.encoder_loss=search", "model.decoder_steps=3",
+            "model.lr_encoder=3e-3", "model.lr_decoder=3e-3", "data.batch_size=128",
+            "iterations=40", "model.encoder_iterations=32", "val_every=40",
+        )  # fmt: skip
+    warned = [str(w.message) for w in caught]
+    assert not [w for w in warned if "lr_scheduler.step()" in w], warned
+    assert metrics["val/ber"] < 0.2, metrics
     ckpt = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=True)
     assert ckpt["global_step"] == 32 * 4 + 8 * 3 and int(ckpt["state_dict"]["iteration"]) == 40
     scalars = {}
@@ -443,9 +451,7 @@ def test_the_union_bound_search_trains_without_a_critic(tmp_path):
 
 def test_after_encoder_iterations_only_the_decoder_trains(tmp_path):
     def run(name, *extra):
-        proc = train(*SMALL, "val_every=3", f"hydra.run.dir={tmp_path / name}", *extra)
-        out, err = proc.communicate(timeout=300)
-        assert proc.returncode == 0, err
+        train_in_process(tmp_path / name, *SMALL, "val_every=3", *extra)
         return torch.load(tmp_path / name / "checkpoints" / "last.ckpt", weights_only=True)
 
     first = run("a", "iterations=3")
@@ -471,16 +477,15 @@ def test_encoder_init_simplex_plays_the_code_and_the_decoder_learns_it(tmp_path)
     from act2comm.coder.warm_start import codewords, simplex_code
     from act2comm.training.module import Act2CommModule
 
-    proc = train(
-        *SMALL, "code.k=6", "model.encoder_init=simplex", "model.encoder_iterations=0",
-        "model.init_steps=100", "model.lr_encoder=3e-3", "model.lr_decoder=3e-3",
-        "model.decoder_steps=4", "data.batch_size=128", "iterations=60", "val_every=60",
-        f"hydra.run.dir={tmp_path}",
-    )  # fmt: skip
-    out, err = proc.communicate(timeout=600)
-    assert proc.returncode == 0, err
-    assert "encoder_init=simplex: 100.0000% of the codeword entries agree" in out + err
-    assert float(out.split("val/ber = ")[1].split(",")[0]) < 0.1, out
+    with console_messages() as logged:
+        metrics = train_in_process(
+            tmp_path, *SMALL, "code.k=6", "model.encoder_init=simplex",
+            "model.encoder_iterations=0", "model.init_steps=100", "model.lr_encoder=3e-3",
+            "model.lr_decoder=3e-3", "model.decoder_steps=4", "data.batch_size=128",
+            "iterations=60", "val_every=60",
+        )  # fmt: skip
+    assert "encoder_init=simplex: 100.0000% of the codeword entries agree" in "\n".join(logged)
+    assert metrics["val/ber"] < 0.1, metrics
     ckpt = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=True)
     module = Act2CommModule(ckpt["hyper_parameters"]["config"])
     module.load_state_dict(ckpt["state_dict"])
@@ -521,10 +526,10 @@ def test_best_ckpt_is_the_lowest_validation_ber_among_those_that_meet_the_reward
         "meets_reward": False, "score": 1.1,
     }  # fmt: skip
     assert selection(3, 0.1, -5.0, None)["score"] == 0.1  # no level: the BER
-    finish(train(
-        *SMALL, "code.target=capacity", "code.min_reward=1.5", "model.lam=1",
-        "iterations=8", "val_every=2", f"hydra.run.dir={tmp_path}",
-    ))  # fmt: skip
+    train_in_process(
+        tmp_path, *SMALL, "code.target=capacity", "code.min_reward=1.5", "model.lam=1",
+        "iterations=8", "val_every=2",
+    )  # fmt: skip
     scores = [value for _, value in tensorboard_scalars(tmp_path)["val/select"]]
     rewards = [value for _, value in tensorboard_scalars(tmp_path)["val/reward"]]
     bers = [value for _, value in tensorboard_scalars(tmp_path)["val/ber"]]
@@ -546,25 +551,25 @@ def test_best_ckpt_is_the_lowest_validation_ber_among_those_that_meet_the_reward
     assert last["checkpoint"]["chosen_by"].startswith("the weights the checkpoint holds")
 
 
-def test_a_searched_code_run_stops_at_the_first_validation_below_stop_below(tmp_path):
+def test_a_searched_code_run_stops_at_the_first_validation_below_stop_below(tmp_path, capfd):
     """encoder_init=random_code with init_search fits the searched code (here the trade-off
     recipe's form on the Lucky Wheel: mu = 6, one code per start state, start_pairs); with
     callbacks.stop_below above every possible val/select (1 + BER < 2) the run ends at its
     first validation. The expected wall time is printed after iterations 3-5 and again after
     that validation, counting the minutes the search and fit took."""
-    proc = train(
-        *SMALL, "code.target=capacity", "code.min_reward=1.5", "code.rate=1/5",
-        "model.encoder_init=random_code", "model.init_search=40", "model.init_restarts=2",
-        "model.init_draws=2", "model.init_steps=5", "model.encoder_loss=search",
-        "model.search_anchor=1", "model.search_messages=2", "callbacks.stop_below=2.0",
-        "model.start_feedback=true", "model.init_by_start=true", "code.mu=6",
-        "model.decoder_input=start_pairs", "iterations=12", "val_every=6",
-        f"hydra.run.dir={tmp_path}",
-    )  # fmt: skip
-    out, err = proc.communicate(timeout=300)
-    assert proc.returncode == 0, err
+    with console_messages() as logged:
+        metrics = train_in_process(
+            tmp_path, *SMALL, "code.target=capacity", "code.min_reward=1.5", "code.rate=1/5",
+            "model.encoder_init=random_code", "model.init_search=40", "model.init_restarts=2",
+            "model.init_draws=2", "model.init_steps=5", "model.encoder_loss=search",
+            "model.search_anchor=1", "model.search_messages=2", "callbacks.stop_below=2.0",
+            "model.start_feedback=true", "model.init_by_start=true", "code.mu=6",
+            "model.decoder_input=start_pairs", "iterations=12", "val_every=6",
+        )  # fmt: skip
+    out, err = capfd.readouterr()
+    out += "\n".join(logged)  # what the app's console prints of the log
     assert "flips), then one per start state, then fitting" in out + err
-    assert "iterations = 6" in out
+    assert metrics["iterations"] == 6  # the app's "done: ... iterations = 6"
     estimates = [line for line in (out + err).splitlines() if "expected wall time" in line]
     assert len(estimates) == 2, out + err
     assert "7 iterations at" in estimates[0] and "rate of iterations 3-5" in estimates[0]

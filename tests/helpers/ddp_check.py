@@ -2,7 +2,8 @@
 
 Rank 0 writes JSON with every rank's parameter checksum after training, a checksum of the
 messages each rank drew, and the validation BER of each rank's own messages next to the
-torchmetrics BER (which syncs over ranks). Usage: python tests/ddp_check.py OUT.json [overrides]
+torchmetrics BER (which syncs over ranks).
+Usage: python tests/helpers/ddp_check.py OUT.json [overrides]
 """
 
 import json
@@ -13,7 +14,7 @@ import lightning as L
 import torch
 import torch.distributed as dist
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from act2comm.coder.system import labels_to_bits, message_blocks  # noqa: E402
 from act2comm.training.metrics import BitErrorRate  # noqa: E402

@@ -1,13 +1,13 @@
 """Run by tests/test_training.py: ``train.py`` that dies as a kill -9 would (``os._exit``)
 right after last.ckpt's callback has run at the end of iteration ``KILL_AT``'s training
 batch, the moment before Lightning logs that iteration's curve points and runs its
-validation. Usage: KILL_AT=i python tests/killed_at.py [train.py's overrides]"""
+validation. Usage: KILL_AT=i python tests/helpers/killed_at.py [train.py's overrides]"""
 
 import os
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from act2comm.apps.train import run  # noqa: E402
 from act2comm.training.callbacks import RunCheckpoint  # noqa: E402
