@@ -26,7 +26,7 @@ from act2comm.schemes.map_decoder import CodebookDecoder, MapDecoder, PrefixTree
 from act2comm.schemes.neural import NeuralScheme
 from act2comm.training.module import optimizer_steps
 from act2comm.training.run import build, compose_config
-from tests.helpers.runs import ROOT
+from tests.helpers.runs import ROOT, run_apps
 
 SMALL = ("data.batch_size=16", "data.val_messages=32", "data.val_batch_size=16", "model.s_in=2")
 
@@ -109,14 +109,13 @@ def test_a_gpu_run_without_a_gpu_is_one_error_line(tmp_path):
     """trainer=gpu and device=cuda on a machine whose torch sees no GPU: exit 2, one line."""
     if torch.cuda.is_available():
         pytest.skip("a GPU is visible")
-    runs = [
-        [sys.executable, "train.py", "+experiment=wheel", "trainer=gpu", "iterations=1",
+    runs = run_apps(
+        ["train.py", "+experiment=wheel", "trainer=gpu", "iterations=1",
          f"hydra.run.dir={tmp_path / 'train'}"],
-        [sys.executable, "evaluate.py", f"ckpt_path={ROOT / 'checkpoints/wheel_r13/last.ckpt'}",
+        ["evaluate.py", f"ckpt_path={ROOT / 'checkpoints/wheel_r13/last.ckpt'}",
          "device=cuda", "n_messages=8", f"hydra.run.dir={tmp_path / 'eval'}"],
-    ]  # fmt: skip
-    for argv in runs:
-        out = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    )  # fmt: skip
+    for out in runs:
         assert out.returncode == 2, out.stderr
         lines = out.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: ") and "CUDA GPU" in lines[0]

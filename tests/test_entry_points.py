@@ -9,7 +9,7 @@ import torch
 from act2comm.errors import ConfigError
 from act2comm.mdp import MDPError
 from act2comm.training.run import build, compose_config
-from tests.helpers.runs import run_python
+from tests.helpers.runs import run_apps, run_python
 
 run = run_python
 
@@ -98,10 +98,12 @@ def test_target_policy_file(tmp_path):
 
 
 def test_train_py_reports_config_errors_in_one_line(tmp_path):
-    proc = run("train.py", "code.k=13", f"hydra.run.dir={tmp_path}")
+    proc, nope = run_apps(
+        ["train.py", "code.k=13", f"hydra.run.dir={tmp_path}"],
+        ["train.py", "+experiment=nope", f"hydra.run.dir={tmp_path}"],
+    )
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == [
         "error: code.k = 13 is not a multiple of code.mu = 3"
     ]
-    proc = run("train.py", "+experiment=nope", f"hydra.run.dir={tmp_path}")
-    assert proc.returncode != 0 and "Traceback" not in proc.stderr
+    assert nope.returncode != 0 and "Traceback" not in nope.stderr

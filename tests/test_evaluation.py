@@ -12,7 +12,7 @@ import torch
 from act2comm.errors import Act2CommError
 from act2comm.evaluation.evaluate import run_checkpoint as run
 from act2comm.evaluation.stats import ber_interval, clopper_pearson, mean_interval
-from tests.helpers.runs import run_python, tiny_checkpoint
+from tests.helpers.runs import run_apps, run_python, tiny_checkpoint
 
 
 def test_clopper_pearson():
@@ -137,21 +137,17 @@ def test_bad_inputs_are_refused(checkpoint, tmp_path):
     k18 = tiny_checkpoint(tmp_path / "k18", "code.k=18", "code.rate=1/2")
     with pytest.raises(Act2CommError, match="k = 18 > 16"):
         run(str(k18), 100, 100, seed=0, mode="continuous", decoder="ml")
-    for args in (
+    refused = [
         [f"ckpt_path={payload}"],
         [f"ckpt_path={checkpoint}", "env=catch_ball"],  # trained on the wheel
         [f"ckpt_path={checkpoint}", "code.rate=1/5"],  # trained at R = 1/3
         [f"ckpt_path={checkpoint}", "n_messages=0"],
-    ):
-        proc = run_python("evaluate.py", *args, f"hydra.run.dir={tmp_path}")
+    ]
+    procs = run_apps(*[["evaluate.py", *args, f"hydra.run.dir={tmp_path}"] for args in refused])
+    for args, proc in zip(refused, procs, strict=True):
         assert proc.returncode == 2 and proc.stderr.startswith("error: "), (args, proc.stderr)
         assert len(proc.stderr.strip().splitlines()) == 1
-    assert (
-        "not the requested env.name=catch_ball"
-        in run_python(
-            "evaluate.py", f"ckpt_path={checkpoint}", "env=catch_ball", f"hydra.run.dir={tmp_path}"
-        ).stderr
-    )
+    assert "not the requested env.name=catch_ball" in procs[1].stderr
 
 
 def test_random_code_map_decoder_is_exact_and_meets_the_reward():

@@ -17,6 +17,7 @@ from act2comm.training.run import compose_config
 from tests.helpers.runs import (
     ROOT,
     console_messages,
+    run_apps,
     run_python,
     tiny_checkpoint,
     train_in_process,
@@ -498,18 +499,28 @@ def test_encoder_init_simplex_plays_the_code_and_the_decoder_learns_it(tmp_path)
     assert torch.equal(sent.actions, codewords(bits, starts, code, module.spec)[:, 0])
 
 
-@pytest.mark.parametrize(
-    "override", ["model.encoder_init=hamming", "model.init_steps=0", "env=catch_ball"]
-)
-def test_encoder_init_bad_config_is_one_error_line(tmp_path, override):
-    small = [o for o in SMALL if not o.startswith("env=")] + ["env=lucky_wheel"] * (
-        not override.startswith("env=")
-    )
-    proc = train(
-        *small, "model.encoder_init=simplex", override, "iterations=1",
-        f"hydra.run.dir={tmp_path}",
-    )  # fmt: skip
-    out, err = proc.communicate(timeout=300)
+BAD_INIT = ["model.encoder_init=hamming", "model.init_steps=0", "env=catch_ball"]
+
+
+@pytest.fixture(scope="module")
+def bad_init_runs(tmp_path_factory):
+    """train.py with each of BAD_INIT, the three command lines run in one process."""
+    commands = []
+    for override in BAD_INIT:
+        small = [o for o in SMALL if not o.startswith("env=")] + ["env=lucky_wheel"] * (
+            not override.startswith("env=")
+        )
+        commands.append(
+            ["train.py", *small, "model.encoder_init=simplex", override, "iterations=1",
+             f"hydra.run.dir={tmp_path_factory.mktemp('bad_init')}"]
+        )  # fmt: skip
+    return dict(zip(BAD_INIT, run_apps(*commands), strict=True))
+
+
+@pytest.mark.parametrize("override", BAD_INIT)
+def test_encoder_init_bad_config_is_one_error_line(bad_init_runs, override):
+    proc = bad_init_runs[override]
+    err = proc.stderr
     assert proc.returncode == 2, err
     assert err.strip().splitlines()[-1].startswith("error: model.")
 

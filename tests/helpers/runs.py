@@ -1,9 +1,11 @@
 """Runs for the tests: training in this process (:func:`train_in_process`), and the
-command line as a user types it (:func:`run_python`)."""
+command line as a user types it (:func:`run_python`; :func:`run_apps` for many command lines
+of the apps in one process)."""
 
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import os
 import random
@@ -39,6 +41,28 @@ def run_python(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
         check=False,
         timeout=timeout,
     )
+
+
+def run_apps(*commands: list[str], timeout: float = 600) -> list[subprocess.CompletedProcess]:
+    """Run command lines of ``train.py`` / ``evaluate.py`` (each ``["train.py", arg, ...]``)
+    one after the other in one fresh Python process (``tests/helpers/entry_driver.py``), each
+    as a user types it; one result per command line: its exit code and output, as
+    :func:`run_python` gives them. One process instead of one each saves their start-up."""
+    cases = [[script, [str(a) for a in args], {}] for script, *args in commands]
+    proc = subprocess.run(
+        [sys.executable, "tests/helpers/entry_driver.py"],
+        input=json.dumps(cases),
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=timeout,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return [
+        subprocess.CompletedProcess(command, r["code"], r["stdout"], r["stderr"])
+        for command, r in zip(commands, json.loads(proc.stdout), strict=True)
+    ]
 
 
 def train_in_process(out_dir: str | Path, *overrides: str) -> dict:
