@@ -1,7 +1,6 @@
 """The demo: one message going through, as a GIF; every environment can be drawn."""
 
 import pytest
-from conftest import tiny_checkpoint
 from PIL import Image
 
 from act2comm.cli import main
@@ -9,8 +8,8 @@ from act2comm.envs import make_env
 from act2comm.viz.trace import draw_state, plt
 
 
-def test_the_demo_gif_shows_every_step(tmp_path, capsys):
-    ckpt = tiny_checkpoint(tmp_path / "run")
+def test_the_demo_gif_shows_every_step(tmp_path, capsys, wheel_checkpoint):
+    ckpt = wheel_checkpoint
     out = tmp_path / "demo.gif"
     assert main(["demo", "--ckpt-path", str(ckpt), "--output", str(out), "--fps", "8"]) == 0
     assert Image.open(out).n_frames == 36 + 1  # s_0 and one frame per step (n = 36)

@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from conftest import run_python, tiny_checkpoint
 
 from act2comm.config import CodeConfig, validate
 from act2comm.errors import Act2CommError
 from act2comm.evaluation.runs import run_checkpoint as run
 from act2comm.evaluation.stats import ber_interval, clopper_pearson, mean_interval
+from tests.helpers.runs import run_apps, run_python, tiny_checkpoint
 
 
 def test_clopper_pearson():
@@ -42,9 +42,9 @@ def test_mean_interval():
     assert lo < 1.0 < hi and hi - lo < 0.3
 
 
-@pytest.fixture(scope="module")
-def checkpoint(tmp_path_factory):
-    return tiny_checkpoint(tmp_path_factory.mktemp("run"))
+@pytest.fixture
+def checkpoint(wheel_checkpoint):
+    return wheel_checkpoint
 
 
 def test_report_fields_and_reproducibility(checkpoint):
@@ -138,21 +138,17 @@ def test_bad_inputs_are_refused(checkpoint, tmp_path):
     k18 = tiny_checkpoint(tmp_path / "k18", "code.k=18", "code.rate=1/2")
     with pytest.raises(Act2CommError, match="k = 18 > 16"):
         run(str(k18), 100, 100, seed=0, mode="continuous", decoder="ml")
-    for args in (
+    refused = [
         [f"ckpt_path={payload}"],
         [f"ckpt_path={checkpoint}", "env=catch_ball"],  # trained on the wheel
         [f"ckpt_path={checkpoint}", "code.rate=1/5"],  # trained at R = 1/3
         [f"ckpt_path={checkpoint}", "n_messages=0"],
-    ):
-        proc = run_python("evaluate.py", *args, f"hydra.run.dir={tmp_path}")
+    ]
+    procs = run_apps(*[["evaluate.py", *args, f"hydra.run.dir={tmp_path}"] for args in refused])
+    for args, proc in zip(refused, procs, strict=True):
         assert proc.returncode == 2 and proc.stderr.startswith("error: "), (args, proc.stderr)
         assert len(proc.stderr.strip().splitlines()) == 1
-    assert (
-        "not the requested env.name=catch_ball"
-        in run_python(
-            "evaluate.py", f"ckpt_path={checkpoint}", "env=catch_ball", f"hydra.run.dir={tmp_path}"
-        ).stderr
-    )
+    assert "not the requested env.name=catch_ball" in procs[1].stderr
 
 
 def test_random_code_map_decoder_is_exact_and_meets_the_reward():

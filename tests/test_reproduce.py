@@ -4,11 +4,11 @@ import json
 
 import torch
 import yaml
-from conftest import TINY_TRAINING
 
 from act2comm.cli import main
 from act2comm.config import validate
 from act2comm.zoo.reproduce import random_code_args
+from tests.helpers.runs import TINY_TRAINING
 
 TINY = [*TINY_TRAINING, "code.k=6"]
 
