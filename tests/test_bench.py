@@ -41,8 +41,20 @@ def test_decode_compare_times_both_forms_and_finds_the_same_bits(tmp_path):
 
 def test_train_compare_writes_its_fields(tmp_path):
     out = tmp_path / "train.json"
-    args = ["train", "--compare", "--experiments", "wheel", "--batch-sizes", "8",
-            "--iterations", "1", "--repeats", "1", "--output", str(out)]  # fmt: skip
+    args = [
+        "train",
+        "--compare",
+        "--experiments",
+        "wheel",
+        "--batch-sizes",
+        "8",
+        "--iterations",
+        "1",
+        "--repeats",
+        "1",
+        "--output",
+        str(out),
+    ]
     assert main(["bench", *args]) == 0
     result = json.loads(out.read_text())
     assert result["gemm_gflops"] > 0

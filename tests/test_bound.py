@@ -156,9 +156,12 @@ def _wheel_round(feedback: bool):
     bits = torch.randint(0, 2, (16, 6))
     message = message_blocks(bits, spec)
     sent = transmit(
-        encoder, EASChannel(mdp), message, torch.zeros(16, dtype=torch.long),
+        encoder,
+        EASChannel(mdp),
+        message,
+        torch.zeros(16, dtype=torch.long),
         torch.Generator().manual_seed(5),
-    )  # fmt: skip
+    )
     return spec, mdp, encoder, bits, message, sent
 
 
@@ -170,9 +173,11 @@ def test_round_codebooks_hold_the_sent_code_at_the_true_value():
         z = round_codebooks(encoder, message, sent.feedback, tau)
         assert z.shape == (16, 8, 3, steps)
         torch.testing.assert_close(
-            z[rows, values[:, tau]], sent.Z[:, :, tau * steps : (tau + 1) * steps],
-            atol=1e-5, rtol=0,
-        )  # fmt: skip
+            z[rows, values[:, tau]],
+            sent.Z[:, :, tau * steps : (tau + 1) * steps],
+            atol=1e-5,
+            rtol=0,
+        )
 
 
 @pytest.mark.parametrize("mode", ["bound", "search"])
@@ -182,10 +187,14 @@ def test_the_objective_is_the_hard_bound_and_reaches_the_encoder(mode):
     loss, J = encoder_objective(encoder, T, message, None, sent.states, mode, 5.0, 2)
     h, steps = bit_fractions(3), spec.steps_per_round
     hard = [
-        hard_bound(quantize(round_codebooks(encoder, message, None, tau), 2), T,
-                   sent.states[:, tau * steps], h).mean()
+        hard_bound(
+            quantize(round_codebooks(encoder, message, None, tau), 2),
+            T,
+            sent.states[:, tau * steps],
+            h,
+        ).mean()
         for tau in range(spec.rounds)
-    ]  # fmt: skip
+    ]
     assert float(J) == pytest.approx(float(sum(hard) / len(hard)), rel=1e-5)
     if mode == "bound":
         assert loss.item() == pytest.approx(float(J), rel=1e-5)
@@ -204,9 +213,18 @@ def test_search_messages_scores_the_first_messages_only():
         encoder, T, message, sent.feedback, sent.states, "search", 5.0, 2, 1.0, r, 3.0, 4
     )
     sliced = encoder_objective(
-        encoder, T, message[:4], sent.feedback[:4], sent.states[:4], "search", 5.0, 2, 1.0, r,
+        encoder,
+        T,
+        message[:4],
+        sent.feedback[:4],
+        sent.states[:4],
+        "search",
+        5.0,
+        2,
+        1.0,
+        r,
         3.0,
-    )  # fmt: skip
+    )
     assert few[0].item() == pytest.approx(sliced[0].item(), rel=1e-6)
     assert float(few[1]) == pytest.approx(float(sliced[1]), rel=1e-6)
 
@@ -259,10 +277,17 @@ def test_encoder_loss_config():
     assert optimizer_steps(_model(optim__decoder_steps=5), 10) == 10 * 26
     search_then_decoder = _model(loss__encoder="search", tail__encoder_iterations=6)
     assert optimizer_steps(search_then_decoder, 10) == 6 * 3 + 4 * 2
-    bad_values = (("loss.encoder", "exact"), ("loss.bound_gamma", 0.0), ("search.flips", 0),
-                  ("search.weight", -1.0), ("optim.decoder_steps", 0),
-                  ("tail.encoder_iterations", -1), ("init.code", "hamming"),
-                  ("init.steps", 0), ("init.by_start", True))  # fmt: skip
+    bad_values = (
+        ("loss.encoder", "exact"),
+        ("loss.bound_gamma", 0.0),
+        ("search.flips", 0),
+        ("search.weight", -1.0),
+        ("optim.decoder_steps", 0),
+        ("tail.encoder_iterations", -1),
+        ("init.code", "hamming"),
+        ("init.steps", 0),
+        ("init.by_start", True),
+    )
     for key, bad in bad_values:
         with pytest.raises(ConfigError, match=f"model.{key}"):
             _model(**{key.replace(".", "__"): bad})
@@ -329,8 +354,10 @@ def test_the_searched_round_code_meets_its_level_below_the_bound_of_its_draw():
     assert free[0] < J1 and free[1] < 2.0  # without the level the search spends the reward
     best = searched_round_code(spec, pi, T, r, 2.0, 4, 3000, 3, s0, 4)
     assert best.shape == (4, 3, 8, 3, 15) and (best == best[0, 0]).all()
-    singles = [code_value(search_from_draws(spec, pi, T, r, 2.0, 4, 3000, s0, 4 + i), T, r, s0)
-               for i in range(3)]  # fmt: skip
+    singles = [
+        code_value(search_from_draws(spec, pi, T, r, 2.0, 4, 3000, s0, 4 + i), T, r, s0)
+        for i in range(3)
+    ]
     assert code_value(best[0, 0], T, r, s0)[0] == pytest.approx(min(J for J, _ in singles))
 
 

@@ -55,10 +55,16 @@ def train_on_meta(monkeypatch, *overrides: str) -> None:
         monkeypatch.setattr(module, name, on("cpu", getattr(module, name)))
     monkeypatch.setattr(module_file, "warm_start_code", on("cpu", module_file.warm_start_code))
     trainer = L.Trainer(
-        accelerator="cpu", max_steps=optimizer_steps(module.settings, 2), logger=False,
-        enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
-        val_check_interval=1, check_val_every_n_epoch=None, num_sanity_val_steps=0,
-    )  # fmt: skip
+        accelerator="cpu",
+        max_steps=optimizer_steps(module.settings, 2),
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        val_check_interval=1,
+        check_val_every_n_epoch=None,
+        num_sanity_val_steps=0,
+    )
     trainer.fit(module, data)
     assert int(module.iteration) == 2 and module.validated_at == 2
 
@@ -69,13 +75,18 @@ def train_on_meta(monkeypatch, *overrides: str) -> None:
         ("+experiment=wheel", "model.net.fast_path=true"),
         ("+experiment=wheel", "model.loss.encoder=search", "model.search.messages=4"),
         ("+experiment=wheel", "model.init.code=simplex", "model.net.feedback=false"),
-        ("+experiment=robot_p02", "model.init.steps=2", "model.init.draws=2",
-         "model.search.messages=2", "model.tail.encoder_iterations=1",
-         "model.optim.schedule=cosine"),
+        (
+            "+experiment=robot_p02",
+            "model.init.steps=2",
+            "model.init.draws=2",
+            "model.search.messages=2",
+            "model.tail.encoder_iterations=1",
+            "model.optim.schedule=cosine",
+        ),
         ("+experiment=paper/ball_p02", "model.net.decoder_input=pairs"),
     ],
     ids=["critic", "search", "simplex_markov", "robot_recipe_tail", "ball_pairs"],
-)  # fmt: skip
+)
 def test_an_iteration_creates_its_tensors_where_the_networks_are(monkeypatch, overrides):
     train_on_meta(monkeypatch, *overrides)
 
@@ -116,11 +127,21 @@ def test_a_gpu_run_without_a_gpu_is_one_error_line(tmp_path):
     if torch.cuda.is_available():
         pytest.skip("a GPU is visible")
     runs = run_apps(
-        ["train.py", "+experiment=wheel", "trainer=gpu", "iterations=1",
-         f"hydra.run.dir={tmp_path / 'train'}"],
-        ["evaluate.py", f"ckpt_path={ROOT / 'checkpoints/wheel_r13/last.ckpt'}",
-         "device=cuda", "n_messages=8", f"hydra.run.dir={tmp_path / 'eval'}"],
-    )  # fmt: skip
+        [
+            "train.py",
+            "+experiment=wheel",
+            "trainer=gpu",
+            "iterations=1",
+            f"hydra.run.dir={tmp_path / 'train'}",
+        ],
+        [
+            "evaluate.py",
+            f"ckpt_path={ROOT / 'checkpoints/wheel_r13/last.ckpt'}",
+            "device=cuda",
+            "n_messages=8",
+            f"hydra.run.dir={tmp_path / 'eval'}",
+        ],
+    )
     for out in runs:
         assert out.returncode == 2, out.stderr
         lines = out.stderr.strip().splitlines()
@@ -133,10 +154,22 @@ def test_trainer_gpu_trains_and_evaluates_on_the_gpu(tmp_path):
     on the CPU: the same code read by both decoders' devices."""
     run = tmp_path / "run"
     train = subprocess.run(
-        [sys.executable, "train.py", "+experiment=wheel", "trainer=gpu", "iterations=4",
-         "val_every=2", *SMALL, "trainer.enable_progress_bar=false", f"hydra.run.dir={run}"],
-        cwd=ROOT, capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "train.py",
+            "+experiment=wheel",
+            "trainer=gpu",
+            "iterations=4",
+            "val_every=2",
+            *SMALL,
+            "trainer.enable_progress_bar=false",
+            f"hydra.run.dir={run}",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert train.returncode == 0, train.stderr
     from act2comm.evaluation.runs import run_checkpoint
 

@@ -311,9 +311,15 @@ def test_a_point_is_labelled_by_its_scheme_and_kind_and_draws_its_headline_decod
     from act2comm.viz.plots import MARKERS, point
 
     report = {
-        "scheme": "act2comm", "kind": "learned", "decoder": "neural", "ber": 0.01,
-        "ber_ci95": [0.009, 0.011], "rate": 0.25, "reward": 0.8, "min_reward": 0.8,
-    }  # fmt: skip
+        "scheme": "act2comm",
+        "kind": "learned",
+        "decoder": "neural",
+        "ber": 0.01,
+        "ber_ci95": [0.009, 0.011],
+        "rate": 0.25,
+        "reward": 0.8,
+        "min_reward": 0.8,
+    }
     drawn = point(report)
     assert drawn["label"] == "act2comm learned" and drawn["label"] in MARKERS
     assert MARKERS[drawn["label"]] != MARKERS["act2comm paper_critic"]

@@ -67,8 +67,14 @@ def test_the_loop_stops_at_target_errors_of_the_headline_rule():
     source = FakeSource(4, 5, [2, 0, 1, 0])  # 3 bit errors, 2 message errors per batch
     ran = loop.run(source, [], slots=4, rounds=100, target_errors=10)
     assert ran.rounds == 4 and ran.errors == 12  # stops in the batch that reaches 10
-    blocks = loop.run(FakeSource(4, 5, [2, 0, 1, 0]), [], slots=4, rounds=100,
-                      target_errors=5, target_unit="block")  # fmt: skip
+    blocks = loop.run(
+        FakeSource(4, 5, [2, 0, 1, 0]),
+        [],
+        slots=4,
+        rounds=100,
+        target_errors=5,
+        target_unit="block",
+    )
     assert blocks.rounds == 3 and blocks.errors == 6
     capped = loop.run(FakeSource(4, 5, [0, 0, 0, 0]), [], slots=4, rounds=7, target_errors=1)
     assert capped.rounds == 7 and capped.errors == 0  # no error: the message limit

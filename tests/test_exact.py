@@ -172,9 +172,13 @@ def tiny_module(*overrides):
     from act2comm.training.run import build, compose_config
 
     config = compose_config(
-        "env=catch_ball", "code.k=6", "code.rate=1/2", "data.batch_size=64", "model.loss.s_in=4",
+        "env=catch_ball",
+        "code.k=6",
+        "code.rate=1/2",
+        "data.batch_size=64",
+        "model.loss.s_in=4",
         *overrides,
-    )  # fmt: skip
+    )
     module, data = build(config)
     module.manual_backward = lambda loss: loss.backward()  # no Trainer here: its parts
     module.toggle_optimizer = module.untoggle_optimizer = lambda opt: None

@@ -68,15 +68,21 @@ def test_the_compiled_attention_is_the_tensor_form(dtype):
 
 def _three_iterations(fast: bool, extra: tuple) -> tuple[dict, dict]:
     config = compose_config(
-        "+experiment=wheel", "data.batch_size=64", f"model.net.fast_path={str(fast).lower()}",
+        "+experiment=wheel",
+        "data.batch_size=64",
+        f"model.net.fast_path={str(fast).lower()}",
         *extra,
-    )  # fmt: skip
+    )
     module, data = build(config)
     trainer = L.Trainer(
-        accelerator="cpu", max_steps=optimizer_steps(module.settings, 3), logger=False,
-        enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
+        accelerator="cpu",
+        max_steps=optimizer_steps(module.settings, 3),
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
         limit_val_batches=0,
-    )  # fmt: skip
+    )
     trainer.fit(module, data)
     losses = {k: float(v) for k, v in trainer.callback_metrics.items() if "loss" in k or "L_" in k}
     return losses, {k: v.detach().clone() for k, v in module.state_dict().items()}
@@ -135,8 +141,10 @@ def test_the_fast_decoders_decode_the_bits_of_the_reference(point):
     env, p, k, rate, level = point
     mdp, spec = make_env(env, p=p), CodeSpec.create(k, 3, rate)
     policy = capacity(mdp, level).policy
-    for fast, reference in ((RandomCode, ReferenceRandomCode),
-                            (PosteriorMatching, ReferencePosteriorMatching)):  # fmt: skip
+    for fast, reference in (
+        (RandomCode, ReferenceRandomCode),
+        (PosteriorMatching, ReferencePosteriorMatching),
+    ):
         a, b = (cls(mdp, spec, policy, seed=3) for cls in (reference, fast))
         (sent_a, bits_a), (sent_b, bits_b) = _send(a), _send(b)
         assert torch.equal(sent_a.states, sent_b.states)

@@ -88,8 +88,11 @@ def assert_same_run(a: Path, b: Path, curves: bool = True, ignore: tuple = ()) -
     assert files[0] == files[1] == ["best.ckpt", "last.ckpt"], files  # no best-v1.ckpt
     best = [torch.load(r / "checkpoints" / "best.ckpt", weights_only=True) for r in (a, b)]
     assert best[0]["validation"] == best[1]["validation"]  # the same validation chose it
-    same(x["loops"]["fit_loop"]["epoch_loop.batch_progress"],
-         y["loops"]["fit_loop"]["epoch_loop.batch_progress"], "batch_progress")  # fmt: skip
+    same(
+        x["loops"]["fit_loop"]["epoch_loop.batch_progress"],
+        y["loops"]["fit_loop"]["epoch_loop.batch_progress"],
+        "batch_progress",
+    )
     if curves:
         sa, sb = tensorboard_scalars(a), tensorboard_scalars(b)
         train_and_val = [t for t in sa if not t.startswith("hp/")]
@@ -115,12 +118,19 @@ def kill_after_checkpoint(run_dir: Path, proc: subprocess.Popen, at_least: int) 
     "config",
     [
         [*SMALL, "val_every=4", "seed=3"],
-        ["+experiment=paper/ball_p02", "data.batch_size=32", "data.val_messages=64",
-         "data.val_batch_size=64", "model.loss.s_in=2", "val_every=4",
-         "trainer.enable_progress_bar=false", "trainer.threads=1"],
+        [
+            "+experiment=paper/ball_p02",
+            "data.batch_size=32",
+            "data.val_messages=64",
+            "data.val_batch_size=64",
+            "model.loss.s_in=2",
+            "val_every=4",
+            "trainer.enable_progress_bar=false",
+            "trainer.threads=1",
+        ],
     ],
     ids=["wheel", "ball_p02"],
-)  # fmt: skip
+)
 def test_a_killed_run_resumed_from_its_checkpoint_alone_ends_bit_identical(tmp_path, config):
     """kill -9 between validations (last.ckpt every batch here), resume with ckpt_path= alone:
     the same final state and curves as the run never stopped."""
@@ -147,10 +157,18 @@ def test_a_run_killed_right_after_its_checkpoint_callback_resumes_with_every_cur
     config = [*SMALL, "val_every=4", "seed=3", "iterations=8"]
     whole = train(*config, f"hydra.run.dir={tmp_path / 'whole'}")
     killed = subprocess.run(
-        [sys.executable, "tests/helpers/killed_at.py", *config, "checkpoint_minutes=1e-6",
-         f"hydra.run.dir={tmp_path / 'cut'}"],
-        cwd=ROOT, env={**os.environ, "KILL_AT": str(at)}, capture_output=True, text=True,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "tests/helpers/killed_at.py",
+            *config,
+            "checkpoint_minutes=1e-6",
+            f"hydra.run.dir={tmp_path / 'cut'}",
+        ],
+        cwd=ROOT,
+        env={**os.environ, "KILL_AT": str(at)},
+        capture_output=True,
+        text=True,
+    )
     assert killed.returncode == 9, killed.stderr
     finish(train(f"ckpt_path={tmp_path / 'cut' / 'checkpoints' / 'last.ckpt'}"))
     finish(whole)
@@ -359,9 +377,12 @@ def test_the_final_unlogged_validation_leaves_the_run_s_own_validation_record():
 
     module, data = build(compose_config(*SMALL, "model.tail.start=best_met"))
     trainer = L.Trainer(
-        accelerator="cpu", logger=False, enable_checkpointing=False, enable_progress_bar=False,
+        accelerator="cpu",
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
         enable_model_summary=False,
-    )  # fmt: skip
+    )
     last = {"iteration": 4, "ber": 0.25, "reward": 0.0, "reward_level": None}
     last |= {"meets_reward": True, "score": 0.25}
     module.validation, module.tail.best = dict(last), {"iteration": 4, "ber": 0.25}
@@ -394,8 +415,9 @@ def test_a_ddp_run_whose_second_process_alone_gets_sigterm_stops_and_resumes_exa
     first_validation, deadline = tmp_path / "cut" / "checkpoints" / "best.ckpt", time.time() + 300
     while not first_validation.exists() and stopped.poll() is None and time.time() < deadline:
         time.sleep(0.05)  # at iteration 10
-    ranks = subprocess.run(["pgrep", "-P", str(stopped.pid)], capture_output=True,
-                           text=True).stdout.split()  # fmt: skip
+    ranks = subprocess.run(
+        ["pgrep", "-P", str(stopped.pid)], capture_output=True, text=True
+    ).stdout.split()
     assert len(ranks) == 1, ranks  # rank 1: the process rank 0 started
     os.kill(int(ranks[0]), signal.SIGTERM)
     try:
@@ -431,10 +453,18 @@ def test_the_union_bound_search_trains_without_a_critic(tmp_path):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         metrics = train_in_process(
-            tmp_path, *SMALL, "code.k=6", "model.loss.encoder=search", "model.optim.decoder_steps=3",
-            "model.optim.lr_encoder=3e-3", "model.optim.lr_decoder=3e-3", "data.batch_size=128",
-            "iterations=40", "model.tail.encoder_iterations=32", "val_every=40",
-        )  # fmt: skip
+            tmp_path,
+            *SMALL,
+            "code.k=6",
+            "model.loss.encoder=search",
+            "model.optim.decoder_steps=3",
+            "model.optim.lr_encoder=3e-3",
+            "model.optim.lr_decoder=3e-3",
+            "data.batch_size=128",
+            "iterations=40",
+            "model.tail.encoder_iterations=32",
+            "val_every=40",
+        )
     warned = [str(w.message) for w in caught]
     assert not [w for w in warned if "lr_scheduler.step()" in w], warned
     assert metrics["val/ber"] < 0.2, metrics
@@ -482,11 +512,19 @@ def test_encoder_init_simplex_plays_the_code_and_the_decoder_learns_it(tmp_path)
 
     with console_messages() as logged:
         metrics = train_in_process(
-            tmp_path, *SMALL, "code.k=6", "model.init.code=simplex",
-            "model.tail.encoder_iterations=0", "model.init.steps=100", "model.optim.lr_encoder=3e-3",
-            "model.optim.lr_decoder=3e-3", "model.optim.decoder_steps=4", "data.batch_size=128",
-            "iterations=60", "val_every=60",
-        )  # fmt: skip
+            tmp_path,
+            *SMALL,
+            "code.k=6",
+            "model.init.code=simplex",
+            "model.tail.encoder_iterations=0",
+            "model.init.steps=100",
+            "model.optim.lr_encoder=3e-3",
+            "model.optim.lr_decoder=3e-3",
+            "model.optim.decoder_steps=4",
+            "data.batch_size=128",
+            "iterations=60",
+            "val_every=60",
+        )
     assert "encoder_init=simplex: 100.0000% of the codeword entries agree" in "\n".join(logged)
     assert metrics["val/ber"] < 0.1, metrics
     ckpt = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=True)
@@ -514,9 +552,15 @@ def bad_init_runs(tmp_path_factory):
             not override.startswith("env=")
         )
         commands.append(
-            ["train.py", *small, "model.init.code=simplex", override, "iterations=1",
-             f"hydra.run.dir={tmp_path_factory.mktemp('bad_init')}"]
-        )  # fmt: skip
+            [
+                "train.py",
+                *small,
+                "model.init.code=simplex",
+                override,
+                "iterations=1",
+                f"hydra.run.dir={tmp_path_factory.mktemp('bad_init')}",
+            ]
+        )
     return dict(zip(BAD_INIT, run_apps(*commands), strict=True))
 
 
@@ -536,14 +580,23 @@ def test_best_ckpt_is_the_lowest_validation_ber_among_those_that_meet_the_reward
 
     assert selection(3, 0.1, 1.49, 1.5)["score"] == 0.1  # within 0.02 of V
     assert selection(3, 0.1, 1.47, 1.5) == {
-        "iteration": 3, "ber": 0.1, "reward": 1.47, "reward_level": 1.5,
-        "meets_reward": False, "score": 1.1,
-    }  # fmt: skip
+        "iteration": 3,
+        "ber": 0.1,
+        "reward": 1.47,
+        "reward_level": 1.5,
+        "meets_reward": False,
+        "score": 1.1,
+    }
     assert selection(3, 0.1, -5.0, None)["score"] == 0.1  # no level: the BER
     train_in_process(
-        tmp_path, *SMALL, "code.target=capacity", "code.min_reward=1.5", "model.control.lam=1",
-        "iterations=8", "val_every=2",
-    )  # fmt: skip
+        tmp_path,
+        *SMALL,
+        "code.target=capacity",
+        "code.min_reward=1.5",
+        "model.control.lam=1",
+        "iterations=8",
+        "val_every=2",
+    )
     scores = [value for _, value in tensorboard_scalars(tmp_path)["val/select"]]
     rewards = [value for _, value in tensorboard_scalars(tmp_path)["val/reward"]]
     bers = [value for _, value in tensorboard_scalars(tmp_path)["val/ber"]]
@@ -573,13 +626,27 @@ def test_a_searched_code_run_stops_at_the_first_validation_below_stop_below(tmp_
     that validation, counting the minutes the search and fit took."""
     with console_messages() as logged:
         metrics = train_in_process(
-            tmp_path, *SMALL, "code.target=capacity", "code.min_reward=1.5", "code.rate=1/5",
-            "model.init.code=random_code", "model.init.search=40", "model.init.restarts=2",
-            "model.init.draws=2", "model.init.steps=5", "model.loss.encoder=search",
-            "model.search.anchor=1", "model.search.messages=2", "callbacks.stop_below=2.0",
-            "model.net.start_feedback=true", "model.init.by_start=true", "code.mu=6",
-            "model.net.decoder_input=start_pairs", "iterations=12", "val_every=6",
-        )  # fmt: skip
+            tmp_path,
+            *SMALL,
+            "code.target=capacity",
+            "code.min_reward=1.5",
+            "code.rate=1/5",
+            "model.init.code=random_code",
+            "model.init.search=40",
+            "model.init.restarts=2",
+            "model.init.draws=2",
+            "model.init.steps=5",
+            "model.loss.encoder=search",
+            "model.search.anchor=1",
+            "model.search.messages=2",
+            "callbacks.stop_below=2.0",
+            "model.net.start_feedback=true",
+            "model.init.by_start=true",
+            "code.mu=6",
+            "model.net.decoder_input=start_pairs",
+            "iterations=12",
+            "val_every=6",
+        )
     out, err = capfd.readouterr()
     out += "\n".join(logged)  # what the app's console prints of the log
     assert "flips), then one per start state, then fitting" in out + err
@@ -602,9 +669,12 @@ def test_validation_slots_send_the_evaluator_s_burn_in_before_they_count():
     from act2comm.training.run import build, compose_config
 
     config = compose_config(
-        "env=erratic_robot", "code.target=capacity", "code.min_reward=0.45", "code.rate=1/2",
+        "env=erratic_robot",
+        "code.target=capacity",
+        "code.min_reward=0.45",
+        "code.rate=1/2",
         "data.val_batch_size=256",
-    )  # fmt: skip
+    )
     module, data = build(config)
     module._trainer = SimpleNamespace(datamodule=data)
     assert module._val_burn_in() == module.mdp.burn_in_messages(module.target.numpy(), 24) == 2
@@ -658,9 +728,12 @@ def test_a_ddp_rank_resumes_its_own_streams_and_a_new_rank_moves_off_rank_0_s():
     gens = [torch.Generator().manual_seed(s) for s in (1, 2)]
     slots = torch.tensor([[0] * 8, [1] * 8])
     state = {
-        "slots": slots[0], "iterations_done": 5, "channel_generator": gens[0].get_state(),
-        "rank_slots": slots, "rank_channel_generators": torch.stack([g.get_state() for g in gens]),
-    }  # fmt: skip
+        "slots": slots[0],
+        "iterations_done": 5,
+        "channel_generator": gens[0].get_state(),
+        "rank_slots": slots,
+        "rank_channel_generators": torch.stack([g.get_state() for g in gens]),
+    }
     draws = []
     for rank, own in ((0, 0), (1, 1), (2, 0)):  # the slots each rank resumes with
         data.trainer = SimpleNamespace(global_rank=rank, world_size=3)
@@ -712,9 +785,14 @@ def test_the_tail_starts_from_the_best_code_that_met_the_reward_level():
     from act2comm.training.run import build, compose_config
 
     config = compose_config(
-        "env=catch_ball", "code.k=6", "code.rate=1/2", "code.target=capacity",
-        "code.min_reward=1.0", "model.tail.start=best_met", "model.tail.encoder_iterations=4",
-    )  # fmt: skip
+        "env=catch_ball",
+        "code.k=6",
+        "code.rate=1/2",
+        "code.target=capacity",
+        "code.min_reward=1.0",
+        "model.tail.start=best_met",
+        "model.tail.encoder_iterations=4",
+    )
     module, _ = build(config)
     nets = (module.encoder, module.decoder)
 
@@ -762,9 +840,12 @@ def test_an_encoder_with_start_feedback_learns_a_code_per_start_state():
     from act2comm.training.run import build, compose_config
 
     config = compose_config(
-        "env=lucky_wheel", "code.k=6", "code.rate=1/2", "model.net.start_feedback=true",
+        "env=lucky_wheel",
+        "code.k=6",
+        "code.rate=1/2",
+        "model.net.start_feedback=true",
         "model.net.state_repr=onehot",
-    )  # fmt: skip
+    )
     module, _ = build(config)
     spec, enc = module.spec, module.encoder
     code = torch.randint(0, 2, (1, 3, 8, 3, 6), generator=torch.Generator().manual_seed(0))
@@ -789,9 +870,12 @@ def test_an_encoder_with_start_feedback_learns_a_code_per_start_state():
 
 @pytest.mark.parametrize(
     "env, mu, per_start, decoder_input",
-    [("lucky_wheel", 6, True, "start_pairs"), ("catch_ball", 3, False, "pairs"),
-     ("erratic_robot", 3, False, "pairs")],
-)  # fmt: skip
+    [
+        ("lucky_wheel", 6, True, "start_pairs"),
+        ("catch_ball", 3, False, "pairs"),
+        ("erratic_robot", 3, False, "pairs"),
+    ],
+)
 def test_the_tradeoff_recipe_takes_codes_per_start_at_mu_6_on_an_mdp_of_few_states(
     env, mu, per_start, decoder_input
 ):
