@@ -436,7 +436,8 @@ def test_a_ddp_run_whose_second_process_alone_gets_sigterm_stops_and_resumes_exa
 
 
 def test_a_gymnasium_frozen_lake_trains_and_evaluates(tmp_path):
-    from act2comm.evaluation.evaluate import format_table, run_checkpoint
+    from act2comm.evaluation.report import format_table
+    from act2comm.evaluation.runs import run_checkpoint
 
     ckpt = tiny_checkpoint(tmp_path, "env=gym", "env.id=FrozenLake-v1", "code.rate=1/5")
     # evaluate.py ckpt_path=... n_messages=200, the rest its defaults (conf/evaluate.yaml)
@@ -502,7 +503,7 @@ def test_after_encoder_iterations_only_the_decoder_trains(tmp_path):
 
 
 def test_encoder_init_simplex_plays_the_code_and_the_decoder_learns_it(tmp_path):
-    """encoder_init=simplex with encoder_iterations=0: every played action is the simplex
+    """model.init.code=simplex with model.tail.encoder_iterations=0: every played action is the simplex
     code's, and the decoder alone learns to decode it."""
     from act2comm.coder.build import problem_from_config
     from act2comm.coder.system import message_blocks, transmit
@@ -525,7 +526,7 @@ def test_encoder_init_simplex_plays_the_code_and_the_decoder_learns_it(tmp_path)
             "iterations=60",
             "val_every=60",
         )
-    assert "encoder_init=simplex: 100.0000% of the codeword entries agree" in "\n".join(logged)
+    assert "model.init.code=simplex: 100.0000% of the codeword entries agree" in "\n".join(logged)
     assert metrics["val/ber"] < 0.1, metrics
     ckpt = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=True)
     config = stored_config(ckpt)
@@ -619,7 +620,7 @@ def test_best_ckpt_is_the_lowest_validation_ber_among_those_that_meet_the_reward
 
 
 def test_a_searched_code_run_stops_at_the_first_validation_below_stop_below(tmp_path, capfd):
-    """encoder_init=random_code with init_search fits the searched code (here the trade-off
+    """model.init.code=random_code with model.init.search fits the searched code (here the trade-off
     recipe's form on the Lucky Wheel: mu = 6, one code per start state, start_pairs); with
     callbacks.stop_below above every possible val/select (1 + BER < 2) the run ends at its
     first validation. The expected wall time is printed after iterations 3-5 and again after
@@ -778,7 +779,7 @@ def test_a_moved_run_folder_keeps_its_best_score(tmp_path):
 
 
 def test_the_tail_starts_from_the_best_code_that_met_the_reward_level():
-    """tail_from=best_met: validations that meet V keep the best networks; where the last
+    """model.tail.start=best_met: validations that meet V keep the best networks; where the last
     one before the tail missed V, the tail starts from them with a fresh decoder optimizer;
     where it met V, nothing moves."""
     from act2comm.training.lookahead import Lookahead
