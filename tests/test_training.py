@@ -503,8 +503,8 @@ def test_after_encoder_iterations_only_the_decoder_trains(tmp_path):
 
 
 def test_encoder_init_simplex_plays_the_code_and_the_decoder_learns_it(tmp_path):
-    """model.init.code=simplex with model.tail.encoder_iterations=0: every played action is the simplex
-    code's, and the decoder alone learns to decode it."""
+    """model.init.code=simplex with model.tail.encoder_iterations=0: every played action is the
+    simplex code's, and the decoder alone learns to decode it."""
     from act2comm.coder.build import problem_from_config
     from act2comm.coder.system import message_blocks, transmit
     from act2comm.coder.warm_start import codewords, simplex_code
