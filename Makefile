@@ -33,8 +33,10 @@ train: $(STAMP)
 capacity: $(STAMP)
 	$(ACT2COMM) study --out results/capacity
 
+# One thread a process: many tests start a training or an app beside pytest itself, and two
+# processes of two threads each oversubscribe 2 cores (the README gives both timings).
 test: $(STAMP)
-	$(PY) -m pytest -m "not slow"
+	OMP_NUM_THREADS=1 $(PY) -m pytest -m "not slow"
 
 test-slow: $(STAMP)
 	$(PY) -m pytest -m slow

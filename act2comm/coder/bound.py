@@ -217,8 +217,7 @@ def encoder_objective(
     batch are scored (the cost is linear in them). ``anchor`` > 0 (ours, for a warm-started
     encoder) adds that weight times the cross-entropy of every entry to the flipped code,
     action x taught as x / (|X| - 1), and drops the soft gradient of J: the encoder then
-    moves by the flips alone. (From a fitted robot code, 15 steps of the soft gradient alone
-    took its reward from 0.42 to 0.25: docs/tradeoff.md.)"""
+    moves by the flips alone (the soft gradient drifts a fitted code: docs/tradeoff.md)."""
     spec, X = encoder.spec, T.shape[1]
     if messages is not None:
         message, states = message[:messages], states[:messages]
