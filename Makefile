@@ -33,10 +33,10 @@ train: $(STAMP)
 capacity: $(STAMP)
 	$(ACT2COMM) study --out results/capacity
 
-# One thread a process: many tests start a training or an app beside pytest itself, and two
-# processes of two threads each oversubscribe 2 cores (the README gives both timings).
+# Two pytest workers (pytest-xdist), one thread each: the tests are mostly one-threaded
+# trainings and apps, so two at a time keep both cores busy without oversubscribing them.
 test: $(STAMP)
-	OMP_NUM_THREADS=1 $(PY) -m pytest -m "not slow"
+	OMP_NUM_THREADS=1 $(PY) -m pytest -m "not slow" -n 2 --dist worksteal
 
 test-slow: $(STAMP)
 	$(PY) -m pytest -m slow
