@@ -16,7 +16,6 @@ import functools
 import subprocess
 import sys
 
-import lightning as L
 import pytest
 import torch
 
@@ -24,9 +23,8 @@ import act2comm.training.module as module_file
 from act2comm.evaluation.evaluate import evaluate
 from act2comm.schemes.map_decoder import CodebookDecoder, MapDecoder, PrefixTreeDecoder
 from act2comm.schemes.neural import NeuralScheme
-from act2comm.training.module import optimizer_steps
 from act2comm.training.run import build, compose_config
-from tests.helpers.runs import ROOT, run_apps
+from tests.helpers.runs import ROOT, fit_quietly, run_apps
 
 SMALL = (
     "data.batch_size=16",
@@ -54,18 +52,9 @@ def train_on_meta(monkeypatch, *overrides: str) -> None:
     for name in ("log", "log_dict", "manual_backward"):  # Lightning's, not ours
         monkeypatch.setattr(module, name, on("cpu", getattr(module, name)))
     monkeypatch.setattr(module_file, "warm_start_code", on("cpu", module_file.warm_start_code))
-    trainer = L.Trainer(
-        accelerator="cpu",
-        max_steps=optimizer_steps(module.settings, 2),
-        logger=False,
-        enable_checkpointing=False,
-        enable_progress_bar=False,
-        enable_model_summary=False,
-        val_check_interval=1,
-        check_val_every_n_epoch=None,
-        num_sanity_val_steps=0,
+    fit_quietly(
+        module, data, 2, val_check_interval=1, check_val_every_n_epoch=None, num_sanity_val_steps=0
     )
-    trainer.fit(module, data)
     assert int(module.iteration) == 2 and module.validated_at == 2
 
 

@@ -2,7 +2,6 @@
 (``model.net.fast_path``) trains to the same losses and parameters as torch's layers, and the
 fast decoders decode the same bits as their reference forms (act2comm/bench/reference.py)."""
 
-import lightning as L
 import pytest
 import torch
 
@@ -19,8 +18,8 @@ from act2comm.schemes.map_decoder import CodebookDecoder
 from act2comm.schemes.posterior_matching import PosteriorMatching
 from act2comm.schemes.random_code import RandomCode
 from act2comm.theory import capacity
-from act2comm.training.module import optimizer_steps
 from act2comm.training.run import build, compose_config
+from tests.helpers.runs import fit_quietly
 
 SEARCH = ("model.loss.encoder=search", "model.search.messages=4", "model.search.anchor=1.0")
 
@@ -74,16 +73,7 @@ def _three_iterations(fast: bool, extra: tuple) -> tuple[dict, dict]:
         *extra,
     )
     module, data = build(config)
-    trainer = L.Trainer(
-        accelerator="cpu",
-        max_steps=optimizer_steps(module.settings, 3),
-        logger=False,
-        enable_checkpointing=False,
-        enable_progress_bar=False,
-        enable_model_summary=False,
-        limit_val_batches=0,
-    )
-    trainer.fit(module, data)
+    trainer = fit_quietly(module, data, 3, limit_val_batches=0)
     losses = {k: float(v) for k, v in trainer.callback_metrics.items() if "loss" in k or "L_" in k}
     return losses, {k: v.detach().clone() for k, v in module.state_dict().items()}
 

@@ -89,6 +89,26 @@ def train_in_process(out_dir: str | Path, *overrides: str) -> dict:
         return train(config, Path(out_dir), default)
 
 
+def fit_quietly(module, data, iterations: int, **trainer_args):
+    """``iterations`` Act2Comm iterations of a built module and data on the CPU, with no
+    logger, checkpoints, progress bar or summary; returns the trainer."""
+    import lightning as L
+
+    from act2comm.training.module import optimizer_steps
+
+    trainer = L.Trainer(
+        accelerator="cpu",
+        max_steps=optimizer_steps(module.settings, iterations),
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        **trainer_args,
+    )
+    trainer.fit(module, data)
+    return trainer
+
+
 def tiny_checkpoint(out_dir: Path, *overrides: str) -> Path:
     """Train the wheel for 2 iterations at a tiny size (in this process); returns its
     last.ckpt."""
