@@ -598,18 +598,17 @@ def resumed_config(stored: dict, composed: dict, default: dict, done: int = 0) -
 
 def run_settings(
     composed: dict,
-    stored: dict | None = None,
-    version: int | None = None,
+    stored: TrainConfig | None = None,
     default: dict | None = None,
     done: int = 0,
 ) -> TrainConfig:
     """The typed config a run trains with: ``composed`` (the command line's) checked, for a
-    fresh run; for a resumed one the ``stored`` config (of ``version``, upgraded) with the
-    command line's resumable settings (:func:`resumed_config`, ``default`` the config with
-    no overrides), checked, whose ``iterations`` may not lie below the ``done`` ones."""
+    fresh run; for a resumed one the checkpoint's ``stored`` config with the command line's
+    resumable settings (:func:`resumed_config`, ``default`` the config with no overrides),
+    checked, whose ``iterations`` may not lie below the ``done`` ones."""
     if stored is None:
         return validate(composed)
-    stored = as_dict(upgrade(copy.deepcopy(stored), version))
+    stored = as_dict(stored)
     config = validate(resumed_config(stored, composed, default or composed, done))
     if done > config.iterations:
         raise ConfigError(
@@ -620,7 +619,8 @@ def run_settings(
 
 
 def flatten(config: dict, prefix: str = "") -> dict:
-    """Nested dicts as one level of dotted keys (``{"model": {"d": 32}}`` -> ``model.net.d``)."""
+    """Nested dicts as one level of dotted keys (``{"model": {"net": {"d": 32}}}`` ->
+    ``model.net.d``)."""
     flat = {}
     for key, value in config.items():
         name = f"{prefix}{key}"

@@ -8,7 +8,6 @@ anything is built from it.
 
 from __future__ import annotations
 
-import copy
 import pickle
 import warnings
 import zipfile
@@ -49,7 +48,7 @@ def stored_config(ckpt: dict):
     """The run's typed config from a checkpoint's contents (of any age: one versioned
     :func:`~act2comm.config.upgrade` of the dict it stores)."""
     hparams = ckpt["hyper_parameters"]
-    return upgrade(copy.deepcopy(hparams["config"]), hparams.get("config_version", 1))
+    return upgrade(hparams["config"], hparams.get("config_version", 1))
 
 
 TRAINING_ONLY = ("optimizer_states", "best_met")  # what only a resumed run reads

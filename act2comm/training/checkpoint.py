@@ -8,7 +8,7 @@ from pathlib import Path
 
 from act2comm.config import TrainConfig, run_settings
 from act2comm.errors import Act2CommError, ConfigError
-from act2comm.schemes.stored import read_checkpoint, resumable
+from act2comm.schemes.stored import read_checkpoint, resumable, stored_config
 
 
 def run_folder(ckpt_path: str | Path) -> Path:
@@ -29,11 +29,9 @@ def run_config(config: dict, default: dict | None = None) -> tuple[TrainConfig, 
             f"ckpt_path: {config['ckpt_path']} holds no optimizer state (a zoo checkpoint, "
             "for evaluation): resume from the run's own checkpoints/last.ckpt"
         )
-    if ckpt is None:
-        return run_settings(config), 0
-    stored, done = ckpt["hyper_parameters"], int(ckpt["state_dict"]["iteration"])
-    version = stored.get("config_version", 1)
-    return run_settings(config, stored["config"], version, default, done), done
+    stored = None if ckpt is None else stored_config(ckpt)
+    done = 0 if ckpt is None else int(ckpt["state_dict"]["iteration"])
+    return run_settings(config, stored, default, done), done
 
 
 def resume_arguments(argv: list[str]) -> list[str]:
