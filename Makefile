@@ -80,14 +80,15 @@ results: $(STAMP)
 baselines: $(STAMP)
 	for b in wheel ball_p0 ball_p02 robot_p02; do $(PY) evaluate.py -m +baselines=$$b || exit 1; done
 
-# Mutation testing of the core maths (pyproject's [tool.mutmut]; not in CI): each mutant of
-# the channel, quantizer, statistics, MAP decoders and capacity code must fail a test.
-# Prints the survivors; docs/testing.md has the table.
+# Mutation testing of the core maths (not in CI): each mutant must fail a test. First the
+# Python modules of pyproject's [tool.mutmut], then the numba kernels mutated as Python
+# (.ci/mutants_kernels.py). Prints both tables and their survivors; docs/testing.md has them.
 mutants: $(STAMP)
 	$(PY) -m pip install -q -e ".[mutants]"
 	rm -rf mutants
 	OMP_NUM_THREADS=1 $(VENV)/bin/mutmut run --max-children 2 || true
 	$(PY) .ci/mutants_table.py
+	$(PY) .ci/mutants_kernels.py
 
 clean:
-	rm -rf $(VENV) outputs multirun mutants .pytest_cache
+	rm -rf $(VENV) outputs multirun mutants mutants-kernels .pytest_cache

@@ -51,6 +51,7 @@ class TabularMDP:
     name: str = field(default="mdp")
     state_vectors: np.ndarray | None = None  # (S, d) vector representation of states, if any
 
+    # pragma: no mutate start (validation: tests/test_mdp.py and tests/test_bad_inputs.py)
     def __post_init__(self) -> None:
         T = _as_float_array(self.T, "T")
         r = _as_float_array(self.r, "r")
@@ -108,6 +109,7 @@ class TabularMDP:
     def __repr__(self) -> str:
         return f"TabularMDP({self.name!r}, S={self.n_states}, X={self.n_actions})"
 
+    # pragma: no mutate end
     # --- policies -------------------------------------------------------------------------
 
     def policy_matrix(self, policy: np.ndarray) -> np.ndarray:
@@ -241,6 +243,7 @@ def _stationary(P: np.ndarray) -> np.ndarray:
 
 
 # --- files ----------------------------------------------------------------------------------
+# pragma: no mutate block (make mutants mutates the Markov-chain functions above)
 
 
 def load_mdp(path: str | Path) -> TabularMDP:

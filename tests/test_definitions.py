@@ -19,7 +19,18 @@ from act2comm.coder.build import networks, problem_from_config
 from act2comm.coder.quantizer import quantize
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import message_blocks
-from act2comm.coder.warm_start import fit_to_code, random_round_code, simplex_code
+from act2comm.coder.target import target_policy
+from act2comm.coder.warm_start import (
+    code_value,
+    every_round,
+    fit_to_code,
+    greedy_search,
+    random_round_code,
+    search_from_draws,
+    searched_round_code,
+    simplex_code,
+    start_state_code,
+)
 from act2comm.envs import make_env, random_mdp
 from act2comm.mdp import TabularMDP
 from act2comm.schemes.posterior_matching import PosteriorMatching
@@ -91,6 +102,73 @@ def test_the_random_round_code_is_the_argmin_of_its_own_draws():
     assert torch.equal(chosen, draws[best][:, None].expand(-1, S, -1, -1, -1))
 
 
+def test_the_search_starts_from_the_draw_of_least_j_plus_ten_times_the_reward_shortfall():
+    """Of the draws (their generator replayed here), the search starts from the one of least
+    J + 10 max(0, floor - reward): at this floor neither the draw of least J nor that of least
+    shortfall."""
+    mdp, spec = make_env("lucky_wheel"), CodeSpec.create(6, 3, "1/2")
+    T, r, s0 = torch.tensor(mdp.T), torch.tensor(mdp.r), mdp.initial_state
+    pi = torch.tensor(target_policy(mdp, "capacity", 1.5))
+    floor, gen = 1.55, torch.Generator().manual_seed(0)
+    rows = pi.double()[None, :, None].expand(8, 3, 6, 2).reshape(-1, 2)
+    drawn = [torch.multinomial(rows, 1, generator=gen).reshape(8, 3, 6) for _ in range(8)]
+    J, reward = np.array([code_value(code, T, r, s0) for code in drawn]).T
+    shortfall = np.maximum(0.0, floor - reward)
+    best = int(np.argmin(J + 10.0 * shortfall))
+    assert best != int(np.argmin(J)) and best != int(np.argmin(shortfall - 1e-3 * J))
+    start = search_from_draws(spec, pi, T, r, floor, 8, 0, s0, 0)  # no flips: the start
+    assert torch.equal(start, drawn[best])
+
+
+def test_the_greedy_search_makes_as_many_flips_as_it_is_given_while_each_lowers_j():
+    """From a draw where every greedy flip lowers J, ``flips = m`` changes m entries, each run
+    one flip further than the last, and a flip more is one more greedy step from there."""
+    mdp, spec = make_env("lucky_wheel"), CodeSpec.create(6, 3, "1/2")
+    T, r, s0 = torch.tensor(mdp.T), torch.tensor(mdp.r), mdp.initial_state
+    pi = torch.tensor(target_policy(mdp, "capacity", 1.5))
+    start = search_from_draws(spec, pi, T, r, -float("inf"), 1, 0, s0, 0)
+    path = [greedy_search(start, T, r, -float("inf"), m, s0) for m in range(5)]
+    J = [code_value(code, T, r, s0)[0] for code in path]
+    assert all(a > b for a, b in zip(J, J[1:], strict=False))
+    assert [int((code != start).sum()) for code in path] == [0, 1, 2, 3, 4]
+    for before, after in zip(path, path[1:], strict=False):
+        assert torch.equal(greedy_search(before, T, r, -float("inf"), 1, s0), after)
+
+
+def test_the_searched_code_is_its_best_restart_then_searched_per_start_state():
+    """Without a level every restart searches J alone (a floor of -inf) and the lowest J is
+    kept, here not the first restart's; ``by_start`` then searches that same code as one code
+    per start state."""
+    mdp, spec = make_env("lucky_wheel"), CodeSpec.create(6, 3, "1/2")
+    T, r, s0 = torch.tensor(mdp.T), torch.tensor(mdp.r), mdp.initial_state
+    pi = torch.tensor(target_policy(mdp, "capacity", 1.5))
+    found = [search_from_draws(spec, pi, T, r, -float("inf"), 2, 30, s0, 7 + i) for i in range(3)]
+    J = [code_value(code, T, r, s0)[0] for code in found]
+    best = found[int(np.argmin(J))]
+    assert min(J) < J[0]
+    kw = {"level": None, "draws": 2, "flips": 30, "restarts": 3, "initial_state": s0, "seed": 7}
+    searched = searched_round_code(spec, pi, T, r, **kw)
+    assert torch.equal(searched, every_round(best, spec.rounds))
+    per_start = start_state_code(best, T, r, -float("inf"), 30, s0)
+    assert not (per_start == per_start[:1]).all()
+    by_start = searched_round_code(spec, pi, T, r, by_start=True, **kw)
+    assert torch.equal(by_start, every_round(per_start, spec.rounds))
+
+
+def test_the_simplex_round_code_is_the_simplex_code_mod_2_in_every_round_start_and_state():
+    """Value v's round codeword is bits(v) G mod 2, G the generator whose columns are every
+    nonzero 3-bit column (the unit columns first), repeated to the round's 9 steps."""
+    spec = CodeSpec.create(6, 3, "1/3")
+    columns = [(4, 2, 1, 3, 5, 6, 7)[j % 7] for j in range(9)]  # most significant bit first
+    G = np.array([[(c >> (2 - i)) & 1 for c in columns] for i in range(3)])
+    values = np.array([[(v >> (2 - i)) & 1 for i in range(3)] for v in range(8)])
+    words = torch.from_numpy(values @ G % 2)
+    assert words.sum(1).max() >= 3  # a parity that differs mod 2 and mod 3
+    code = simplex_code(spec, 4)
+    assert code.shape == (2, 4, 8, 4, 9) and code.dtype == torch.long
+    assert torch.equal(code, words[None, None, :, None].expand(2, 4, -1, 4, -1))
+
+
 # --- the warm start's learning rate --------------------------------------------------------
 
 
@@ -107,6 +185,35 @@ def test_the_fit_runs_at_its_own_rate_and_leaves_the_optimizer_s_rate():
     moved = max(float((p - q).abs().max()) for p, q in zip(after, before, strict=True))
     assert 1e-3 < moved <= 3e-3 * 1.001
     assert [g["lr"] for g in opt.param_groups] == [3e-5]
+
+
+def _fitted(steps: int, torch_seed: int = 0):
+    """A feedback coder on a random MDP of 3 states and 3 actions fitted to a random round code
+    of all three actions at its own rate: the coder and the fit's reported accuracy."""
+    config = compose_config("code.k=3", "code.rate=1/2")
+    problem = problem_from_config({"name": "random", "n_states": 3, "n_actions": 3}, config.code)
+    torch.manual_seed(3)
+    encoder = networks(problem, config.model.net)[0]
+    actions = torch.randint(0, 3, (8, 3, 6), generator=torch.Generator().manual_seed(1))
+    code = every_round(actions, 1)
+    opt = torch.optim.Adam(encoder.parameters(), lr=1e-5)
+    torch.manual_seed(torch_seed)  # the fit draws from its own generator (seed 0), not torch's
+    accuracy = fit_to_code(encoder, problem.channel, code, steps, 64, 0, opt, lr=3e-3)
+    return encoder, accuracy
+
+
+def test_the_fit_teaches_every_action_and_reports_its_accuracy():
+    """Action x is taught as x / (|X| - 1): after the fit the encoder plays the code (the
+    middle action included) from its own rollouts, and the accuracy it reports is the
+    fraction that matches, near chance before the fit; the same seed fits the same weights
+    whatever torch's global generator holds."""
+    _, untrained = _fitted(steps=0)
+    _, accuracy = _fitted(steps=80)
+    assert untrained < 0.6 and accuracy > 0.97
+    again, _ = _fitted(steps=3, torch_seed=1)
+    other, _ = _fitted(steps=3, torch_seed=2)
+    for p, q in zip(again.parameters(), other.parameters(), strict=True):
+        assert torch.equal(p, q)
 
 
 # --- the burn-in ---------------------------------------------------------------------------

@@ -2,6 +2,7 @@
 (``model.net.fast_path``) trains to the same losses and parameters as torch's layers, and the
 fast decoders decode the same bits as their reference forms (act2comm/bench/reference.py)."""
 
+import numpy as np
 import pytest
 import torch
 
@@ -14,6 +15,7 @@ from act2comm.coder.attention import self_attention
 from act2comm.coder.layers import transformer
 from act2comm.coder.spec import CodeSpec
 from act2comm.envs import make_env
+from act2comm.schemes import kernels
 from act2comm.schemes.map_decoder import CodebookDecoder
 from act2comm.schemes.posterior_matching import PosteriorMatching
 from act2comm.schemes.random_code import RandomCode
@@ -204,3 +206,32 @@ def test_the_compiled_rollout_is_the_step_by_step_channel(env):
         s = channel.step(s, x, u[:, t])
         assert torch.equal(states[:, t + 1], s)
     assert torch.equal(states[:, 0], s0)
+
+
+@pytest.mark.parametrize("largest", [127, 128])
+def test_the_compiled_codebook_holds_every_action(largest):
+    """int8 while the actions fit in it, int64 from action 128 on: the values unchanged."""
+    codebook = torch.randint(0, largest + 1, (8, 3, 5), generator=torch.Generator().manual_seed(0))
+    codebook[0, 0, 0] = largest
+    rules = kernels.as_rules(codebook)
+    assert rules.dtype == (np.int8 if largest < 128 else np.int64)
+    assert (torch.from_numpy(rules.astype(np.int64)) == codebook.permute(1, 2, 0)).all()
+
+
+def test_the_merge_keeps_only_the_live_columns_by_posterior_then_column():
+    """Each group's posteriors scaled by a factor of its own, one group's by 0: the merge
+    gives ``order[b, :alive[b]]`` as every column of nonzero posterior, posterior
+    descending, ties by column, as a sort would; the zeros leave it."""
+    gen = np.random.default_rng(0)
+    B, W, X = 6, 40, 3
+    before = gen.choice([0.25, 0.5, 1.0], size=(B, W))
+    order = np.stack([np.lexsort((np.arange(W), -row)) for row in before])
+    x = gen.integers(0, X, size=(B, W))
+    post = before * np.array([0.0, 0.5, 2.0])[x]
+    alive, z, groups = np.full(B, W), np.ones(B), np.empty((B, X, W), np.int64)
+    kernels.matching_order(post, order, alive, x, z, groups, True)
+    for b in range(B):
+        live = np.flatnonzero(post[b] > 0)
+        expected = live[np.lexsort((live, -post[b, live]))]
+        assert 0 < alive[b] == len(live) < W
+        assert (order[b, : alive[b]] == expected).all()

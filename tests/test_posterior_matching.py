@@ -48,6 +48,7 @@ def test_the_posterior_is_exact_bayes(order):
         assert np.allclose(p, post[b].numpy(), atol=1e-12)
 
 
+@pytest.mark.compiled
 def test_actions_follow_pi_and_the_reward_is_v():
     """With pi = pi*_V the played actions match pi(.|s) state by state within sampling error,
     and the reward approaches V (few slots, many messages: little start-up transient)."""
@@ -72,6 +73,7 @@ def test_actions_follow_pi_and_the_reward_is_v():
     assert abs(report["reward"] - 0.45) < 0.02
 
 
+@pytest.mark.compiled
 def test_noiseless_ball_well_below_capacity_decodes_without_error():
     mdp = make_env("catch_ball", p=0.0)
     spec = CodeSpec.create(12, 3, "1/5")
