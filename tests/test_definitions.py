@@ -135,6 +135,25 @@ def test_the_greedy_search_makes_as_many_flips_as_it_is_given_while_each_lowers_
         assert torch.equal(greedy_search(before, T, r, -float("inf"), 1, s0), after)
 
 
+def test_the_greedy_search_stops_after_patience_flips_without_a_new_best():
+    """On this draw at the level 1.5 the best code is met after 5 flips, flips 6 to 10 find
+    nothing better and flip 11 does: a patience of 5 stops with the code of flip 5, one of 6
+    goes on to the best of the later run (reached at flip 15, none better by flip 21)."""
+    mdp, spec = make_env("lucky_wheel"), CodeSpec.create(6, 3, "1/2")
+    T, r, s0 = torch.tensor(mdp.T), torch.tensor(mdp.r), mdp.initial_state
+    pi = torch.tensor(target_policy(mdp, "capacity", 1.5))
+    start = search_from_draws(spec, pi, T, r, -float("inf"), 1, 0, s0, 0)
+
+    def search(flips: int, patience: int = 10**6):
+        return greedy_search(start, T, r, 1.5, flips, s0, patience=patience)
+
+    after = {f: search(f) for f in (4, 5, 10, 11, 15, 21)}
+    assert not torch.equal(after[4], after[5]) and torch.equal(after[5], after[10])
+    assert not torch.equal(after[10], after[11]) and torch.equal(after[15], after[21])
+    assert torch.equal(search(400, patience=5), after[5])
+    assert torch.equal(search(400, patience=6), after[15])
+
+
 def test_the_searched_code_is_its_best_restart_then_searched_per_start_state():
     """Without a level every restart searches J alone (a floor of -inf) and the lowest J is
     kept, here not the first restart's; ``by_start`` then searches that same code as one code
