@@ -218,10 +218,12 @@ def test_the_compiled_codebook_holds_every_action(largest):
     assert (torch.from_numpy(rules.astype(np.int64)) == codebook.permute(1, 2, 0)).all()
 
 
-def test_the_merge_keeps_only_the_live_columns_by_posterior_then_column():
+@pytest.mark.parametrize("by_posterior", [True, False])
+def test_the_merge_keeps_only_the_live_columns_by_posterior_then_column(by_posterior):
     """Each group's posteriors scaled by a factor of its own, one group's by 0: the merge
     gives ``order[b, :alive[b]]`` as every column of nonzero posterior, posterior
-    descending, ties by column, as a sort would; the zeros leave it."""
+    descending, ties by column, as a sort would (or in column order, ``order=index``); the
+    zeros leave it."""
     gen = np.random.default_rng(0)
     B, W, X = 6, 40, 3
     before = gen.choice([0.25, 0.5, 1.0], size=(B, W))
@@ -229,9 +231,9 @@ def test_the_merge_keeps_only_the_live_columns_by_posterior_then_column():
     x = gen.integers(0, X, size=(B, W))
     post = before * np.array([0.0, 0.5, 2.0])[x]
     alive, z, groups = np.full(B, W), np.ones(B), np.empty((B, X, W), np.int64)
-    kernels.matching_order(post, order, alive, x, z, groups, True)
+    kernels.matching_order(post, order, alive, x, z, groups, by_posterior)
     for b in range(B):
         live = np.flatnonzero(post[b] > 0)
-        expected = live[np.lexsort((live, -post[b, live]))]
+        expected = live[np.lexsort((live, -post[b, live]))] if by_posterior else live
         assert 0 < alive[b] == len(live) < W
         assert (order[b, : alive[b]] == expected).all()
