@@ -11,8 +11,10 @@ import torch.nn.functional as F
 from act2comm.coder.bound import (
     bit_fractions,
     encoder_objective,
+    flip_gains,
     greedy_flips,
     hard_bound,
+    reward_gains,
     round_codebooks,
 )
 from act2comm.coder.build import networks, problem_from_config
@@ -39,11 +41,14 @@ from act2comm.training.run import compose_config
 # --- the search objective ------------------------------------------------------------------
 
 
-def _markov_coder(*overrides: str):
-    """A small Markov coder on the wheel (one round of 3 bits in 6 steps), its problem, and
-    4 messages with their start states."""
+WHEEL, THREE_ACTIONS = {"name": "lucky_wheel"}, {"name": "random", "n_states": 3, "n_actions": 3}
+
+
+def _markov_coder(*overrides: str, env: dict = WHEEL):
+    """A small Markov coder on the wheel, or another MDP of 3 states (one round of 3 bits in
+    6 steps), its problem, and 4 messages with their start states."""
     config = compose_config("code.k=3", "code.rate=1/2", "model.net.feedback=false", *overrides)
-    problem = problem_from_config({"name": "lucky_wheel"}, config.code)
+    problem = problem_from_config(env, config.code)
     torch.manual_seed(3)
     encoder = networks(problem, config.model.net)[0]
     bits = torch.tensor([[0, 0, 0], [1, 0, 1], [0, 1, 1], [1, 1, 0]])
@@ -53,11 +58,14 @@ def _markov_coder(*overrides: str):
     return encoder, problem, message_blocks(bits, problem.spec), states, T
 
 
-def test_the_search_objective_s_flip_and_anchor_terms_are_their_formulas():
+@pytest.mark.parametrize("env", [WHEEL, THREE_ACTIONS], ids=["wheel", "three_actions"])
+def test_the_search_objective_s_flip_and_anchor_terms_are_their_formulas(env):
     """loss = J + w mean_n(drop_n sum over the flipped entries of CE(sigmoid z, (x' + 1/2) /
     |X|)) + a CE(sigmoid z, x' / (|X| - 1)) over every entry, x' the flipped code's action:
-    each term, on top of J, against its formula from the same greedy flips."""
-    encoder, problem, message, states, T = _markov_coder()
+    each term, on top of J, against its formula from the same greedy flips (with 2 and 3
+    actions, where x' / (|X| - 1) and x' (|X| - 1) differ); scoring the first two messages is
+    the objective of those two."""
+    encoder, problem, message, states, T = _markov_coder(env=env)
     X, h = problem.mdp.n_actions, bit_fractions(problem.spec.mu)
 
     def objective(weight: float, anchor: float):
@@ -80,6 +88,36 @@ def test_the_search_objective_s_flip_and_anchor_terms_are_their_formulas():
     assert torch.allclose(objective(0.0, 0.7)[0] - base, 0.7 * kept, rtol=1e-5)
     unmasked = (drop * ce_flip.flatten(1).sum(1)).mean()
     assert not torch.allclose(flip, unmasked)  # the mask matters on this code
+    kw = {"mode": "search", "gamma": 5.0, "flips": 2, "flip_weight": 2.0, "anchor": 0.7}
+    with torch.no_grad():
+        first = encoder_objective(encoder, T, message, None, states, messages=2, **kw)
+        two = encoder_objective(encoder, T, message[:2], None, states[:2], **kw)
+    assert torch.equal(first[0], two[0]) and torch.equal(first[1], two[1])
+
+
+def test_greedy_flips_run_until_no_flip_lowers_the_score_and_report_its_drop():
+    """Given flips to spare, every codebook is flipped until no single change lowers
+    J - w reward (each row stops on its own); the drop each reports is its score's exact
+    change; a reward weight of 0.5 counts (it moves the search off the J-only one)."""
+    encoder, problem, message, states, T = _markov_coder(env=THREE_ACTIONS)
+    T, r, s0 = T.double(), torch.tensor(problem.mdp.r), states[:, 0]
+    h = bit_fractions(problem.spec.mu).double()
+    with torch.no_grad():
+        U = quantize(round_codebooks(encoder, message, None, 0), 3)
+
+    def score(code, weight):
+        return hard_bound(code, T, s0, h) - weight * reward_gains(code, T, r, s0)[0]
+
+    found = {}
+    for weight in (0.0, 0.5):
+        better, drop = greedy_flips(U, T, s0, h, 10**4, r, weight)
+        gains = flip_gains(better, T, s0, h)[1] - weight * reward_gains(better, T, r, s0)[1]
+        assert (gains.flatten(1).min(1).values >= -1e-12).all()  # no flip lowers it further
+        assert torch.allclose(drop, score(U, weight) - score(better, weight), atol=1e-9)
+        found[weight] = better
+    flipped = (found[0.0] != U).flatten(1).sum(1)
+    assert flipped.min() < flipped.max()  # the rows stopped after different numbers of flips
+    assert not torch.equal(found[0.0], found[0.5])
 
 
 def test_the_random_round_code_is_the_argmin_of_its_own_draws():

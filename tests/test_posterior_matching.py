@@ -88,7 +88,7 @@ def test_posterior_matching_refuses_what_it_cannot_hold():
     with pytest.raises(Act2CommError, match="k = 21 > 20"):
         PosteriorMatching(mdp, CodeSpec.create(21, 3, "1/2"), np.full((3, 2), 0.5), 0)
     pm = PosteriorMatching(mdp, CodeSpec.create(18, 3, "1/2"), np.full((3, 2), 0.5), 0)
-    with pytest.raises(Act2CommError, match="use batch_size <= 256"):
+    with pytest.raises(Act2CommError, match="use batch_size <= 256$"):
         _send(pm, 1024)
     with pytest.raises(Act2CommError, match="order must be one of"):
         PosteriorMatching(mdp, CodeSpec.create(6, 3, "1/2"), np.full((3, 2), 0.5), 0, "random")
