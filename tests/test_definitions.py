@@ -245,14 +245,16 @@ def test_the_fit_runs_at_its_own_rate_and_leaves_the_optimizer_s_rate():
 
 
 def _fitted(steps: int, torch_seed: int = 0):
-    """A feedback coder on a random MDP of 3 states and 3 actions fitted to a random round code
-    of all three actions at its own rate: the coder and the fit's reported accuracy."""
-    config = compose_config("code.k=3", "code.rate=1/2")
+    """A feedback coder on a random MDP of 3 states and 3 actions fitted at its own rate to a
+    random code of all three actions in two rounds, the second one a code per start state
+    (so the targets depend on the fit's start states and rollouts): the coder and the fit's
+    reported accuracy."""
+    config = compose_config("code.k=6", "code.rate=1/2")
     problem = problem_from_config({"name": "random", "n_states": 3, "n_actions": 3}, config.code)
     torch.manual_seed(3)
     encoder = networks(problem, config.model.net)[0]
-    actions = torch.randint(0, 3, (8, 3, 6), generator=torch.Generator().manual_seed(1))
-    code = every_round(actions, 1)
+    code = torch.randint(0, 3, (2, 3, 8, 3, 6), generator=torch.Generator().manual_seed(1))
+    code[0] = code[0, :1]  # round 1 the same from every start, round 2 a code per start
     opt = torch.optim.Adam(encoder.parameters(), lr=1e-5)
     torch.manual_seed(torch_seed)  # the fit draws from its own generator (seed 0), not torch's
     accuracy = fit_to_code(encoder, problem.channel, code, steps, 64, 0, opt, lr=3e-3)
@@ -260,13 +262,14 @@ def _fitted(steps: int, torch_seed: int = 0):
 
 
 def test_the_fit_teaches_every_action_and_reports_its_accuracy():
-    """Action x is taught as x / (|X| - 1): after the fit the encoder plays the code (the
-    middle action included) from its own rollouts, and the accuracy it reports is the
-    fraction that matches, near chance before the fit; the same seed fits the same weights
-    whatever torch's global generator holds."""
+    """Action x is taught as x / (|X| - 1): after 80 steps the encoder plays over 80% of the
+    code's entries (the middle action included; a target of x (|X| - 1) or x / (|X| + 1)
+    gets about a third or two thirds), against a third before the fit, and that is the
+    accuracy it reports; the same seed fits the same weights whatever torch's global
+    generator holds (the fit's messages, start states and rollouts are its own)."""
     _, untrained = _fitted(steps=0)
     _, accuracy = _fitted(steps=80)
-    assert untrained < 0.6 and accuracy > 0.97
+    assert untrained < 0.6 and accuracy > 0.8
     again, _ = _fitted(steps=3, torch_seed=1)
     other, _ = _fitted(steps=3, torch_seed=2)
     for p, q in zip(again.parameters(), other.parameters(), strict=True):
