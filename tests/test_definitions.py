@@ -264,7 +264,7 @@ def _fitted(steps: int, torch_seed: int = 0):
 def test_the_fit_teaches_every_action_and_reports_its_accuracy():
     """Action x is taught as x / (|X| - 1): after 80 steps the encoder plays over 80% of the
     code's entries (the middle action included; a target of x (|X| - 1) or x / (|X| + 1)
-    gets about a third or two thirds), against a third before the fit, and that is the
+    gets about two thirds or a third), against a third before the fit, and that is the
     accuracy it reports; the same seed fits the same weights whatever torch's global
     generator holds (the fit's messages, start states and rollouts are its own)."""
     _, untrained = _fitted(steps=0)
