@@ -396,6 +396,8 @@ class EvaluateConfig(_Checked):
     seed: int = setting(0, 0)
     order: str = "posterior"  # posterior_matching: lay messages out by posterior (ties by
     # index) | index
+    form: str = "intervals"  # posterior_matching: the posterior as classes of message
+    # indices (any k) | table (all 2^k posteriors, k <= 20: the reference)
     output: str | None = None  # the JSON report (null: evaluation.json in the run folder)
     device: str = "cpu"  # where a checkpoint's networks run (cuda, cuda:1); the channel and
     # the baselines stay on the CPU

@@ -269,7 +269,7 @@ def test_the_burn_in_is_the_first_message_count_within_tolerance(env, n, tol):
 def _matching(cls=PosteriorMatching, mdp=None, seed=1):
     mdp = mdp if mdp is not None else make_env("catch_ball", p=0.2)
     pi = np.full((mdp.n_states, mdp.n_actions), 1 / mdp.n_actions)
-    return cls(mdp, CodeSpec.create(6, 3, "1/2"), pi, seed=seed)
+    return cls(mdp, CodeSpec.create(6, 3, "1/2"), pi, seed=seed, form="table")
 
 
 def _send(scheme, batch: int, seed: int = 0):

@@ -2,6 +2,8 @@
 (``model.net.fast_path``) trains to the same losses and parameters as torch's layers, and the
 fast decoders decode the same bits as their reference forms (act2comm/bench/reference.py)."""
 
+from functools import partial
+
 import numpy as np
 import pytest
 import torch
@@ -135,14 +137,14 @@ def test_the_fast_decoders_decode_the_bits_of_the_reference(point):
     policy = capacity(mdp, level).policy
     for fast, reference in (
         (RandomCode, ReferenceRandomCode),
-        (PosteriorMatching, ReferencePosteriorMatching),
+        (partial(PosteriorMatching, form="table"), ReferencePosteriorMatching),
     ):
         a, b = (cls(mdp, spec, policy, seed=3) for cls in (reference, fast))
         (sent_a, bits_a), (sent_b, bits_b) = _send(a), _send(b)
         assert torch.equal(sent_a.states, sent_b.states)
         assert torch.equal(sent_a.U, sent_b.U)
         for rule in ("ml", "ml_bitwise"):
-            assert torch.equal(bits_a[rule], bits_b[rule]), (fast.__name__, rule)
+            assert torch.equal(bits_a[rule], bits_b[rule]), (reference.__name__, rule)
         if fast is RandomCode:
             ll = [
                 cls(mdp, a.codebook, k).log_likelihood(sent_a.states)
@@ -159,7 +161,7 @@ def test_posterior_matching_keeps_the_reference_posteriors_bit_for_bit(order):
     policy = capacity(mdp, 0.8).policy
     runs = []
     for cls in (ReferencePosteriorMatching, PosteriorMatching):
-        scheme = cls(mdp, spec, policy, seed=1, order=order)
+        scheme = cls(mdp, spec, policy, seed=1, order=order, form="table")
         sent, _ = _send(scheme, batch=64)
         states, u, post = scheme._last
         runs.append((sent.actions, post, scheme.posterior(states, u)))

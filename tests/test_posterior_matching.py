@@ -9,6 +9,8 @@ from act2comm.coder.spec import CodeSpec
 from act2comm.envs import make_env
 from act2comm.errors import Act2CommError
 from act2comm.evaluation.evaluate import evaluate
+from act2comm.mdp import TabularMDP
+from act2comm.schemes import intervals
 from act2comm.schemes.posterior_matching import PosteriorMatching
 from act2comm.theory import capacity
 
@@ -20,16 +22,22 @@ def _send(scheme, batch, seed=0):
     return bits, scheme.transmit(bits, slots, gen)
 
 
-@pytest.mark.parametrize("order", ["posterior", "index"])
-def test_the_posterior_is_exact_bayes(order):
+@pytest.mark.parametrize(
+    "order, form", [("posterior", "table"), ("index", "table"), ("index", "intervals")]
+)
+def test_the_posterior_is_exact_bayes(order, form):
     """Brute force on k = 6: every message's likelihood is the product of T along the
     states, each action being that message's group at that step given the shared uniforms;
-    the receiver's recomputation from the states alone agrees with the transmitter's copy."""
+    the receiver's recomputation from the states alone agrees with the transmitter's copy.
+    (By posterior, Catch the Ball's posteriors of different histories tie up to a rounding,
+    which each form breaks its own way: there the interval form is checked against the table
+    form on an MDP without such ties, below.)"""
     mdp = make_env("catch_ball", p=0.2)
     spec = CodeSpec.create(6, 3, "1/2")
-    pm = PosteriorMatching(mdp, spec, capacity(mdp, 0.8).policy, seed=1, order=order)
+    pm = PosteriorMatching(mdp, spec, capacity(mdp, 0.8).policy, seed=1, order=order, form=form)
     bits, sent = _send(pm, 8)
-    states, u, post = pm._last
+    states, u, kept = pm._last
+    post = kept if form == "table" else kept.table(spec.k)
     assert torch.allclose(post.sum(1), torch.ones(8, dtype=torch.float64))
     assert torch.equal(pm.posterior(states, u), post)  # the receiver, from the states alone
     for b in range(3):
@@ -85,10 +93,101 @@ def test_noiseless_ball_well_below_capacity_decodes_without_error():
 
 def test_posterior_matching_refuses_what_it_cannot_hold():
     mdp = make_env("lucky_wheel")
-    with pytest.raises(Act2CommError, match="k = 21 > 20"):
-        PosteriorMatching(mdp, CodeSpec.create(21, 3, "1/2"), np.full((3, 2), 0.5), 0)
-    pm = PosteriorMatching(mdp, CodeSpec.create(18, 3, "1/2"), np.full((3, 2), 0.5), 0)
+    pi = np.full((3, 2), 0.5)
+    with pytest.raises(Act2CommError, match="k = 21 > 20; form=intervals runs at any k"):
+        PosteriorMatching(mdp, CodeSpec.create(21, 3, "1/2"), pi, 0, form="table")
+    pm = PosteriorMatching(mdp, CodeSpec.create(18, 3, "1/2"), pi, 0, form="table")
     with pytest.raises(Act2CommError, match="use batch_size <= 256"):
+        _send(pm, 1024)
+    with pytest.raises(Act2CommError, match="k = 963 > 960"):
+        PosteriorMatching(mdp, CodeSpec.create(963, 3, "1/2"), pi, 0)
+    pm = PosteriorMatching(mdp, CodeSpec.create(900, 3, "1/5"), pi, 0)
+    with pytest.raises(Act2CommError, match="classes take 2.2 GiB at batch_size = 1024"):
         _send(pm, 1024)
     with pytest.raises(Act2CommError, match="order must be one of"):
         PosteriorMatching(mdp, CodeSpec.create(6, 3, "1/2"), np.full((3, 2), 0.5), 0, "random")
+
+
+def _generic(k: int, rate: str, seed: int = 3):
+    """A chain that moves 1 or 2 states a step (more likely 2 the higher the action, by odds
+    drawn for every state) and a random policy: no transition repeats within a message and no
+    two factors T(s' | s, x) are equal, so the posteriors of different histories do not tie
+    (on the paper's MDPs two histories that swap two factors tie exactly, and each form
+    breaks such ties by its own rounding)."""
+    spec, gen = CodeSpec.create(k, 3, rate), np.random.default_rng(seed)
+    S = 2 * spec.n + 3
+    T = np.zeros((S, 3, S))
+    for s in range(S):
+        for x, q in enumerate(np.sort(gen.uniform(0.1, 0.9, 3))):
+            T[s, x, (s + 1) % S], T[s, x, (s + 2) % S] = 1 - q, q
+    policy = gen.dirichlet(np.ones(3), size=S)
+    return TabularMDP(T, np.zeros((S, 3)), name="chain"), spec, policy
+
+
+def test_the_interval_form_sends_and_decodes_as_the_table_form():
+    """Where no posteriors tie, the two forms lay the messages out alike: the same states,
+    actions and decision rules, the same posterior, the same bits by bitwise MAP and, where
+    one message is the most likely, by block MAP."""
+    mdp, spec, policy = _generic(9, "1/3")
+    runs = {}
+    for form in ("table", "intervals"):
+        pm = PosteriorMatching(mdp, spec, policy, seed=2, form=form)
+        bits, sent = _send(pm, 64)
+        runs[form] = sent, pm.posterior(sent.states, pm._last[1]), pm.decode(sent.states)
+    (a, post_a, bits_a), (b, post_b, bits_b) = runs["table"], runs["intervals"]
+    assert torch.equal(a.states, b.states) and torch.equal(a.actions, b.actions)
+    assert torch.equal(a.U, b.U)
+    assert torch.allclose(post_a, post_b, rtol=1e-9, atol=1e-15)
+    assert torch.equal(bits_a["ml_bitwise"], bits_b["ml_bitwise"])
+    single = (post_a == post_a.max(1, keepdim=True).values).sum(1) == 1
+    assert single.sum() > 16 and torch.equal(bits_a["ml"][single], bits_b["ml"][single])
+    assert (bits_b["ml_bitwise"] != bits).any()  # errors happen: the test is not trivial
+
+
+def test_the_interval_form_sends_128_bits_through_the_wheel():
+    """k = 128 (mu = 4) at R = 1/3, far below C = 0.8 bits/step: every bit arrives, and the
+    posterior ends on the true message alone."""
+    mdp = make_env("lucky_wheel")
+    spec = CodeSpec.create(128, 4, "1/3")
+    pm = PosteriorMatching(mdp, spec, capacity(mdp, None).policy, seed=0)
+    bits, sent = _send(pm, 32)
+    decoded = pm.decode(sent.states)
+    assert torch.equal(decoded["ml"], bits) and torch.equal(decoded["ml_bitwise"], bits)
+    start, size, _, count = pm._last[2]
+    assert (count == 1).all() and (size[:, 0] == [1, 0, 0]).all()  # one message is left:
+    assert np.array_equal(start[:, 0], intervals.from_bits(bits.numpy(), 3))  # the true one
+
+
+def test_index_arithmetic_of_the_interval_form():
+    """Indices of 130 bits as 64-bit words: bits round trip, a float's integer value is
+    set exactly, and the count of indices below x with bit w set is that of Python's
+    integers."""
+    gen = np.random.default_rng(0)
+    bits = gen.integers(0, 2, size=(16, 130))
+    words = intervals.from_bits(bits, intervals.limbs_for(130))
+    assert np.array_equal(intervals.to_bits(words, 130), bits)
+    value = [int("".join(map(str, row)), 2) for row in bits]
+    out = np.zeros(3, np.uint64)
+    intervals._set_float(out, float(2**100 + 2**60))
+    assert sum(int(w) << (64 * i) for i, w in enumerate(out)) == 2**100 + 2**60
+    for x, row in zip(value, words, strict=True):
+        for w in (0, 5, 63, 64, 100, 129):
+            expected = (x >> (w + 1)) << w | (x & ((1 << w) - 1) if (x >> w) & 1 else 0)
+            intervals._ones_below(row, w, out)
+            assert sum(int(v) << (64 * i) for i, v in enumerate(out)) == expected
+
+
+def test_the_interval_form_s_bit_marginals_are_the_table_s():
+    """Each bit's two masses read off the classes equal the sums over the written-out
+    posterior."""
+    mdp, spec, policy = _generic(9, "1/3")
+    pm = PosteriorMatching(mdp, spec, policy, seed=2)
+    _send(pm, 16)
+    classes = pm._last[2]
+    sums = np.empty((16, 9, 2))
+    intervals.bit_marginals(*classes, sums, np.empty((16, 4, 1), np.uint64))
+    table = classes.table(9).numpy()
+    for j in range(9):
+        one = (np.arange(2**9) >> (8 - j)) & 1
+        assert np.allclose(sums[:, j, 1], table[:, one == 1].sum(1), rtol=1e-12)
+        assert np.allclose(sums[:, j, 0], table[:, one == 0].sum(1), rtol=1e-12)

@@ -27,6 +27,7 @@ class Job:
     ckpt_path: str | None
     decoder: str | None
     order: str
+    form: str
     device: str
     threads: int | None
     output: str | None
@@ -43,6 +44,7 @@ def read_settings(config: EvaluateConfig) -> Job:
         ckpt_path=config.ckpt_path,
         decoder=config.decoder,
         order=config.order,
+        form=config.form,
         device=config.device,
         threads=config.threads,
         output=config.output,
@@ -82,6 +84,7 @@ def evaluate_job(job: Job, overrides) -> dict:
             **job.common,
             decoder=decoder,
             order=job.order,
+            form=job.form,
             **job.sampling,
         )
     if job.scheme == "act2comm":

@@ -17,6 +17,7 @@ import argparse
 import platform
 import statistics
 import time
+from functools import partial
 
 import torch
 
@@ -134,7 +135,11 @@ POINTS = {  # trade-off points of the paper's figures, k = 12, the target pi*_V
 }
 SCHEMES = {  # name: (fast, reference, batch)
     "random code (codebook MAP)": (RandomCode, ReferenceRandomCode, 1024),
-    "posterior matching": (PosteriorMatching, ReferencePosteriorMatching, 256),
+    "posterior matching": (
+        partial(PosteriorMatching, form="table"),
+        ReferencePosteriorMatching,
+        256,
+    ),
 }
 
 

@@ -50,10 +50,11 @@ class ReferenceRandomCode(RandomCode):
 
 class ReferencePosteriorMatching(PosteriorMatching):
     """The tensor form: every step sorts the posteriors (torch's stable float sort), lays
-    out the points, groups them and updates all batch x 2^k posteriors."""
+    out the points, groups them and updates all batch x 2^k posteriors (the table form's
+    arithmetic, which its compiled loops keep to the last bit)."""
 
     def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
+        super().__init__(*args, **{**kwargs, "form": "table"})
         self.T = torch.tensor(self.mdp.T, dtype=torch.float64)
         self.receiver.bitwise_map = bitwise_map.__get__(self.receiver)
 

@@ -98,15 +98,23 @@ def checkpoint_choice(path: str | Path, ckpt: dict) -> dict:
     return {"path": str(path), "validation": ckpt.get("validation") or None, "chosen_by": why}
 
 
-def baseline_scheme(name: str, env: dict, code: CodeConfig, seed: int, order: str = "posterior"):
+def baseline_scheme(
+    name: str,
+    env: dict,
+    code: CodeConfig,
+    seed: int,
+    order: str = "posterior",
+    form: str = "intervals",
+):
     """A scheme that needs no training, on the problem that ``env`` and ``code`` settings
-    define: ``random_code`` or ``posterior_matching`` (messages laid out in ``order``)."""
+    define: ``random_code`` or ``posterior_matching`` (messages laid out in ``order``, its
+    posterior in ``form``)."""
     problem = problem_from_config(env, code)
     mdp, spec, policy = problem.mdp, problem.spec, problem.target
     if name == "random_code":
         return RandomCode(mdp, spec, policy, seed)
     if name == "posterior_matching":
-        return PosteriorMatching(mdp, spec, policy, seed, order)
+        return PosteriorMatching(mdp, spec, policy, seed, order, form)
     raise ConfigError(f"no baseline scheme {name!r}")
 
 
@@ -120,16 +128,17 @@ def run_baseline(
     mode: str,
     decoder: str = "ml",
     order: str = "posterior",
+    form: str = "intervals",
     **sampling,
 ) -> dict:
     """Evaluate a baseline scheme (:func:`baseline_scheme`) on the problem of ``env`` and
     ``code``, decoded by block (``ml``) or bitwise (``ml_bitwise``) MAP."""
-    scheme = baseline_scheme(scheme_name, env, code, seed, order)
+    scheme = baseline_scheme(scheme_name, env, code, seed, order, form)
     rules = decoders_for(decoder, scheme.decoders)
     report = evaluate(scheme, n_messages, batch_size, seed, mode, rules, **sampling)
     config = {"env": env, "code": as_dict(code)}
     point = provenance(
         seed=seed, env=scheme.mdp.name, scheme=scheme_name, config=config, **_defining(code)
     )
-    extra = {"order": order} if scheme_name == "posterior_matching" else {}
+    extra = {"order": order, "form": form} if scheme_name == "posterior_matching" else {}
     return {**report, **point, **extra}

@@ -15,9 +15,16 @@ the true message's rule at s_t; both sides then update p_m <- p_m T(s_{t+1} | s_
 action is distributed exactly as pi(.|s_t) at every step: with pi = pi*_V of Theorem 2 the
 long-run reward is V by construction. After n steps the receiver decodes by MAP (block or
 bitwise) from the posterior.
+
+Two forms of the same scheme: ``form=intervals`` (the default, any k up to
+:data:`act2comm.schemes.intervals.MAX_K`) keeps the posterior as classes of consecutive
+message indices (schemes/intervals.py); ``form=table`` keeps all 2^k posteriors (k <= 20) and
+is the reference the interval form is tested against.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -29,12 +36,14 @@ from act2comm.coder.system import Transmission
 from act2comm.errors import ConfigError
 from act2comm.mdp import TabularMDP
 from act2comm.runtime.compiled import threads
-from act2comm.schemes import kernels
-from act2comm.schemes.map_decoder import MAP_DECODERS, MapDecoder
+from act2comm.schemes import intervals, kernels
+from act2comm.schemes.map_decoder import MAP_DECODERS, MapDecoder, check_enumerable
 
-MAX_K = 20  # exact posteriors over 2^k messages
+MAX_K = 20  # the table form: exact posteriors over 2^k messages
 ORDERS = ("posterior", "index")  # how messages are laid on [0, 1) at each step
+FORMS = ("intervals", "table")  # the posterior as classes of indices, or as 2^k numbers
 MAX_CELLS = 1 << 26  # batch x 2^k posterior entries held at once (float64: 512 MiB)
+MAX_BYTES = 2 << 30  # the interval form's arrays for one batch
 
 
 class PosteriorMatching:
@@ -47,12 +56,23 @@ class PosteriorMatching:
         policy: np.ndarray,
         seed: int,
         order: str = "posterior",
+        form: str = "intervals",
     ):
         if order not in ORDERS:
             raise ConfigError(f"posterior matching order must be one of {ORDERS}, got {order!r}")
-        self.order = order
-        if spec.k > MAX_K:
-            raise ConfigError(f"posterior matching keeps exact posteriors: k = {spec.k} > {MAX_K}")
+        if form not in FORMS:
+            raise ConfigError(f"posterior matching form must be one of {FORMS}, got {form!r}")
+        self.order, self.form = order, form
+        if form == "table" and spec.k > MAX_K:
+            raise ConfigError(
+                f"posterior matching's table form keeps 2^k posteriors: k = {spec.k} > {MAX_K}; "
+                "form=intervals runs at any k"
+            )
+        if spec.k > intervals.MAX_K:
+            raise ConfigError(
+                f"posterior matching keeps a message's posterior 2^-k as a float64: "
+                f"k = {spec.k} > {intervals.MAX_K}"
+            )
         self.mdp, self.spec, self.channel = mdp, spec, EASChannel(mdp)
         self.target = np.asarray(policy, dtype=float)
         self.M, self.weights = 2**spec.k, bit_weights(spec.k)
@@ -62,7 +82,7 @@ class PosteriorMatching:
         self.T = np.ascontiguousarray(mdp.T, dtype=np.float64)
         self.cdf_rows = self.channel.cdf_rows.numpy()  # the channel's inverse CDF, as it steps
         self.shared = torch.Generator().manual_seed(seed + 7919)  # the common randomness
-        self.receiver = _Receiver(self, seed)
+        self.receiver = _Receiver(self, seed) if form == "table" else _IntervalReceiver(self, seed)
         self._last = None  # (states, shared uniforms, posterior) of the last transmission
 
     def _check_batch(self, batch: int) -> None:
@@ -125,19 +145,136 @@ class PosteriorMatching:
         noise = torch.rand(B, n, generator=gen, dtype=torch.float64)
         states = torch.empty(B, n + 1, dtype=torch.long)
         states[:, 0] = slots
-        post, actions, U = self._run(states, u, noise, true, send=True)
+        if self.form == "table":
+            post, actions, U = self._run(states, u, noise, true, send=True)
+        else:
+            post, actions, U = self._run_intervals(states, u, noise, bits, send=True)
         self._last = (states, u, post)
         return Transmission(None, U, states, actions, None)
 
+    def _run_intervals(self, states, u, noise, bits, send: bool):
+        """Posterior matching over a batch in the interval form (schemes/intervals.py): the
+        final classes (:class:`Classes`) and, with ``send``, the drawn states (in place), the
+        actions and the decision rules."""
+        B, n, S, X, k = (
+            states.shape[0],
+            self.spec.n,
+            self.mdp.n_states,
+            self.mdp.n_actions,
+            self.spec.k,
+        )
+        K, capacity = intervals.limbs_for(k), 1 + n * (X - 1)
+        need = B * capacity * (4 * K * 8 + 4 * 8)
+        if need > MAX_BYTES:
+            raise ConfigError(
+                f"posterior matching's classes take {need / 2**30:.1f} GiB at batch_size = {B} "
+                f"(up to {capacity} classes of {K} words a message); use batch_size <= "
+                f"{max(1, B * MAX_BYTES // need)}"
+            )
+        start, size = np.zeros((B, capacity, K), np.uint64), np.zeros((B, capacity, K), np.uint64)
+        size[:, 0, k // 64] = np.uint64(1) << np.uint64(k % 64)  # one class: all 2^k messages
+        post, count = np.zeros((B, capacity)), np.ones(B, np.int64)
+        post[:, 0] = 2.0**-k
+        actions, U = np.zeros((B, n), np.int64), np.zeros((B, S, n), np.int64)
+        true = intervals.from_bits(bits.numpy(), K)
+        threads()
+        intervals.matching_steps(
+            start,
+            size,
+            post,
+            count,
+            self.cuts,
+            self.T,
+            self.cdf_rows,
+            states.numpy(),
+            u.numpy(),
+            noise.numpy(),
+            true,
+            send,
+            actions,
+            U,
+            self.order == "posterior",
+            np.empty_like(start),
+            np.empty_like(size),
+            np.empty_like(post),
+            np.empty((B, capacity), np.int64),
+            np.empty((B, capacity), np.int64),
+            np.empty((B, 2 * X + 1), np.int64),
+            np.empty((B, 4, K), np.uint64),
+        )
+        return Classes(start, size, post, count), torch.from_numpy(actions), torch.from_numpy(U)
+
+    @torch.no_grad()
+    def classes(self, states: torch.Tensor, u: torch.Tensor) -> Classes:
+        """The receiver's posterior in the interval form after s_0 .. s_n."""
+        none = torch.zeros(states.shape[0], self.spec.k, dtype=torch.long)  # nothing is sent
+        return self._run_intervals(states.contiguous(), u, u, none, send=False)[0]
+
     @torch.no_grad()
     def posterior(self, states: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-        """The receiver's posterior after s_0 .. s_n, given the shared uniforms: (B, M)."""
+        """The receiver's posterior after s_0 .. s_n, given the shared uniforms: (B, M), from
+        either form (the interval form's classes written out, k <= 20)."""
+        if self.form == "intervals":
+            return self.classes(states, u).table(self.spec.k)
         B = states.shape[0]
         none = torch.full((B,), -1, dtype=torch.long)  # no true message: nothing is sent
         return self._run(states.contiguous(), u, u, none, send=False)[0]
 
     def decode(self, states: torch.Tensor, rules=MAP_DECODERS) -> dict[str, torch.Tensor]:
         return self.receiver.decode(states, rules)
+
+
+class Classes(NamedTuple):
+    """The interval form's posterior: row b's classes are the messages
+    ``start[b, c] .. start[b, c] + size[b, c] - 1`` (indices of 64-bit words, least
+    significant first) for c < count[b], each member of posterior ``post[b, c]``."""
+
+    start: np.ndarray
+    size: np.ndarray
+    post: np.ndarray
+    count: np.ndarray
+
+    def table(self, k: int) -> torch.Tensor:
+        """The posterior of every message, (B, 2^k) (k <= 20)."""
+        check_enumerable(k, MAX_K)
+        out = torch.zeros(len(self.count), 2**k, dtype=torch.float64)
+        for b, n in enumerate(self.count):
+            for a, L, p in zip(
+                self.start[b, :n, 0], self.size[b, :n, 0], self.post[b, :n], strict=True
+            ):
+                out[b, int(a) : int(a) + int(L)] = float(p)
+        return out
+
+
+class _IntervalReceiver:
+    """Block and bitwise MAP read off the classes (schemes/intervals.py), ties broken at
+    random with generators seeded as :class:`MapDecoder`'s. The transmitter's classes are
+    reused when the states are those it produced (as :class:`_Receiver` does)."""
+
+    def __init__(self, scheme: PosteriorMatching, seed: int):
+        self.scheme, self.k = scheme, scheme.spec.k
+        self.block_gen = torch.Generator().manual_seed(seed)
+        self.bitwise_gen = torch.Generator().manual_seed(seed + 1)
+
+    def decode(self, states: torch.Tensor, rules=MAP_DECODERS) -> dict[str, torch.Tensor]:
+        last_states, u, classes = self.scheme._last
+        if not torch.equal(states, last_states):
+            classes = self.scheme.classes(states, u)
+        B, K = len(classes.count), classes.start.shape[2]
+        work, out = np.empty((B, 4, K), np.uint64), {}
+        threads()
+        if "ml" in rules:
+            v = torch.rand(B, generator=self.block_gen, dtype=torch.float64).numpy()
+            best = np.zeros((B, K), np.uint64)
+            intervals.block_map(*classes, v, best, work)
+            out["ml"] = torch.from_numpy(intervals.to_bits(best, self.k))
+        if "ml_bitwise" in rules:
+            sums = np.empty((B, self.k, 2))
+            intervals.bit_marginals(*classes, sums, work)
+            zero, one = torch.from_numpy(sums[..., 0]), torch.from_numpy(sums[..., 1])
+            tie = torch.rand(one.shape, generator=self.bitwise_gen) < 0.5
+            out["ml_bitwise"] = torch.where(one == zero, tie, one > zero).long()
+        return {name: out[name] for name in rules}
 
 
 class _Receiver(MapDecoder):
