@@ -26,9 +26,10 @@ print("|---|---|---|---|---|---|---|")
 
 
 def row(name: str, c: collections.Counter) -> str:
-    run = c["killed"] + c["timeout"] + c["survived"]
+    killed = c["killed"] + c["segfault"]  # a mutant that crashes the tests is caught too
+    run = killed + c["timeout"] + c["survived"]
     share = f"{100 * c['survived'] / run:.1f}%" if run else "—"
-    cells = (sum(c.values()), c["killed"], c["timeout"], c["survived"], sum(c.values()) - run)
+    cells = (sum(c.values()), killed, c["timeout"], c["survived"], sum(c.values()) - run)
     return f"| {name} | " + " | ".join(map(str, cells)) + f" | {share} |"
 
 
