@@ -24,6 +24,7 @@ import numpy as np
 from numba import njit, prange
 
 from act2comm.channel import next_state
+from act2comm.schemes.kernels import _group  # the group of a point: the cuts at or below it
 
 MAX_K = 960  # 2^-k stays a normal float64 with room for the posteriors to fall below it
 WORD = 18446744073709551616.0  # 2^64
@@ -109,15 +110,6 @@ def _is_zero(a):  # pragma: no cover (compiled)
         if a[i] != 0:
             return False
     return True
-
-
-@njit(cache=True)
-def _group(cuts, theta):  # pragma: no cover (compiled)
-    g = 0
-    for j in range(cuts.shape[0]):
-        if cuts[j] <= theta:
-            g += 1
-    return g
 
 
 @njit(cache=True)
