@@ -8,7 +8,7 @@ from __future__ import annotations
 import torch
 
 from act2comm.coder.system import Transmission
-from act2comm.schemes.map_decoder import CodebookDecoder, MapDecoder
+from act2comm.schemes.map_decoder import CodebookDecoder, MapDecoder, decide_bits
 from act2comm.schemes.posterior_matching import PosteriorMatching
 from act2comm.schemes.random_code import RandomCode
 
@@ -24,9 +24,7 @@ def bitwise_map(decoder: MapDecoder, ll: torch.Tensor) -> torch.Tensor:
         ],
         1,
     )
-    zero, one = marginals[..., 0], marginals[..., 1]
-    tie = torch.rand(one.shape, generator=decoder.bitwise_gen) < 0.5
-    return torch.where(one == zero, tie, one > zero).long()
+    return decide_bits(marginals[..., 0], marginals[..., 1], decoder.bitwise_gen)
 
 
 class ReferenceCodebookDecoder(CodebookDecoder):

@@ -40,6 +40,13 @@ def all_messages(k: int, limit: int = MAX_K) -> torch.Tensor:
     return all_values(k)
 
 
+def decide_bits(zero: torch.Tensor, one: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
+    """Each bit from its two marginals (any common scale): the larger one's value, an exact
+    tie drawn at random from ``gen``."""
+    tie = torch.rand(one.shape, generator=gen) < 0.5
+    return torch.where(one == zero, tie, one > zero).long()
+
+
 def log_transitions(mdp: TabularMDP) -> torch.Tensor:
     """log T(s' | s, x), -inf where T = 0: (S, X, S)."""
     with np.errstate(divide="ignore"):
@@ -77,9 +84,7 @@ class MapDecoder:
         sums = torch.empty(ll.shape[0], self.k, 2, dtype=torch.float64)
         threads()
         kernels.bit_marginals(p.numpy(), sums.numpy())  # P(bit j = 0), P(bit j = 1)
-        zero, one = sums[..., 0], sums[..., 1]
-        tie = torch.rand(one.shape, generator=self.bitwise_gen) < 0.5
-        return torch.where(one == zero, tie, one > zero).long()
+        return decide_bits(sums[..., 0], sums[..., 1], self.bitwise_gen)
 
     def decode(self, states: torch.Tensor, rules=MAP_DECODERS) -> dict[str, torch.Tensor]:
         """Decoded bits per rule (``ml``, ``ml_bitwise``) from one posterior computation."""

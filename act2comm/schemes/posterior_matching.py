@@ -38,7 +38,12 @@ from act2comm.errors import ConfigError
 from act2comm.mdp import TabularMDP
 from act2comm.runtime.compiled import threads
 from act2comm.schemes import intervals, kernels
-from act2comm.schemes.map_decoder import MAP_DECODERS, MapDecoder, check_enumerable
+from act2comm.schemes.map_decoder import (
+    MAP_DECODERS,
+    MapDecoder,
+    check_enumerable,
+    decide_bits,
+)
 
 MAX_K = 20  # the table form: exact posteriors over 2^k messages
 ORDERS = ("posterior", "index")  # how messages are laid on [0, 1) at each step
@@ -141,12 +146,12 @@ class PosteriorMatching:
     @torch.no_grad()
     def transmit(self, bits: torch.Tensor, slots: torch.Tensor, gen: torch.Generator):
         B, n = bits.shape[0], self.spec.n
-        true = (bits * self.weights).sum(1)
         u = torch.rand(B, n, generator=self.shared, dtype=torch.float64)
         noise = torch.rand(B, n, generator=gen, dtype=torch.float64)
         states = torch.empty(B, n + 1, dtype=torch.long)
         states[:, 0] = slots
         if self.form == "table":
+            true = (bits * self.weights).sum(1)  # the message's index
             post, actions, U = self._run(states, u, noise, true, send=True)
         else:
             post, actions, U = self._run_intervals(states, u, noise, bits, send=True)
@@ -221,6 +226,17 @@ class PosteriorMatching:
         none = torch.full((B,), -1, dtype=torch.long)  # no true message: nothing is sent
         return self._run(states.contiguous(), u, u, none, send=False)[0]
 
+    def received(self, states: torch.Tensor):
+        """The receiver's posterior after ``states`` in this scheme's form (a (B, M) table or
+        :class:`Classes`). The shared uniforms of a batch are those its transmission drew;
+        when the states are those the transmitter just produced, its copy of the receiver's
+        posterior is the same computation on the same inputs and is reused (a test checks
+        that recomputing it from the states alone gives the same numbers)."""
+        last_states, u, kept = self._last
+        if torch.equal(states, last_states):
+            return kept
+        return self.classes(states, u) if self.form == "intervals" else self.posterior(states, u)
+
     def decode(self, states: torch.Tensor, rules=MAP_DECODERS) -> dict[str, torch.Tensor]:
         return self.receiver.decode(states, rules)
 
@@ -249,8 +265,7 @@ class Classes(NamedTuple):
 
 class _IntervalReceiver:
     """Block and bitwise MAP read off the classes (schemes/intervals.py), ties broken at
-    random with generators seeded as :class:`MapDecoder`'s. The transmitter's classes are
-    reused when the states are those it produced (as :class:`_Receiver` does)."""
+    random with generators seeded as :class:`MapDecoder`'s."""
 
     def __init__(self, scheme: PosteriorMatching, seed: int):
         self.scheme, self.k = scheme, scheme.spec.k
@@ -258,9 +273,7 @@ class _IntervalReceiver:
         self.bitwise_gen = torch.Generator().manual_seed(seed + 1)
 
     def decode(self, states: torch.Tensor, rules=MAP_DECODERS) -> dict[str, torch.Tensor]:
-        last_states, u, classes = self.scheme._last
-        if not torch.equal(states, last_states):
-            classes = self.scheme.classes(states, u)
+        classes = self.scheme.received(states)
         B, K = len(classes.count), classes.start.shape[2]
         work, out = np.empty((B, 4, K), np.uint64), {}
         threads()
@@ -272,24 +285,18 @@ class _IntervalReceiver:
         if "ml_bitwise" in rules:
             sums = np.empty((B, self.k, 2))
             intervals.bit_marginals(*classes, sums, work)
-            zero, one = torch.from_numpy(sums[..., 0]), torch.from_numpy(sums[..., 1])
-            tie = torch.rand(one.shape, generator=self.bitwise_gen) < 0.5
-            out["ml_bitwise"] = torch.where(one == zero, tie, one > zero).long()
+            sums = torch.from_numpy(sums)
+            out["ml_bitwise"] = decide_bits(sums[..., 0], sums[..., 1], self.bitwise_gen)
         return {name: out[name] for name in rules}
 
 
 class _Receiver(MapDecoder):
-    """MAP from the receiver's posterior. The shared uniforms of a batch are those its
-    transmission drew; when the states are those the transmitter just produced, its copy of
-    the receiver's posterior is the same computation on the same inputs and is reused (a
-    test checks that recomputing it from the states alone gives the same numbers)."""
+    """MAP from the receiver's posterior (:meth:`PosteriorMatching.received`)."""
 
     def __init__(self, scheme: PosteriorMatching, seed: int):
         super().__init__(scheme.spec.k, seed, limit=MAX_K)
         self.scheme = scheme
 
     def log_likelihood(self, states: torch.Tensor) -> torch.Tensor:
-        last_states, u, post = self.scheme._last
-        if not torch.equal(states, last_states):
-            post = self.scheme.posterior(states, u)
+        post = self.scheme.received(states)
         return torch.log(post)  # a uniform prior: log posterior = log likelihood + const
