@@ -36,6 +36,7 @@ STATE_REPRS = ("index", "onehot", "vector")
 DECODER_INPUTS = ("transitions", "states", "pairs", "start_pairs")
 ENCODER_LOSSES = ("critic", "bound", "search")
 SCHEMES = ("act2comm", "random_code", "posterior_matching")
+BEAM_WIDTH = 16  # decoder=beam: prefixes kept per received sequence and round
 
 
 def setting(default, low=None, high=None, *, above=None, choices=None):
@@ -391,8 +392,10 @@ class EvaluateConfig(_Checked):
     progress: bool | None = None  # a progress bar (null: when stderr is a terminal)
     threads: int | None = setting(None, 1)  # torch threads (null: the cores this process
     # may use)
-    decoder: str | None = None  # neural | ml | ml_bitwise; null: neural for act2comm, ml
-    # for random_code
+    decoder: str | None = None  # neural | ml | ml_bitwise (exact, k <= 16) | beam |
+    # beam_bitwise (act2comm, any k); null: neural for act2comm, ml for the baselines
+    beam_width: int = setting(BEAM_WIDTH, 1)  # beam: prefixes kept per message and round (cost:
+    # rounds x beam_width x 2^mu encoder rows per message)
     seed: int = setting(0, 0)
     order: str = "posterior"  # posterior_matching: lay messages out by posterior (ties by
     # index) | index

@@ -136,8 +136,11 @@ def test_bad_inputs_are_refused(checkpoint, tmp_path):
     with pytest.raises(Act2CommError, match="weights do not fit"):
         run(str(tmp_path / "altered.ckpt"), 100, 100, seed=0, mode="continuous", decoder="ml")
     k18 = tiny_checkpoint(tmp_path / "k18", "code.k=18", "code.rate=1/2")
-    with pytest.raises(Act2CommError, match="k = 18 > 16"):
+    with pytest.raises(Act2CommError, match="k = 18 > 16; decoder=beam .* at any k$"):
         run(str(k18), 100, 100, seed=0, mode="continuous", decoder="ml")
+    report = run(str(k18), 64, 64, seed=0, mode="continuous", decoder="beam", beam_width=2)
+    assert report["decoders"].keys() == {"beam", "beam_bitwise", "neural"}
+    assert report["beam_width"] == 2 and "bler_neural_minus_beam" in report["map_gain"]
     refused = [
         [f"ckpt_path={payload}"],
         [f"ckpt_path={checkpoint}", "env=catch_ball"],  # trained on the wheel
@@ -220,7 +223,7 @@ def test_map_refuses_long_messages():
     from act2comm.evaluation.runs import run_baseline
 
     env, code = {"name": "lucky_wheel", "p": 0.2}, CodeConfig(k=18, mu=3, rate="1/3")
-    with pytest.raises(Act2CommError, match="k = 18 > 16"):
+    with pytest.raises(Act2CommError, match="k = 18 > 16; scheme=posterior_matching form=int"):
         run_baseline("random_code", env, code, 100, 100, seed=0, mode="continuous")
 
 

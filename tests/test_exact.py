@@ -165,6 +165,66 @@ def test_the_prefix_tree_gives_a_feedback_code_its_exact_likelihoods():
     assert decoded.shape == (4, spec.k) and torch.equal(decoded[unique], best[unique])
 
 
+def _sent_through_a_feedback_code(messages: int):
+    module, _ = tiny_module("env=lucky_wheel", "code.k=9", "code.rate=1/3")
+    scheme = module.eval().scheme()
+    gen = torch.Generator().manual_seed(5)
+    for weight in scheme.encoder.parameters():  # an untrained encoder plays alike for all
+        weight.data.normal_(0.0, 1.0, generator=gen)
+    bits = torch.randint(0, 2, (messages, scheme.spec.k), generator=gen)
+    return scheme, scheme.transmit(bits, torch.zeros(messages, dtype=torch.long), gen).states
+
+
+def test_the_beam_at_full_width_is_the_exact_prefix_tree():
+    """W = 2^(k - mu) keeps every prefix: the leaves are the exact table's finite entries and
+    both rules decide as exact MAP: a most likely message, and each bit as exact bitwise MAP
+    wherever its marginals are not tied (this wheel's likelihoods tie often)."""
+    from act2comm.schemes.map_decoder import BeamDecoder, all_messages
+
+    scheme, states = _sent_through_a_feedback_code(48)
+    spec = scheme.spec
+    ll = scheme.map_decoder.log_likelihood(states)
+    beam = BeamDecoder(scheme.encoder, scheme.mdp, 2 ** (spec.k - spec.mu), seed=3)
+    owner, bits, leaf_ll = beam.tree.leaves(states)
+    index = (bits * 2 ** torch.arange(spec.k - 1, -1, -1)).sum(1)
+    assert torch.equal(leaf_ll, ll[owner, index])  # the same numbers, not only close
+    assert len(owner) == int((ll > -torch.inf).sum())  # and every finite candidate
+    decoded = beam.decode(states)
+    chosen = (decoded["beam"] * 2 ** torch.arange(spec.k - 1, -1, -1)).sum(1)
+    assert torch.equal(ll[torch.arange(48), chosen], ll.max(1).values)  # a MAP message
+    p = (ll - ll.max(1, keepdim=True).values).exp()
+    one = p @ all_messages(spec.k).double()
+    zero = p.sum(1, keepdim=True) - one
+    clear = (one - zero).abs() > 1e-9 * p.sum(1, keepdim=True)
+    assert clear.sum() > 100 and torch.equal(
+        decoded["beam_bitwise"][clear], (one > zero)[clear].long()
+    )
+
+
+@pytest.mark.parametrize("width", [1, 3])
+def test_a_narrow_beam_expands_each_sequences_most_likely_prefixes(width):
+    """Each round keeps each received sequence's W most likely prefixes (ties: the earlier
+    prefix); every leaf has its exact likelihood; a sequence keeps at most W 2^mu leaves."""
+    from act2comm.schemes.map_decoder import BeamDecoder, _top_per_owner
+
+    gen = torch.Generator().manual_seed(0)
+    owner = torch.randint(0, 5, (60,), generator=gen)
+    ll = torch.randint(-4, 0, (60,), generator=gen).double()  # many ties
+    kept = _top_per_owner(owner, ll, width)
+    for o in range(5):
+        mine = [i for i in range(60) if owner[i] == o]
+        want = sorted(mine, key=lambda i: (-ll[i].item(), i))[:width]
+        assert [i for i in kept.tolist() if owner[i] == o] == want
+    assert owner[kept].tolist() == sorted(owner[kept].tolist())
+    scheme, states = _sent_through_a_feedback_code(16)
+    spec = scheme.spec
+    exact = scheme.map_decoder.log_likelihood(states)
+    owner, bits, leaf_ll = BeamDecoder(scheme.encoder, scheme.mdp, width).tree.leaves(states)
+    index = (bits * 2 ** torch.arange(spec.k - 1, -1, -1)).sum(1)
+    assert torch.equal(leaf_ll, exact[owner, index])
+    assert torch.bincount(owner, minlength=16).max() <= width * 2**spec.mu
+
+
 # --- the losses of Algorithm 1 ----------------------------------------------------------------
 
 

@@ -1,4 +1,4 @@
-"""``act2comm bench capacity|decode|train|target [options]`` (``make bench``): a table, and
+"""``act2comm bench capacity|decode|forms|train|target [options]`` (``make bench``): a table, and
 JSON to a file (``--output``). Each benchmark is a module of :mod:`act2comm.bench` with its
 own ``add_arguments`` and ``run``."""
 
@@ -7,11 +7,17 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from act2comm.bench import capacity, decode, target, train
+from act2comm.bench import capacity, decode, forms, target, train
 from act2comm.runtime.allocator import keep_freed_memory
 from act2comm.runtime.process import quiet_lightning
 
-BENCHMARKS = {"capacity": capacity, "decode": decode, "train": train, "target": target}
+BENCHMARKS = {
+    "capacity": capacity,
+    "decode": decode,
+    "forms": forms,
+    "train": train,
+    "target": target,
+}
 OWN_ALLOCATOR = True  # the comparisons time the allocator's default as well: run() decides
 
 

@@ -26,6 +26,7 @@ class Job:
     scheme: str
     ckpt_path: str | None
     decoder: str | None
+    beam_width: int
     order: str
     form: str
     device: str
@@ -43,6 +44,7 @@ def read_settings(config: EvaluateConfig) -> Job:
         scheme=config.scheme,
         ckpt_path=config.ckpt_path,
         decoder=config.decoder,
+        beam_width=config.beam_width,
         order=config.order,
         form=config.form,
         device=config.device,
@@ -94,6 +96,7 @@ def evaluate_job(job: Job, overrides) -> dict:
             job.ckpt_path,
             **job.common,
             decoder=job.decoder or "neural",
+            beam_width=job.beam_width,
             requested=requested_settings({"env": job.env, "code": as_dict(job.code)}, overrides),
             device=job.device,
             **job.sampling,

@@ -15,16 +15,20 @@ from __future__ import annotations
 
 import argparse
 import platform
+import resource
 import statistics
 import time
+from concurrent.futures import ProcessPoolExecutor
 from functools import partial
+from multiprocessing import get_context
 
 import torch
 
 from act2comm.bench.reference import ReferencePosteriorMatching, ReferenceRandomCode
 from act2comm.bench.train import matmul_gflops
+from act2comm.coder.build import problem_from_config
 from act2comm.runtime.allocator import keep_freed_memory
-from act2comm.schemes.map_decoder import MAP_DECODERS
+from act2comm.schemes.map_decoder import BEAM_DECODERS, MAP_DECODERS
 from act2comm.schemes.neural import NeuralScheme
 from act2comm.schemes.posterior_matching import PosteriorMatching
 from act2comm.schemes.random_code import RandomCode
@@ -48,6 +52,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--compare", action="store_true", help="the fast decoders against their reference forms"
     )
     parser.add_argument("--points", nargs="+", default=list(POINTS), choices=list(POINTS))
+    parser.add_argument(
+        "--lengths",
+        action="store_true",
+        help="k = 12, 24, 36, 128 at the wheel (lambda = 0, R = 1/3): posterior matching, "
+        "the beam at two widths and the neural decoder, each in a fresh process",
+    )
+    parser.add_argument("--ks", nargs="+", type=int, default=list(LENGTHS), choices=list(LENGTHS))
+    parser.add_argument("--widths", nargs=2, type=int, default=[8, 64])
+    parser.add_argument("--batch", type=int, default=256, help="--lengths: every row's batch")
 
 
 def _median_seconds(fn, repeats: int) -> float:
@@ -80,9 +93,12 @@ def _time_scheme(scheme, batch: int, repeats: int, rules) -> tuple[float, float]
 
 
 def run(args) -> dict:
-    args.output = args.output or f"results/bench/decode{'_compare' * args.compare}.json"
+    suffix = "_compare" if args.compare else "_lengths" if args.lengths else ""
+    args.output = args.output or f"results/bench/decode{suffix}.json"
     if args.compare:
         return compare(args)
+    if args.lengths:
+        return lengths(args)
     rows = []
     for env in args.envs:
         for feedback in (False, True):
@@ -215,5 +231,77 @@ def compare(args) -> dict:
         "threads": torch.get_num_threads(),
         "allocator_kept": kept,
         "gemm_gflops": peak,
+        "rows": rows,
+    }
+
+
+# --- ``--lengths``: long messages, every decoder on the same batch --------------------------
+
+LENGTHS = {12: 3, 24: 3, 36: 3, 128: 4}  # k: mu (mu divides k)
+
+
+def _length_row(k: int, decoder: str, width: int, batch: int, repeats: int, threads: int):
+    """One row, run in a fresh process so that its peak RSS is its own: seconds per message
+    to send and to decode (posterior matching's receiver works while it sends: its decode
+    time is the sending), and the process's peak RSS."""
+    torch.set_num_threads(threads)
+    overrides = ("+experiment=wheel", f"code.k={k}", f"code.mu={LENGTHS[k]}")
+    if decoder == "posterior matching":
+        config = compose_config(*overrides, "code.target=capacity")
+        p = problem_from_config(config.env, config.code)
+        scheme, rules = (
+            PosteriorMatching(p.mdp, p.spec, p.target, 0, form="intervals"),
+            MAP_DECODERS,
+        )
+    else:
+        scheme = build(compose_config(*overrides))[0].eval().scheme()
+        scheme.beam_width, rules = width, BEAM_DECODERS if decoder == "beam" else ("neural",)
+    send, decode = _time_scheme(scheme, batch, repeats, rules)
+    if decoder == "posterior matching":
+        send, decode = None, send + decode
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux: KiB
+    return {
+        "k": k,
+        "mu": LENGTHS[k],
+        "decoder": decoder,
+        "width": width,
+        "batch": batch,
+        "send_s": send,
+        "decode_s": decode,
+        "peak_rss_bytes": peak,
+    }
+
+
+def lengths(args) -> dict:
+    """Each row in its own process (spawned: nothing inherited), one after another."""
+    jobs = []
+    for k in args.ks:
+        jobs += [(k, "posterior matching", None), (k, "neural", None)]
+        jobs += [(k, "beam", w) for w in args.widths]
+    rows = []
+    for k, decoder, width in jobs:
+        with ProcessPoolExecutor(1, mp_context=get_context("spawn")) as pool:
+            job = (k, decoder, width, args.batch, args.repeats, torch.get_num_threads())
+            rows.append(pool.submit(_length_row, *job).result())
+    peak = matmul_gflops()
+    print(f"float32 matmul (1024^3) on this machine, same run: {peak:.1f} GFLOP/s")
+    print(f"wheel, lambda = 0, R = 1/3, batch {args.batch}, freshly initialised networks")
+    print(
+        f"{'k':>4} {'mu':>3} {'decoder':<19} {'W':>4} {'send ms/msg':>11} "
+        f"{'decode msg/s':>12} {'peak RSS MB':>11}"
+    )
+    for r in rows:
+        send = "" if r["send_s"] is None else f"{1e3 * r['send_s']:.3g}"
+        width = "" if r["width"] is None else r["width"]
+        print(
+            f"{r['k']:>4} {r['mu']:>3} {r['decoder']:<19} {width:>4} {send:>11} "
+            f"{1 / r['decode_s']:12.4g} {r['peak_rss_bytes'] / 2**20:11.0f}"
+        )
+    print("(posterior matching: sent and decoded together, its receiver runs as it sends)")
+    return {
+        "benchmark": "decode --lengths",
+        "machine": platform.machine(),
+        "threads": torch.get_num_threads(),
+        "matmul_gflops": peak,
         "rows": rows,
     }

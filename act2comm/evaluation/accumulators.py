@@ -48,20 +48,23 @@ class BitErrors(Metric):
 
 
 class MapGain(Metric):
-    """How much exact MAP beats the neural decoder on the same messages: per-message paired
-    differences (neural - MAP) of block errors (vs ``ml``) and of bit errors / k (vs
-    ``ml_bitwise``), with t-intervals over messages; empty without ``neural`` or MAP."""
+    """How much exact MAP (or its beam search) beats the neural decoder on the same messages:
+    per-message paired differences (neural - MAP) of block errors (vs ``ml``, ``beam``) and
+    of bit errors / k (vs ``ml_bitwise``, ``beam_bitwise``), with t-intervals over messages;
+    empty without ``neural`` or MAP."""
 
     full_state_update = False
     PAIRS = (
         ("ml", "bler_neural_minus_ml", lambda e, k: (e > 0).astype(float)),
         ("ml_bitwise", "ber_neural_minus_ml_bitwise", lambda e, k: e / k),
+        ("beam", "bler_neural_minus_beam", lambda e, k: (e > 0).astype(float)),
+        ("beam_bitwise", "ber_neural_minus_beam_bitwise", lambda e, k: e / k),
     )
 
     def __init__(self, k: int, rules):
         super().__init__()
         self.k = k
-        self.rules = [r for r in ("neural", "ml", "ml_bitwise") if r in rules]
+        self.rules = [r for r in ("neural", *(pair[0] for pair in self.PAIRS)) if r in rules]
         for rule in self.rules:
             self.add_state(rule, default=[], dist_reduce_fx="cat")
 

@@ -26,7 +26,7 @@ from act2comm.evaluation.accumulators import (
 )
 from act2comm.evaluation.report import measurements
 from act2comm.schemes import Scheme
-from act2comm.schemes.map_decoder import MAP_DECODERS
+from act2comm.schemes.map_decoder import BEAM_DECODERS, MAP_DECODERS
 
 
 class SchemeSource:
@@ -136,8 +136,11 @@ def evaluate(
 
 def decoders_for(decoder: str, offered) -> tuple[str, ...]:
     """The rules run on the same messages: the requested one first; asking for an exact MAP
-    rule also runs every other rule the scheme offers (the MAP posterior is shared, the
-    neural decoder is cheap), so the report compares them."""
-    if decoder not in MAP_DECODERS:
-        return (decoder,)
-    return (decoder, *[d for d in offered if d != decoder])
+    (or beam) rule also runs the other rule of its pair and the neural decoder where the
+    scheme offers them (the posterior is shared, the neural decoder is cheap), so the report
+    compares them."""
+    for pair in (MAP_DECODERS, BEAM_DECODERS):
+        if decoder in pair:
+            others = [d for d in (*pair, "neural") if d != decoder and d in offered]
+            return (decoder, *others)
+    return (decoder,)

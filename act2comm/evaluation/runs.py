@@ -9,17 +9,26 @@ import hashlib
 from pathlib import Path
 
 from act2comm.coder.build import problem_from_config
-from act2comm.config import REWARD_SLACK, CodeConfig, ModelConfig, TrainConfig, as_dict, same
+from act2comm.config import (
+    BEAM_WIDTH,
+    REWARD_SLACK,
+    CodeConfig,
+    ModelConfig,
+    TrainConfig,
+    as_dict,
+    same,
+)
 from act2comm.errors import ConfigError
 from act2comm.evaluation.evaluate import decoders_for, evaluate
 from act2comm.evaluation.report import provenance
-from act2comm.schemes.map_decoder import MAP_DECODERS, check_enumerable
+from act2comm.schemes.map_decoder import BEAM_DECODERS, MAP_DECODERS, check_enumerable
 from act2comm.schemes.neural import load_coder
 from act2comm.schemes.posterior_matching import PosteriorMatching
 from act2comm.schemes.random_code import RandomCode
 from act2comm.schemes.stored import stored_config
 
 BASELINES = ("random_code", "posterior_matching")
+LONG_LEARNED = "decoder=beam (or beam_bitwise) decodes a learned code at any k"
 
 
 def _defining(code: CodeConfig, model: ModelConfig | None = None) -> dict:
@@ -56,17 +65,18 @@ def run_checkpoint(
     decoder: str,
     requested: dict[str, object] | None = None,
     device: str = "cpu",
+    beam_width: int = BEAM_WIDTH,
     **sampling,
 ) -> dict:
     """Evaluate a trained Act2Comm checkpoint, its networks on ``device``; ``requested``
     env/code settings must match; ``sampling``: burn-in, target errors and progress
     (:func:`evaluate`)."""
-    scheme, ckpt = load_coder(ckpt_path, seed, device)
+    scheme, ckpt = load_coder(ckpt_path, seed, device, beam_width)
     config = stored_config(ckpt)
     check_requested(config, requested or {})
     rules = decoders_for(decoder, scheme.decoders)
     if decoder in MAP_DECODERS:
-        check_enumerable(scheme.spec.k)  # before any message is sent
+        check_enumerable(scheme.spec.k, instead=LONG_LEARNED)  # before any message is sent
     report = evaluate(scheme, n_messages, batch_size, seed, mode, rules, **sampling)
     digest = hashlib.sha256(Path(ckpt_path).read_bytes()).hexdigest()
     point = provenance(
@@ -77,7 +87,8 @@ def run_checkpoint(
         checkpoint_sha256=digest,
         **_defining(config.code, config.model),
     )
-    return {**report, **point, "checkpoint": checkpoint_choice(ckpt_path, ckpt)}
+    extra = {"beam_width": beam_width} if decoder in BEAM_DECODERS else {}
+    return {**report, **point, **extra, "checkpoint": checkpoint_choice(ckpt_path, ckpt)}
 
 
 def checkpoint_choice(path: str | Path, ckpt: dict) -> dict:

@@ -8,7 +8,10 @@ minimises BER), both from one per-message posterior under a uniform prior.
   on the message blocks b_1 .. b_tau and on the states of the rounds before, so for each
   received sequence the encoder is re-run on every candidate with the observed states as its
   feedback. Candidates sharing b_1 .. b_tau share rounds 1 .. tau, so the rounds are computed
-  as a prefix tree: 2^mu nodes at round 1, 2^(2 mu) at round 2, ..., 2^k leaves.
+  as a prefix tree (:class:`PrefixTree`): 2^mu nodes at round 1, 2^(2 mu) at round 2, ...,
+  2^k leaves.
+* :class:`BeamDecoder` -- the same tree with each received sequence's W most likely prefixes
+  expanded per round: near-MAP at any k (not a MAP decoder, ours), exact at W >= 2^(k - mu).
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from act2comm.bits import all_values
+from act2comm.bits import all_values, bit_weights
 from act2comm.coder.encoder import Encoder
 from act2comm.coder.quantizer import quantize
 from act2comm.errors import ConfigError
@@ -25,13 +28,16 @@ from act2comm.runtime.compiled import threads
 from act2comm.schemes import kernels
 
 MAX_K = 16
+TREE_BYTES = 256 << 20  # the prefix tree's (and the beam's) nodes alive at once
 MAP_DECODERS = ("ml", "ml_bitwise")  # block MAP, bitwise MAP
 
 
-def check_enumerable(k: int, limit: int = MAX_K) -> None:
-    """Exact MAP enumerates all 2^k messages: refuse k > limit before any work."""
+def check_enumerable(k: int, limit: int = MAX_K, instead: str = "") -> None:
+    """Exact MAP enumerates all 2^k messages: refuse k > limit before any work, naming what
+    works at that k (``instead``)."""
     if k > limit:
-        raise ConfigError(f"exact MAP decoding enumerates 2^k codewords: k = {k} > {limit}")
+        also = f"; {instead}" if instead else ""
+        raise ConfigError(f"exact MAP decoding enumerates 2^k codewords: k = {k} > {limit}{also}")
 
 
 def all_messages(k: int, limit: int = MAX_K) -> torch.Tensor:
@@ -114,45 +120,59 @@ class CodebookDecoder(MapDecoder):
         return out
 
 
-class PrefixTreeDecoder(MapDecoder):
-    """Exact likelihoods of a feedback encoder's 2^k candidates, round by round.
+class PrefixTree:
+    """A feedback (or Markov) encoder's candidates grown round by round.
 
-    At round tau every node (a prefix b_1 .. b_tau of one received sequence) gets z^(tau)
-    from the encoder, fed the prefix and the feedback rows built from the *observed* states
-    with the actions this candidate would have played; its decision rules then score the
-    round's observed transitions. A node of likelihood 0 is dropped with its whole subtree
-    (exact: its leaves all have likelihood 0). Received sequences are processed ``chunk`` at a
-    time so that at most about ``max_rows`` nodes are alive at once.
+    Round tau's decision rules depend only on the blocks b_1 .. b_tau and the states of the
+    rounds before (the encoder attends over rows 0 .. tau), so candidates sharing b_1 .. b_tau
+    share rounds 1 .. tau: the candidates of one received sequence are the nodes of a tree,
+    2^mu children per node and round. At round tau every node gets z^(tau) from the encoder,
+    fed its prefix and the feedback rows built from the *observed* states with the actions
+    this candidate would have played; its decision rules then score the round's observed
+    transitions. A node of likelihood 0 is dropped with its whole subtree (exact: its leaves
+    all have likelihood 0). With ``width`` W, only each sequence's W most likely nodes are
+    expanded after a round (a beam; W >= 2^(k - mu) keeps every node: the exact tree).
+    Received sequences are processed ``chunk`` at a time so that the nodes alive at once
+    take about ``budget`` bytes (:meth:`node_bytes`).
     """
 
-    def __init__(self, encoder: Encoder, mdp: TabularMDP, seed: int = 0, max_rows: int = 1 << 16):
-        super().__init__(encoder.spec.k, seed)
+    def __init__(self, encoder: Encoder, mdp: TabularMDP, width: int | None, budget: int):
         self.encoder, self.spec, self.n_actions = encoder, encoder.spec, mdp.n_actions
-        self.log_T = log_transitions(mdp)
-        self.blocks = 2.0 * all_messages(self.spec.mu) - 1.0  # every block b as +-1, (2^mu, mu)
-        self.chunk = max(1, max_rows // 2**self.spec.k)
+        self.width, self.log_T = width, log_transitions(mdp)
+        self.blocks = 2.0 * all_values(self.spec.mu) - 1.0  # every block b as +-1, (2^mu, mu)
+        nodes = 2**self.spec.k if width is None else min(width, 2**self.spec.k) << self.spec.mu
+        self.chunk = max(1, budget // (nodes * self.node_bytes()))
+
+    def node_bytes(self) -> int:
+        """One node's memory at the last round, roughly: its message and feedback rows and
+        the encoder's activations on them (float32): about 16 model widths a row (the
+        attention's projections, its feed-forward 4d, the norms) and the attention weights
+        (4 heads x rows)."""
+        enc, rounds, d = self.encoder, self.spec.rounds, self.encoder.project.out_features
+        return 4 * rounds * (self.spec.mu + enc.feedback_width + 16 * d + 4 * rounds)
 
     @torch.no_grad()
-    def log_likelihood(self, states: torch.Tensor) -> torch.Tensor:
-        return torch.cat([self._tree(part) for part in states.split(self.chunk)])
+    def leaves(self, states: torch.Tensor):
+        """Every received sequence's surviving candidates: owner (L,), the candidate's bits
+        (L, k) and its log-likelihood (L,), float64, on the CPU, grouped by owner."""
+        parts = [self._grow(part) for part in states.split(self.chunk)]
+        offsets = torch.tensor([0, *[len(p) for p in states.split(self.chunk)]]).cumsum(0)
+        owner = torch.cat([o + offsets[i] for i, (o, _, _) in enumerate(parts)])
+        return owner, torch.cat([b for _, b, _ in parts]), torch.cat([ll for _, _, ll in parts])
 
-    def _tree(self, states: torch.Tensor) -> torch.Tensor:
-        """The candidates' log-likelihoods (B, 2^k), on the CPU; the tree grows on the
-        encoder's device."""
+    def _grow(self, states: torch.Tensor):
         spec, enc, A, device = self.spec, self.encoder, len(self.blocks), self.encoder.device
         steps, B = spec.steps_per_round, states.shape[0]
         states, log_T, blocks = (t.to(device) for t in (states, self.log_T, self.blocks))
-        # the live nodes: owner (received sequence), prefix (b_1 .. b_tau as a number),
-        # message prefix rows, feedback rows, log-likelihood so far
-        owner, prefix = torch.arange(B, device=device), torch.zeros_like(states[:, 0])
+        # the live nodes: owner (received sequence), message prefix rows, feedback rows,
+        # log-likelihood so far
+        owner = torch.arange(B, device=device)
         message = torch.empty(B, 0, spec.mu, device=device)
         feedback = enc.first_feedback(states[:, 0])[:, None]  # C^(1)
         ll = torch.zeros(B, dtype=torch.float64, device=device)
         for tau in range(spec.rounds):
             nodes = len(owner)  # children: node p gets p * 2^mu + b, leaves in message order
             owner, ll = owner.repeat_interleave(A), ll.repeat_interleave(A)
-            values = torch.arange(A, device=device).repeat(nodes)
-            prefix = (prefix * A).repeat_interleave(A) + values
             message = torch.cat(
                 [message.repeat_interleave(A, 0), blocks.repeat(nodes, 1)[:, None]], 1
             )
@@ -163,11 +183,86 @@ class PrefixTreeDecoder(MapDecoder):
             node, at = torch.arange(len(U), device=device), torch.arange(steps, device=device)
             x = U[node[:, None], seg[:, :-1], at]  # u_t(s_t)
             ll = ll + log_T[seg[:, :-1], x, seg[:, 1:]].sum(1)  # log T(s_{t+1}|s_t, x_t)
-            live = ll > -torch.inf
-            owner, prefix, ll, message = owner[live], prefix[live], ll[live], message[live]
+            keep = ll > -torch.inf
+            if self.width is not None and tau + 1 < spec.rounds:
+                keep = keep.nonzero()[:, 0]
+                keep = keep[_top_per_owner(owner[keep], ll[keep], self.width)]
+            owner, ll, message = owner[keep], ll[keep], message[keep]
             if tau + 1 < spec.rounds:
-                rows = enc.feedback_rows(seg[live], x[live])[:, None]  # C_tau
-                feedback = torch.cat([feedback[live], rows], 1)
-        out = torch.full((B, 2**spec.k), -torch.inf, dtype=torch.float64, device=device)
-        out[owner, prefix] = ll
-        return out.cpu()
+                rows = enc.feedback_rows(seg[keep], x[keep])[:, None]  # C_tau
+                feedback = torch.cat([feedback[keep], rows], 1)
+        bits = (message > 0).long().reshape(len(owner), spec.k)
+        return owner.cpu(), bits.cpu(), ll.cpu()
+
+
+def _top_per_owner(owner: torch.Tensor, ll: torch.Tensor, width: int) -> torch.Tensor:
+    """The positions of each owner's ``width`` largest ``ll`` (ties: the earlier first),
+    grouped by owner: owners in order, each one's largest first."""
+    order = torch.sort(ll, descending=True, stable=True).indices
+    order = order[torch.sort(owner[order], stable=True).indices]
+    grouped = owner[order]
+    rank = torch.arange(len(grouped), device=owner.device) - torch.searchsorted(grouped, grouped)
+    return order[rank < width]
+
+
+class PrefixTreeDecoder(MapDecoder):
+    """Exact block and bitwise MAP of a feedback encoder: the likelihoods of all 2^k
+    candidates from the whole :class:`PrefixTree`."""
+
+    def __init__(self, encoder: Encoder, mdp: TabularMDP, seed: int = 0, budget: int = TREE_BYTES):
+        super().__init__(encoder.spec.k, seed)
+        self.tree = PrefixTree(encoder, mdp, None, budget)
+
+    def log_likelihood(self, states: torch.Tensor) -> torch.Tensor:
+        owner, bits, ll = self.tree.leaves(states)
+        out = torch.full((states.shape[0], 2**self.k), -torch.inf, dtype=torch.float64)
+        out[owner, (bits * bit_weights(self.k)).sum(1)] = ll  # leaf m at column m
+        return out
+
+
+BEAM_DECODERS = ("beam", "beam_bitwise")  # block and bitwise MAP over the beam's leaves
+
+
+class BeamDecoder:
+    """Near-MAP decoding of a learned code at any k: the :class:`PrefixTree` with only each
+    received sequence's W most likely prefixes expanded per round. ``beam`` is the most
+    likely leaf, ``beam_bitwise`` each bit's larger marginal over the leaves' posterior
+    (normalised over the leaves). With W >= 2^(k - mu) every prefix is kept and both are
+    exact prefix-tree MAP. Cost: rounds x W x 2^mu encoder rows per message (the encoder
+    attends over tau + 1 rows at round tau); memory: about ``budget`` bytes of nodes."""
+
+    def __init__(
+        self,
+        encoder: Encoder,
+        mdp: TabularMDP,
+        width: int,
+        seed: int = 0,
+        budget: int = TREE_BYTES,
+    ):
+        self.tree, self.k = PrefixTree(encoder, mdp, width, budget), encoder.spec.k
+        self.block_gen = torch.Generator().manual_seed(seed)
+        self.bitwise_gen = torch.Generator().manual_seed(seed + 1)
+
+    def decode(self, states: torch.Tensor, rules=BEAM_DECODERS) -> dict[str, torch.Tensor]:
+        B = states.shape[0]
+        owner, bits, ll = self.tree.leaves(states)
+        best = torch.full((B,), -torch.inf, dtype=torch.float64).scatter_reduce(
+            0, owner, ll, "amax"
+        )
+        out = {}
+        if "beam" in rules:  # the most likely leaf, ties at random
+            noise = torch.rand(ll.shape, generator=self.block_gen, dtype=torch.float64)
+            score = torch.where(ll == best[owner], noise, -1.0)
+            top = torch.full((B,), -2.0, dtype=torch.float64).scatter_reduce(
+                0, owner, score, "amax"
+            )
+            pick = (score == top[owner]).nonzero()[:, 0]
+            # a sequence whose every prefix left the beam: bits at random
+            out["beam"] = torch.randint(0, 2, (B, self.k), generator=self.block_gen)
+            out["beam"][owner[pick]] = bits[pick]
+        if "beam_bitwise" in rules:  # the posterior over the leaves, times a constant
+            p = (ll - best[owner]).exp()[:, None]
+            one = torch.zeros(B, self.k, dtype=torch.float64).index_add_(0, owner, p * bits)
+            zero = torch.zeros(B, self.k, dtype=torch.float64).index_add_(0, owner, p * (1 - bits))
+            out["beam_bitwise"] = decide_bits(zero, one, self.bitwise_gen)
+        return out

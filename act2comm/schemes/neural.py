@@ -13,9 +13,12 @@ from act2comm.coder.decoder import Decoder
 from act2comm.coder.encoder import Encoder, belief_map
 from act2comm.coder.quantizer import quantize
 from act2comm.coder.system import labels_to_bits, message_blocks, transmit
+from act2comm.config import BEAM_WIDTH
 from act2comm.errors import Act2CommError
 from act2comm.schemes.map_decoder import (
+    BEAM_DECODERS,
     MAP_DECODERS,
+    BeamDecoder,
     CodebookDecoder,
     MapDecoder,
     PrefixTreeDecoder,
@@ -23,14 +26,16 @@ from act2comm.schemes.map_decoder import (
 )
 from act2comm.schemes.stored import read_checkpoint, stored_config
 
-DECODERS = ("neural", *MAP_DECODERS)
+DECODERS = ("neural", *MAP_DECODERS, *BEAM_DECODERS)
 
 
 class NeuralScheme:
     """A trained Act2Comm coder: encoder + quantizer to send; its neural decoder, or exact
-    MAP (``ml``: block, ``ml_bitwise``: bitwise) over its codebook (a Markov code) or over
-    the prefix tree of its candidates (a feedback code) to decode. Its networks run on their
-    device (a GPU, say); what it takes and hands back is on the CPU, as every scheme's."""
+    MAP (``ml``: block, ``ml_bitwise``: bitwise, k <= 16) over its codebook (a Markov code)
+    or over the prefix tree of its candidates (a feedback code), or the same tree searched
+    ``beam_width`` prefixes wide (``beam``, ``beam_bitwise``: any k) to decode. Its networks
+    run on their device (a GPU, say); what it takes and hands back is on the CPU, as every
+    scheme's."""
 
     decoders = DECODERS
 
@@ -41,12 +46,14 @@ class NeuralScheme:
         decoder: Decoder,
         seed: int = 0,
         target: np.ndarray | None = None,
+        beam_width: int = BEAM_WIDTH,
     ):
         """``target``: the policy pi as the run stored it (float32), else the problem's."""
         self.problem, self.encoder, self.decoder = problem, encoder, decoder
         self.spec, self.mdp, self.channel = problem.spec, problem.mdp, problem.channel
         self.target = problem.target.astype(np.float32) if target is None else target
-        self.seed, self._map = seed, None
+        self.seed, self._map, self._beam = seed, None, None
+        self.beam_width = beam_width
 
     @property
     def device(self) -> torch.device:
@@ -61,6 +68,12 @@ class NeuralScheme:
             else:
                 self._map = CodebookDecoder(self.mdp, self.codebook(), self.spec.k, self.seed)
         return self._map
+
+    @property
+    def beam_decoder(self) -> BeamDecoder:
+        if self._beam is None:
+            self._beam = BeamDecoder(self.encoder, self.mdp, self.beam_width, self.seed)
+        return self._beam
 
     @torch.no_grad()
     def codebook(self) -> torch.Tensor:
@@ -100,10 +113,15 @@ class NeuralScheme:
         exact = [r for r in rules if r in MAP_DECODERS]
         if exact:
             out.update(self.map_decoder.decode(states, exact))
+        beam = [r for r in rules if r in BEAM_DECODERS]
+        if beam:
+            out.update(self.beam_decoder.decode(states, beam))
         return out
 
 
-def load_coder(path: str | Path, seed: int = 0, device: str = "cpu") -> tuple[NeuralScheme, dict]:
+def load_coder(
+    path: str | Path, seed: int = 0, device: str = "cpu", beam_width: int = BEAM_WIDTH
+) -> tuple[NeuralScheme, dict]:
     """The coder of a checkpoint, from the checkpoint alone (its stored config and weights;
     read safely, :func:`read_checkpoint`), its networks on ``device``, and the checkpoint's
     contents."""
@@ -128,4 +146,4 @@ def load_coder(path: str | Path, seed: int = 0, device: str = "cpu") -> tuple[Ne
     except RuntimeError:
         raise Act2CommError(f"ckpt_path: {path}: its weights do not fit its config") from None
     encoder, decoder = encoder.to(device).eval(), decoder.to(device).eval()
-    return NeuralScheme(problem, encoder, decoder, seed, target), ckpt
+    return NeuralScheme(problem, encoder, decoder, seed, target, beam_width), ckpt

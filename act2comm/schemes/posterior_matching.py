@@ -48,8 +48,7 @@ from act2comm.schemes.map_decoder import (
 MAX_K = 20  # the table form: exact posteriors over 2^k messages
 ORDERS = ("posterior", "index")  # how messages are laid on [0, 1) at each step
 FORMS = ("intervals", "table")  # the posterior as classes of indices, or as 2^k numbers
-MAX_CELLS = 1 << 26  # batch x 2^k posterior entries held at once (float64: 512 MiB)
-MAX_BYTES = 2 << 30  # the interval form's arrays for one batch
+MAX_BYTES = 2 << 30  # either form's arrays for one batch
 
 
 class PosteriorMatching:
@@ -77,7 +76,8 @@ class PosteriorMatching:
         if spec.k > intervals.MAX_K:
             raise ConfigError(
                 f"posterior matching keeps a message's posterior 2^-k as a float64: "
-                f"k = {spec.k} > {intervals.MAX_K}"
+                f"k = {spec.k} > {intervals.MAX_K}; the learned coder (decoder=neural or beam) "
+                "has no such limit"
             )
         self.mdp, self.spec, self.channel = mdp, spec, EASChannel(mdp)
         self.target = np.asarray(policy, dtype=float)
@@ -92,10 +92,16 @@ class PosteriorMatching:
         self._last = None  # (states, shared uniforms, posterior) of the last transmission
 
     def _check_batch(self, batch: int) -> None:
-        if batch * self.M > MAX_CELLS:
+        """The table form's arrays, counted before any is made: per message and candidate
+        its posterior, column, order, group and the (|X|, M) group lists (8 bytes each), and
+        the final (B, M) posterior."""
+        X = self.mdp.n_actions
+        need = batch * self.M * 8 * (5 + X)
+        if need > MAX_BYTES:
             raise ConfigError(
-                f"posterior matching holds batch x 2^k = {batch} x {self.M} probabilities; "
-                f"use batch_size <= {MAX_CELLS // self.M}"
+                f"posterior matching's table form takes {need / 2**30:.1f} GiB at batch_size = "
+                f"{batch} (batch x 2^k x {5 + X} numbers); use batch_size <= "
+                f"{max(1, MAX_BYTES // (self.M * 8 * (5 + X)))}, or form=intervals"
             )
 
     def _run(self, states, u, noise, true, send: bool):

@@ -17,6 +17,8 @@ from act2comm.coder.system import Transmission
 from act2comm.mdp import TabularMDP
 from act2comm.schemes.map_decoder import MAP_DECODERS, CodebookDecoder, check_enumerable
 
+LONG_MESSAGES = "scheme=posterior_matching form=intervals sends and decodes any k"
+
 
 class RandomCode:
     """A codebook U_m in X^{S x n} for every message m, shared by sender and receiver."""
@@ -24,7 +26,7 @@ class RandomCode:
     decoders = MAP_DECODERS
 
     def __init__(self, mdp: TabularMDP, spec: CodeSpec, policy: np.ndarray, seed: int):
-        check_enumerable(spec.k)  # before drawing 2^k codewords
+        check_enumerable(spec.k, instead=LONG_MESSAGES)  # before drawing 2^k codewords
         self.mdp, self.spec, self.channel = mdp, spec, EASChannel(mdp)
         self.target = np.asarray(policy, dtype=float)
         gen = torch.Generator().manual_seed(seed)
