@@ -26,7 +26,9 @@ print("|---|---|---|---|---|---|---|")
 
 
 def row(name: str, c: collections.Counter) -> str:
-    killed = c["killed"] + c["segfault"]  # a mutant that crashes the tests is caught too
+    # a mutant that crashes the tests is caught too: mutmut says "segfault" for SIGSEGV and
+    # SIGKILL, "suspicious" for any other unexpected exit (here SIGABRT)
+    killed = c["killed"] + c["segfault"] + c["suspicious"]
     run = killed + c["timeout"] + c["survived"]
     share = f"{100 * c['survived'] / run:.1f}%" if run else "—"
     cells = (sum(c.values()), killed, c["timeout"], c["survived"], sum(c.values()) - run)

@@ -88,6 +88,17 @@ def test_the_search_objective_s_flip_and_anchor_terms_are_their_formulas(env):
     assert torch.allclose(objective(0.0, 0.7)[0] - base, 0.7 * kept, rtol=1e-5)
     unmasked = (drop * ce_flip.flatten(1).sum(1)).mean()
     assert not torch.allclose(flip, unmasked)  # the mask matters on this code
+    r = torch.tensor(problem.mdp.r, dtype=T.dtype)  # with a reward weight, its flips
+    rewarded, drop_r = greedy_flips(U, T, states[:, 0], h, 2, r, 0.5)
+    assert not torch.equal(rewarded, better)  # the reward moves the flips here
+    ce_r = F.binary_cross_entropy_with_logits(z, (rewarded + 0.5) / X, reduction="none")
+    flip_r = (drop_r * (ce_r * (rewarded != U)).flatten(1).sum(1)).mean()
+    kw = {"mode": "search", "gamma": 5.0, "flips": 2, "flip_weight": 2.0}
+    with torch.no_grad():
+        weighted = encoder_objective(
+            encoder, T, message, None, states, r=r, reward_weight=0.5, **kw
+        )
+    assert torch.allclose(weighted[0] - base, 2.0 * flip_r, rtol=1e-5)
     kw = {"mode": "search", "gamma": 5.0, "flips": 2, "flip_weight": 2.0, "anchor": 0.7}
     with torch.no_grad():
         first = encoder_objective(encoder, T, message, None, states, messages=2, **kw)
@@ -244,6 +255,24 @@ def test_the_fit_runs_at_its_own_rate_and_leaves_the_optimizer_s_rate():
     assert [g["lr"] for g in opt.param_groups] == [3e-5]
 
 
+def test_the_fit_teaches_uniform_messages_from_every_start_state(monkeypatch):
+    """Each of the fit's batches holds uniformly drawn messages (each bit 0 or 1 about half
+    the time) sent from start states drawn over every state."""
+    import act2comm.coder.warm_start as warm_start
+
+    seen, codewords = [], warm_start.codewords
+    monkeypatch.setattr(
+        warm_start,
+        "codewords",
+        lambda bits, starts, *a: seen.append((bits, starts)) or codewords(bits, starts, *a),
+    )
+    _fitted(steps=2)
+    for bits, starts in seen:  # two steps and the accuracy's batch
+        assert 0.35 < bits.float().mean() < 0.65 and (bits.float().mean(0) < 1).all()
+        assert set(starts[:, 0].tolist()) == {0, 1, 2}
+    assert len(seen) == 3
+
+
 def _fitted(steps: int, torch_seed: int = 0):
     """A feedback coder on a random MDP of 3 states and 3 actions fitted at its own rate to a
     random code of all three actions in two rounds, the second one a code per start state
@@ -287,6 +316,14 @@ def _cycle(length: int) -> TabularMDP:
     return TabularMDP(T, np.zeros((length, 2)), name=f"cycle{length}")
 
 
+def _sticky() -> TabularMDP:
+    """Two states that swap with probability 0.1 under either action: a slow chain."""
+    T = np.zeros((2, 2, 2))
+    T[0, :] = [0.9, 0.1]
+    T[1, :] = [0.1, 0.9]
+    return TabularMDP(T, np.zeros((2, 2)), name="sticky")
+
+
 def _distance(mdp: TabularMDP, pi: np.ndarray, steps: int) -> float:
     """Total variation between the lazy chain (I + P) / 2 after ``steps`` from s_0 and the
     long-run state distribution."""
@@ -307,13 +344,16 @@ def _distance(mdp: TabularMDP, pi: np.ndarray, steps: int) -> float:
         ("cycle", 1, 1e-3),
         ("cycle", 5, 1e-3),
         ("cycle", 7, 1e-9),
+        ("sticky", 2, 1e-3),
+        ("sticky", 20, 1e-3),
     ],
 )
 def test_the_burn_in_is_the_first_message_count_within_tolerance(env, n, tol):
     """m = burn_in_messages: after m messages of n steps the lazy chain is within tol of the
     long-run distribution and after m - 1 it is not (or m is the floor of one message); the
-    periodic cycle's own chain never converges, its lazy chain does."""
-    mdp = make_env("lucky_wheel") if env == "wheel" else _cycle(3)
+    periodic cycle's own chain never converges, its lazy chain does; the sticky chain takes
+    about 60 steps, three messages of 20."""
+    mdp = {"wheel": make_env("lucky_wheel"), "cycle": _cycle(3), "sticky": _sticky()}[env]
     pi = np.full((mdp.n_states, mdp.n_actions), 1 / mdp.n_actions)
     if env == "wheel":
         pi = np.array([[0.9, 0.1], [0.3, 0.7], [0.6, 0.4]])
@@ -326,10 +366,10 @@ def test_the_burn_in_is_the_first_message_count_within_tolerance(env, n, tol):
 # --- posterior matching ---------------------------------------------------------------------
 
 
-def _matching(cls=PosteriorMatching, mdp=None, seed=1):
+def _matching(cls=PosteriorMatching, mdp=None, seed=1, form="table"):
     mdp = mdp if mdp is not None else make_env("catch_ball", p=0.2)
     pi = np.full((mdp.n_states, mdp.n_actions), 1 / mdp.n_actions)
-    return cls(mdp, CodeSpec.create(6, 3, "1/2"), pi, seed=seed, form="table")
+    return cls(mdp, CodeSpec.create(6, 3, "1/2"), pi, seed=seed, form=form)
 
 
 def _send(scheme, batch: int, seed: int = 0):
@@ -339,19 +379,25 @@ def _send(scheme, batch: int, seed: int = 0):
     return bits, scheme.transmit(bits, slots, gen)
 
 
-def test_the_receiver_recomputes_the_posterior_for_states_it_was_not_sent():
+@pytest.mark.parametrize("form", ["table", "intervals"])
+def test_the_receiver_recomputes_the_posterior_for_states_it_was_not_sent(form):
     """The receiver reuses the transmitter's posterior only for the states just sent: given
     other states of the same shape (another transmission with the same shared uniforms and
-    other bits and noise) it decodes from their own posterior."""
-    pm, twin = _matching(seed=1), _matching(seed=1)
+    other bits and noise) it decodes from their own posterior, in either form."""
+    pm, twin = _matching(seed=1, form=form), _matching(seed=1, form=form)
     _send(pm, 16, seed=0)
     _send(twin, 16, seed=5)
     states, u, post = pm._last
     other, u_twin, post_twin = twin._last
     assert torch.equal(u, u_twin) and not torch.equal(other, states)
+    if form == "intervals":  # the classes, written out
+        post, post_twin = post.table(6), post_twin.table(6)
+        assert torch.equal(pm.received(other).table(6), post_twin)
+        assert torch.equal(pm.received(states).table(6), post)
     assert not torch.equal(post_twin, post)
-    assert torch.equal(pm.receiver.log_likelihood(other), torch.log(post_twin))
-    assert torch.equal(pm.receiver.log_likelihood(states), torch.log(post))
+    if form == "table":
+        assert torch.equal(pm.receiver.log_likelihood(other), torch.log(post_twin))
+        assert torch.equal(pm.receiver.log_likelihood(states), torch.log(post))
 
 
 def test_the_compiled_bayes_step_is_the_tensor_form_on_a_square_mdp():

@@ -53,6 +53,21 @@ def test_policy_validation_names_the_row():
     with pytest.raises(MDPError, match="negative"):
         mdp.policy_matrix(np.array([[1.5, -0.5], [0.5, 0.5], [0.5, 0.5]]))
     np.testing.assert_array_equal(mdp.policy_matrix(np.array([1, 0, 1])), [[0, 1], [1, 0], [0, 1]])
+    with pytest.raises(MDPError, match="row 2 has a negative"):  # the first negative's row
+        mdp.policy_matrix(np.array([[1.0, 0.0], [0.0, 1.0], [1.5, -0.5]]))
+    with pytest.raises(MDPError, match=r"outside \[0, 2\)"):  # deterministic: 0 .. X - 1
+        mdp.policy_matrix(np.array([0, 2, 1]))
+    with pytest.raises(MDPError, match=r"outside \[0, 2\)"):
+        mdp.policy_matrix(np.array([0, -1, 1]))
+    mdp.policy_matrix(np.array([0, 1, 1]))  # X - 1 is an action
+    one_hot = np.array([[1, 0], [0, 1], [1, 0]])  # an integer matrix is a stochastic policy
+    np.testing.assert_array_equal(mdp.policy_matrix(one_hot), one_hot)
+    with pytest.raises(MDPError, match=r"policy must have shape \(S, X\)"):
+        mdp.policy_matrix(np.array([0.0, 1.0, 1.0]))  # a float vector is not a choice of actions
+    with pytest.raises(MDPError, match="policy.* not finite"):
+        mdp.policy_matrix(np.array([[np.nan, 1.0], [0.5, 0.5], [0.5, 0.5]]))
+    with pytest.raises(MDPError, match="policy.* not a numeric array"):
+        mdp.policy_matrix([[1.0], [0.5, 0.5], [0.5, 0.5]])
 
 
 def _valid():
@@ -105,8 +120,14 @@ def test_communicating_check_warns():
     T = np.zeros((2, 1, 2))
     T[:, 0] = np.eye(2)  # two absorbing states, no way between them
     mdp = TabularMDP(T, np.zeros((2, 1)))
-    with pytest.warns(NonCommunicatingWarning):
+    with pytest.warns(NonCommunicatingWarning, match=r"C\(V\) are computed over the occupation"):
         assert not mdp.check_communicating()
+    T = np.zeros((2, 1, 2))
+    T[0, 0] = [0.5, 0.5]  # 1 is reached from 0 but never left: connected, not communicating
+    T[1, 0] = [0.0, 1.0]
+    with pytest.warns(NonCommunicatingWarning) as caught:
+        assert not TabularMDP(T, np.zeros((2, 1))).check_communicating()
+    assert caught[0].filename == __file__  # attributed to the caller
     for name, kw in [("lucky_wheel", {}), ("catch_ball", {"p": 0.2}), ("erratic_robot", {})]:
         with warnings.catch_warnings():
             warnings.simplefilter("error")

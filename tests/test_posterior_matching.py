@@ -102,8 +102,12 @@ def test_posterior_matching_refuses_what_it_cannot_hold():
     with pytest.raises(Act2CommError, match="k = 963 > 960"):
         PosteriorMatching(mdp, CodeSpec.create(963, 3, "1/2"), pi, 0, form="intervals")
     pm = PosteriorMatching(mdp, CodeSpec.create(900, 3, "1/5"), pi, 0, form="intervals")
-    with pytest.raises(Act2CommError, match="classes take 2.2 GiB at batch_size = 1024"):
+    with pytest.raises(Act2CommError, match="classes take 2.2 GiB at batch_size = 1024 .*<= 931$"):
         _send(pm, 1024)
+    PosteriorMatching(mdp, CodeSpec.create(20, 4, "1/2"), pi, 0)  # the limits themselves pass
+    PosteriorMatching(mdp, CodeSpec.create(960, 3, "1/2"), pi, 0, form="intervals")
+    with pytest.raises(Act2CommError, match="form must be one of .*, got 'tree'"):
+        PosteriorMatching(mdp, CodeSpec.create(6, 3, "1/2"), pi, 0, form="tree")
     with pytest.raises(Act2CommError, match="order must be one of"):
         PosteriorMatching(mdp, CodeSpec.create(6, 3, "1/2"), np.full((3, 2), 0.5), 0, "random")
 
@@ -156,6 +160,9 @@ def test_the_interval_form_sends_128_bits_through_the_wheel():
     start, size, _, count = pm._last[2]
     assert (count == 1).all() and (size[:, 0] == [1, 0, 0]).all()  # one message is left:
     assert np.array_equal(start[:, 0], intervals.from_bits(bits.numpy(), 3))  # the true one
+    first = pm.classes(sent.states[:, :1].contiguous(), pm._last[1])  # before any step:
+    assert (first.count == 1).all() and (first.size[:, 0] == [0, 0, 1]).all()  # all 2^128
+    assert (first.start[:, 0] == 0).all() and (first.post[:, 0] == 2.0**-128).all()
 
 
 def test_index_arithmetic_of_the_interval_form():
@@ -191,3 +198,29 @@ def test_the_interval_form_s_bit_marginals_are_the_table_s():
         one = (np.arange(2**9) >> (8 - j)) & 1
         assert np.allclose(sums[:, j, 1], table[:, one == 1].sum(1), rtol=1e-12)
         assert np.allclose(sums[:, j, 0], table[:, one == 0].sum(1), rtol=1e-12)
+
+
+def test_the_interval_receiver_breaks_ties_with_generators_of_its_own():
+    """Block MAP among tied classes and bitwise MAP on tied marginals draw from the
+    receiver's generators, seeded by the scheme: the decoded bits do not depend on torch's
+    global generator. The interval form writes out as a (B, 2^k) table up to k = 20."""
+    mdp = make_env("catch_ball", p=0.2)
+    spec = CodeSpec.create(12, 3, "1/2")
+    decoded = []
+    for global_seed in (1, 2):
+        pm = PosteriorMatching(mdp, spec, capacity(mdp, 0.8).policy, seed=4, form="intervals")
+        _, sent = _send(pm, 256)
+        torch.manual_seed(global_seed)
+        decoded.append(pm.decode(sent.states))
+    table = pm._last[2].table(12)
+    tied = (table == table.max(1, keepdim=True).values).sum(1) > 1
+    assert tied.sum() > 16  # ties at the top are common here: the rule is exercised
+    for rule in ("ml", "ml_bitwise"):
+        assert torch.equal(decoded[0][rule], decoded[1][rule])
+    spec = CodeSpec.create(18, 3, "1/2")
+    pm = PosteriorMatching(mdp, spec, capacity(mdp, 0.8).policy, seed=4, form="intervals")
+    _send(pm, 2)
+    post = pm._last[2].table(18)
+    assert post.shape == (2, 2**18) and torch.allclose(
+        post.sum(1), torch.ones(2, dtype=torch.float64)
+    )
