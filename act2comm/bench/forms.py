@@ -36,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ks", nargs="+", type=int, default=[12, 18])
     parser.add_argument("--messages", type=int, default=20000)
     parser.add_argument(
-        "--batch", type=int, default=256, help="the table form needs <= 256 at k = 18"
+        "--batch", type=int, default=128, help="the table form takes <= 146 at k = 18"
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--order", default="posterior", choices=ORDERS)
