@@ -30,7 +30,7 @@ COMMANDS = {  # name: (module with add_arguments and run, what it does)
     "reproduce": ("act2comm.apps.reproduce", "train and evaluate one row of the zoo"),
     "results": ("act2comm.apps.results", "results/README.md, zoo.json and figures from the zoo"),
     "sweep": ("act2comm.apps.sweep", "evaluate every run of a Hydra sweep, draw its trade-off"),
-    "bench": ("act2comm.apps.bench", "the benchmarks: capacity, decode, train, target"),
+    "bench": ("act2comm.apps.bench", "the benchmarks: capacity, decode, forms, train, target"),
     "erasure": ("act2comm.apps.erasure", "the best block code of a wheel round (2 minutes)"),
 }
 HYDRA_APPS = ("train", "evaluate")  # their arguments are Hydra's

@@ -21,7 +21,12 @@ import torch
 
 import act2comm.training.module as module_file
 from act2comm.evaluation.evaluate import evaluate
-from act2comm.schemes.map_decoder import CodebookDecoder, MapDecoder, PrefixTreeDecoder
+from act2comm.schemes.map_decoder import (
+    CodebookDecoder,
+    MapDecoder,
+    PrefixTree,
+    PrefixTreeDecoder,
+)
 from act2comm.schemes.neural import NeuralScheme
 from act2comm.training.run import build, compose_config
 from tests.helpers.runs import ROOT, fit_quietly, run_apps
@@ -105,7 +110,7 @@ def test_a_scheme_takes_and_gives_cpu_tensors_whatever_its_networks_device(monke
     for cls in (MapDecoder, CodebookDecoder, PrefixTreeDecoder):  # the exact decoders: CPU
         for name in ("__init__", "decode"):
             monkeypatch.setattr(cls, name, on("cpu", getattr(cls, name)))
-    monkeypatch.setattr(PrefixTreeDecoder, "_tree", on("meta", PrefixTreeDecoder._tree))
+    monkeypatch.setattr(PrefixTree, "_grow", on("meta", PrefixTree._grow))
     scheme = module.scheme(seed=1)
     checked = evaluate(scheme, 64, 32, 1, "continuous", ("neural", "ml"), burn_in=1)
     assert checked["decoders"] == plain["decoders"] and checked["reward"] == plain["reward"]
