@@ -114,7 +114,10 @@ class TabularMDP:
 
     def policy_matrix(self, policy: np.ndarray) -> np.ndarray:
         """Validate a stationary policy; a length-S integer vector is a deterministic one."""
-        p = _as_float_array(policy, "policy") if _ragged(policy) else np.asarray(policy)
+        try:
+            p = np.asarray(policy)
+        except (TypeError, ValueError):  # ragged: refused by name, as every float array is
+            p = _as_float_array(policy, "policy")
         S, X = self.n_states, self.n_actions
         if p.ndim == 1 and p.shape == (S,) and np.issubdtype(p.dtype, np.integer):
             if p.min() < 0 or p.max() >= X:
@@ -313,15 +316,6 @@ def save_mdp(mdp: TabularMDP, path: str | Path) -> None:
     if mdp.action_names is not None:
         extra["action_names"] = np.array(mdp.action_names)
     np.savez(path, T=mdp.T, r=mdp.r, initial_state=mdp.initial_state, **extra)
-
-
-def _ragged(a) -> bool:
-    """Whether numpy refuses ``a`` as an array (ragged nesting)."""
-    try:
-        np.asarray(a)
-    except (TypeError, ValueError):
-        return True
-    return False
 
 
 def _as_float_array(a, what: str) -> np.ndarray:

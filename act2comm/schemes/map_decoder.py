@@ -156,8 +156,8 @@ class PrefixTree:
         """Every received sequence's surviving candidates: owner (L,), the candidate's bits
         (L, k) and its log-likelihood (L,), float64, on the CPU, grouped by owner."""
         parts = [self._grow(part) for part in states.split(self.chunk)]
-        offsets = torch.tensor([0, *[len(p) for p in states.split(self.chunk)]]).cumsum(0)
-        owner = torch.cat([o + offsets[i] for i, (o, _, _) in enumerate(parts)])
+        owner = torch.cat([o + i * self.chunk for i, (o, _, _) in enumerate(parts)])  # chunk i
+        # starts at sequence i * chunk
         return owner, torch.cat([b for _, b, _ in parts]), torch.cat([ll for _, _, ll in parts])
 
     def _grow(self, states: torch.Tensor):
