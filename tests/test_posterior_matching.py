@@ -102,8 +102,9 @@ def test_posterior_matching_refuses_what_it_cannot_hold():
     with pytest.raises(Act2CommError, match="k = 963 > 960"):
         PosteriorMatching(mdp, CodeSpec.create(963, 3, "1/2"), pi, 0, form="intervals")
     pm = PosteriorMatching(mdp, CodeSpec.create(900, 3, "1/5"), pi, 0, form="intervals")
-    with pytest.raises(Act2CommError, match="classes take 2.2 GiB at batch_size = 1024 .*<= 931$"):
-        _send(pm, 1024)
+    with pytest.raises(Act2CommError, match="classes take 2.3 GiB at batch_size = 1024 .*<= 738$"):
+        _send(pm, 1024)  # 4501 classes of 15 words (start, size) and a posterior, 1024 rows of
+        # them and a chunk of scratch (33 words a class), the rules and actions (4 x 4500)
     PosteriorMatching(mdp, CodeSpec.create(20, 4, "1/2"), pi, 0)  # the limits themselves pass
     PosteriorMatching(mdp, CodeSpec.create(960, 3, "1/2"), pi, 0, form="intervals")
     with pytest.raises(Act2CommError, match="form must be one of .*, got 'tree'"):

@@ -12,8 +12,10 @@ def quantize(Z: torch.Tensor, n_actions: int) -> torch.Tensor:
 
 
 def hard_frequencies(U: torch.Tensor, n_actions: int) -> torch.Tensor:
-    """f_U(x|s): the frequency of action x in row s of each codeword U (B, S, n) -> (B, S, X)."""
-    return torch.nn.functional.one_hot(U, n_actions).float().mean(dim=2)
+    """f_U(x|s): the frequency of action x in row s of each codeword U (B, S, n) -> (B, S, X),
+    counted in place (a one-hot of U would take 8 |X| bytes an entry)."""
+    counts = torch.zeros(*U.shape[:2], n_actions, device=U.device)
+    return counts.scatter_add_(2, U, torch.ones((), device=U.device).expand(U.shape)) / U.shape[2]
 
 
 def soft_actions(Z: torch.Tensor, n_actions: int, gamma: float) -> torch.Tensor:

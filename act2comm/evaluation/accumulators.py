@@ -14,7 +14,7 @@ import torch
 from torchmetrics import Metric
 from torchmetrics.utilities import dim_zero_cat
 
-from act2comm.coder.quantizer import hard_frequencies, played_counts, played_mse
+from act2comm.coder.quantizer import hard_frequencies, played_mse
 from act2comm.evaluation.stats import ber_interval, clopper_pearson, mean_interval
 
 
@@ -140,10 +140,10 @@ class PlayedFrequencies(Metric):
 
     def update(self, batch) -> None:
         n_states, n_actions = self.target.shape
-        steps = torch.nn.functional.one_hot(batch.sent.actions, n_actions).float()
-        sums, count = played_counts(steps, batch.sent.states[:, :-1], n_states)
-        self.played += sums
-        self.visits += count
+        pairs = batch.sent.states[:, :-1] * n_actions + batch.sent.actions  # (s_t, x_t) as one
+        sums = torch.bincount(pairs.flatten(), minlength=n_states * n_actions)
+        self.played += sums.view(n_states, n_actions)
+        self.visits += sums.view(n_states, n_actions).sum(1)
 
     def compute(self) -> float:
         pi = torch.as_tensor(self.target).float()

@@ -49,6 +49,7 @@ MAX_K = 20  # the table form: exact posteriors over 2^k messages
 ORDERS = ("posterior", "index")  # how messages are laid on [0, 1) at each step
 FORMS = ("intervals", "table")  # the posterior as classes of indices, or as 2^k numbers
 MAX_BYTES = 2 << 30  # either form's arrays for one batch
+CHUNK = 1024  # the interval form's rows per kernel call (its scratch arrays' rows)
 
 
 class PosteriorMatching:
@@ -152,6 +153,7 @@ class PosteriorMatching:
     @torch.no_grad()
     def transmit(self, bits: torch.Tensor, slots: torch.Tensor, gen: torch.Generator):
         B, n = bits.shape[0], self.spec.n
+        self._last = None  # the previous batch's posterior goes before this one's is made
         u = torch.rand(B, n, generator=self.shared, dtype=torch.float64)
         noise = torch.rand(B, n, generator=gen, dtype=torch.float64)
         states = torch.empty(B, n + 1, dtype=torch.long)
@@ -176,12 +178,17 @@ class PosteriorMatching:
             self.spec.k,
         )
         K, capacity = intervals.limbs_for(k), 1 + n * (X - 1)
-        need = B * capacity * (4 * K * 8 + 4 * 8)
+        rows = min(B, CHUNK)
+        # bytes: each row's classes (start, size, post), decision rules and actions, and one
+        # chunk's scratch (the same classes again and two index arrays)
+        per_row = capacity * (2 * K + 1) * 8 + n * (S + 1) * 8
+        scratch_bytes = rows * capacity * (2 * K + 3) * 8
+        need = B * per_row + scratch_bytes
         if need > MAX_BYTES:
             raise ConfigError(
                 f"posterior matching's classes take {need / 2**30:.1f} GiB at batch_size = {B} "
                 f"(up to {capacity} classes of {K} words a message); use batch_size <= "
-                f"{max(1, B * MAX_BYTES // need)}"
+                f"{max(1, (MAX_BYTES - scratch_bytes) // per_row)}"
             )
         start, size = np.zeros((B, capacity, K), np.uint64), np.zeros((B, capacity, K), np.uint64)
         size[:, 0, k // 64] = np.uint64(1) << np.uint64(k % 64)  # one class: all 2^k messages
@@ -190,30 +197,36 @@ class PosteriorMatching:
         actions, U = np.zeros((B, n), np.int64), np.zeros((B, S, n), np.int64)
         true = intervals.from_bits(bits.numpy(), K)
         threads()
-        intervals.matching_steps(
-            start,
-            size,
-            post,
-            count,
-            self.cuts,
-            self.T,
-            self.cdf_rows,
-            states.numpy(),
-            u.numpy(),
-            noise.numpy(),
-            true,
-            send,
-            actions,
-            U,
-            self.order == "posterior",
-            np.empty_like(start),
-            np.empty_like(size),
-            np.empty_like(post),
-            np.empty((B, capacity), np.int64),
-            np.empty((B, capacity), np.int64),
-            np.empty((B, 2 * X + 1), np.int64),
-            np.empty((B, 4, K), np.uint64),
+        scratch = (
+            np.empty((rows, capacity, K), np.uint64),
+            np.empty((rows, capacity, K), np.uint64),
+            np.empty((rows, capacity)),
+            np.empty((rows, capacity), np.int64),
+            np.empty((rows, capacity), np.int64),
+            np.empty((rows, 2 * X + 1), np.int64),
+            np.empty((rows, 4, K), np.uint64),
         )
+        states_, u_, noise_ = states.numpy(), u.numpy(), noise.numpy()
+        for a in range(0, B, rows):
+            b = min(a + rows, B)
+            intervals.matching_steps(
+                start[a:b],
+                size[a:b],
+                post[a:b],
+                count[a:b],
+                self.cuts,
+                self.T,
+                self.cdf_rows,
+                states_[a:b],
+                u_[a:b],
+                noise_[a:b],
+                true[a:b],
+                send,
+                actions[a:b],
+                U[a:b],
+                self.order == "posterior",
+                *(w[: b - a] for w in scratch),
+            )
         return Classes(start, size, post, count), torch.from_numpy(actions), torch.from_numpy(U)
 
     @torch.no_grad()
