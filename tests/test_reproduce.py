@@ -7,7 +7,7 @@ import yaml
 
 from act2comm.cli import main
 from act2comm.config import validate
-from act2comm.zoo.reproduce import random_code_args
+from act2comm.zoo.reproduce import evaluations, load_rows, random_code_args
 from tests.helpers.runs import TINY_TRAINING
 
 TINY = [*TINY_TRAINING, "code.k=6"]
@@ -65,6 +65,19 @@ def test_random_code_runs_at_the_rows_reward_level():
     assert "code.min_reward=1.5" in args and "env.p=0.0" in args and "n_messages=1000" in args
     config["code"]["target"] = "optimal"  # lambda = 0 rows: the unconstrained capacity policy
     assert "code.min_reward=null" in random_code_args(validate(config), 1000)
+
+
+def test_long_messages_are_evaluated_by_the_beam_and_without_the_random_code(tmp_path):
+    row = load_rows()["wheel_r12_search"]
+    config = {"env": {"name": "lucky_wheel"}, "code": {"k": 16, "mu": 4}}
+    short = evaluations(row, validate(config), tmp_path / "best.ckpt")
+    assert set(short) == {"evaluation.json", "evaluation_ml.json", "random_code.json"}
+    assert "decoder=ml" in short["evaluation_ml.json"]
+    config["code"]["k"] = 20  # one past the exact decoders' limit
+    long = evaluations(row, validate(config), tmp_path / "best.ckpt")
+    assert set(long) == {"evaluation.json", "evaluation_ml.json"}
+    assert "decoder=beam" in long["evaluation_ml.json"]
+    assert f"n_messages={row['map_messages']}" in long["evaluation_ml.json"]
 
 
 def test_an_unknown_row_is_refused(capsys):

@@ -15,6 +15,7 @@ from act2comm.config import CONF_DIR, CodeConfig, EvaluateConfig, as_dict, valid
 from act2comm.errors import ConfigError
 from act2comm.evaluation.report import format_table
 from act2comm.evaluation.runs import BASELINES, run_baseline, run_checkpoint
+from act2comm.runtime.allocator import keep_freed_memory
 from act2comm.runtime.files import prepare_output, write_atomic
 from act2comm.runtime.process import threads_for
 
@@ -78,6 +79,10 @@ def evaluate_job(job: Job, overrides) -> dict:
     """Run the scheme the settings name: a baseline, or the checkpoint at ``ckpt_path``
     (refused where a setting on the command line differs from the checkpoint's own)."""
     if job.scheme in BASELINES:
+        # glibc's own thresholds again: the baselines' large numpy arrays, of other sizes
+        # every batch, fragmented the kept heap (posterior matching at k = 128, batch 4096:
+        # 0.97 GB peak after 25 batches, 0.71 GB after one)
+        keep_freed_memory(False)
         decoder = job.decoder or "ml"
         return run_baseline(
             job.scheme,

@@ -329,3 +329,50 @@ rows:
     budget: []
     map: false
     random_code_messages: 5000
+  # --- long messages: the recipe at the paper's message-length table (k = 24 and 36, lambda
+  # = 0: no reward term, code.min_reward=null aims at the unconstrained capacity policy) and
+  # at two trade-off points at k = 24; beyond k = 16 MAP is the beam search (decoder=beam)
+  recipe_wheel_k24_r12:
+    what: Lucky Wheel, lambda = 0, k = 24, R = 1/2, the trade-off recipe
+    train: [+experiment=tradeoff, env=lucky_wheel, code.k=24, code.rate=1/2,
+            code.min_reward=null, model.control.lam=0, model.control.update=none]
+    paper: 1.06e-2
+    budget: []
+    map_messages: 2000
+  recipe_wheel_k24_r13:
+    what: Lucky Wheel, lambda = 0, k = 24, R = 1/3, the trade-off recipe
+    train: [+experiment=tradeoff, env=lucky_wheel, code.k=24, code.rate=1/3,
+            code.min_reward=null, model.control.lam=0, model.control.update=none]
+    paper: 1.02e-3
+    budget: []
+    map_messages: 2000
+  recipe_wheel_k24_r15:
+    what: Lucky Wheel, lambda = 0, k = 24, R = 1/5, the trade-off recipe
+    train: [+experiment=tradeoff, env=lucky_wheel, code.k=24, code.rate=1/5,
+            code.min_reward=null, model.control.lam=0, model.control.update=none]
+    paper: 1.62e-5
+    budget: []
+    messages: 1600000
+    map_messages: 2000
+  recipe_wheel_k36_r12:
+    what: Lucky Wheel, lambda = 0, k = 36, R = 1/2, the trade-off recipe
+    train: [+experiment=tradeoff, env=lucky_wheel, code.k=36, code.rate=1/2,
+            code.min_reward=null, model.control.lam=0, model.control.update=none]
+    paper: 9.15e-3
+    budget: []
+    map_messages: 2000
+  recipe_wheel_k36_r13:
+    what: Lucky Wheel, lambda = 0, k = 36, R = 1/3, the trade-off recipe
+    train: [+experiment=tradeoff, env=lucky_wheel, code.k=36, code.rate=1/3,
+            code.min_reward=null, model.control.lam=0, model.control.update=none]
+    paper: 1.14e-3
+    budget: []
+    map_messages: 2000
+  recipe_wheel_k36_r15:
+    what: Lucky Wheel, lambda = 0, k = 36, R = 1/5, the trade-off recipe
+    train: [+experiment=tradeoff, env=lucky_wheel, code.k=36, code.rate=1/5,
+            code.min_reward=null, model.control.lam=0, model.control.update=none]
+    paper: 2.06e-5
+    budget: []
+    messages: 1600000
+    map_messages: 2000

@@ -4,9 +4,11 @@
 The row (``conf/rows.yaml``) is trained with ``train.py`` (resuming its run folder under
 ``outputs/reproduce/`` if a killed run left a checkpoint there), then evaluated with
 ``evaluate.py`` -- the neural decoder, exact MAP, and the random-coding baseline at the same
-env, k, R and reward level. Into ``checkpoints/ROW[_sN]/`` go ``last.ckpt``,
-``evaluation.json``, ``evaluation_ml.json``, ``random_code.json`` and ``train.json`` (the
-exact command, iterations, wall time on this machine and the validation learning curve).
+env, k, R and reward level (beyond k = 16: the beam search in MAP's place, and no random
+code; posterior matching is the baseline there, ``results/posterior_matching/``). Into
+``checkpoints/ROW[_sN]/`` go ``last.ckpt``, ``evaluation.json``, ``evaluation_ml.json``,
+``random_code.json`` and ``train.json`` (the exact command, iterations, wall time on this
+machine and the validation learning curve).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from act2comm.config import CONF_DIR, TrainConfig
 from act2comm.errors import Act2CommError
 from act2comm.runtime.files import write_atomic
 from act2comm.runtime.process import threads_for
+from act2comm.schemes.map_decoder import MAX_K
 from act2comm.schemes.stored import read_checkpoint, slim_checkpoint, stored_config
 
 ROOT = Path.cwd()  # the checkout whose zoo this is: make runs the tools from its top folder
@@ -133,25 +136,31 @@ def evaluated_checkpoint(out: Path) -> Path:
     return best if best.is_file() else out / "last.ckpt"
 
 
-def evaluate(row: dict, out: Path, scratch: Path, only=EVALUATIONS) -> None:
-    """The row's evaluations of its checkpoint (:func:`evaluated_checkpoint`; those named in
-    ``only``): the neural decoder, exact MAP and the random-coding baseline at the point."""
-
-    path = evaluated_checkpoint(out)
-    config = stored_config(read_checkpoint(path))
+def evaluations(row: dict, config: TrainConfig, path: Path) -> dict[str, list[str]]:
+    """``evaluate.py``'s arguments for each of a row's JSONs, its checkpoint at ``path``: the
+    neural decoder, exact MAP and the random-coding baseline at the point; beyond k = 16 the
+    beam search stands in for MAP and there is no random code."""
     ckpt_arg = f"ckpt_path={path}"
-    evaluations = {
-        "evaluation.json": [ckpt_arg, f"n_messages={row['messages']}"],
-        "random_code.json": random_code_args(config, row["random_code_messages"]),
-    }
+    exact = config.code.k <= MAX_K
+    out = {"evaluation.json": [ckpt_arg, f"n_messages={row['messages']}"]}
+    if exact:
+        out["random_code.json"] = random_code_args(config, row["random_code_messages"])
     if row["map"]:
-        evaluations["evaluation_ml.json"] = [
+        out["evaluation_ml.json"] = [
             ckpt_arg,
-            "decoder=ml",
+            f"decoder={'ml' if exact else 'beam'}",
             f"n_messages={row['map_messages']}",
-            "batch_size=1024",
+            f"batch_size={1024 if exact else 256}",
         ]
+    return out
+
+
+def evaluate(row: dict, out: Path, scratch: Path, only=EVALUATIONS) -> None:
+    """The row's evaluations (:func:`evaluations`; those named in ``only``) of its
+    checkpoint (:func:`evaluated_checkpoint`)."""
+    path = evaluated_checkpoint(out)
+    todo = evaluations(row, stored_config(read_checkpoint(path)), path)
     for filename in only:
-        if filename in evaluations:
-            args = evaluations[filename]
+        if filename in todo:
+            args = todo[filename]
             _python("evaluate.py", *args, f"output={out / filename}", f"hydra.run.dir={scratch}")

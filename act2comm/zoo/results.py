@@ -32,6 +32,11 @@ def _ber(report: dict | None, rule: str | None = None) -> str:
     return f"{r['ber']:.3g} [{lo:.2g}, {hi:.2g}] ({report['n_messages']})"
 
 
+def _map_rule(report: dict | None) -> str:
+    """Bitwise MAP, or beyond k = 16 its beam search (decoder=beam)."""
+    return "ml_bitwise" if report is None or "ml_bitwise" in report["decoders"] else "beam_bitwise"
+
+
 def _ratio(value: float | None) -> str:
     """R / C(V); none where C(V) = 0 at the reward reached."""
     return "—" if value is None else f"{value:.3f}"
@@ -166,8 +171,9 @@ def zoo_checkpoint(e: dict) -> str:
 
 def table(items: list[dict]) -> str:
     head = (
-        "| row | seed | paper BER | ours, neural BER [95%] (messages) | ours, MAP BER | "
-        "random code BER | posterior matching BER | reward [95%] (target) | C(V) | R / C(V) | "
+        "| row | seed | paper BER | ours, neural BER [95%] (messages) | "
+        "ours, MAP BER (beam, k > 16) | random code BER | posterior matching BER | "
+        "reward [95%] (target) | C(V) | R / C(V) | "
         "iterations | wall | checkpoint |\n"
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
@@ -179,7 +185,7 @@ def table(items: list[dict]) -> str:
         wall = train_wall(t)
         lines.append(
             f"| {e['row']} | {e['seed']} | {'—' if paper is None else f'{paper:g}'} | "
-            f"{_ber(n)} | {_ber(e['map'], 'ml_bitwise')} | "
+            f"{_ber(n)} | {_ber(e['map'], _map_rule(e['map']))} | "
             f"{_ber(e['random'], 'ml_bitwise')} | "
             f"{_ber(e['pm'], 'ml_bitwise')} | "
             f"{n['reward']:.3f} [{lo:.3f}, {hi:.3f}] ({_target(n)}) | "
