@@ -538,6 +538,10 @@ FLAT_MODEL_KEYS = {  # version 1's model.KEY: today's model.GROUP.NAME
     "decoder_steps": "optim.decoder_steps",
 }
 
+# settings of the earliest version-1 reports that the code no longer has, at the one value
+# those reports hold: dropped at that value, refused ("not a setting") at any other
+RETIRED_FLAT_KEYS = {"message_input": "bits", "sigma_w2_final": None, "z_rms": 0.0}
+
 
 def upgrade(config: dict, version: int | None = None):
     """A stored run config of ``version`` (a checkpoint's, of any age) as today's typed
@@ -549,6 +553,8 @@ def upgrade(config: dict, version: int | None = None):
     if version < 2:
         model: dict = {}
         for key, value in config.get("model", {}).items():
+            if key in RETIRED_FLAT_KEYS and value == RETIRED_FLAT_KEYS[key]:
+                continue
             set_key(model, FLAT_MODEL_KEYS.get(key, key), value)
         config = {**config, "model": model}
     return validate(config)

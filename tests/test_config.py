@@ -42,6 +42,10 @@ def test_an_older_checkpoint_s_flat_model_settings_move_to_their_groups():
     assert (model.control.lam, model.loss.encoder, model.net.fast_path) == (2.5, "search", False)
     assert model.tail.start == "best_met" and upgraded.code.k == 6
     assert as_dict(upgrade({"model": {}}, version=1)) == as_dict(validate({}))  # defaults
+    retired = {"model": {"message_input": "bits", "z_rms": 0.0, "sigma_w2_final": None}}
+    assert as_dict(upgrade(retired, version=1)) == as_dict(validate({}))
+    with pytest.raises(ConfigError, match="model.z_rms is not a setting"):
+        upgrade({"model": {"z_rms": 1.0}}, version=1)
     today = as_dict(upgraded)
     assert as_dict(upgrade(today, version=2)) == today  # today's form is left as it is
     moved = {f"model.{v}" for v in FLAT_MODEL_KEYS.values()}

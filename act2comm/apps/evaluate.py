@@ -81,7 +81,7 @@ def evaluate_job(job: Job, overrides) -> dict:
     if job.scheme in BASELINES:
         # glibc's own thresholds again: the baselines' large numpy arrays, of other sizes
         # every batch, fragmented the kept heap (posterior matching at k = 128, batch 4096:
-        # 0.97 GB peak after 25 batches, 0.71 GB after one)
+        # 0.73 GB peak after one batch, 0.99 GB after 25)
         keep_freed_memory(False)
         decoder = job.decoder or "ml"
         return run_baseline(

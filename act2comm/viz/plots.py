@@ -189,7 +189,9 @@ def _legend(fig, ax_handles: list, labels: set[str]) -> None:
         )
 
 
-def plot_evaluations(reports: list[dict], mdp, out_dir: str | Path) -> list[Path]:
+def plot_evaluations(
+    reports: list[dict], mdp, out_dir: str | Path, k: int | None = None
+) -> list[Path]:
     """For one environment, the paper's three views (Sec. 6), each point one scheme (marker)
     with its headline decoder (:func:`point`), with C(V) as the limit and the paper's points:
 
@@ -201,7 +203,8 @@ def plot_evaluations(reports: list[dict], mdp, out_dir: str | Path) -> list[Path
        unconstrained run counts as "any"), the points that reached V - 0.02, with C(V)
        marked.
 
-    Zero-error points sit at their interval's upper end, drawn hollow: they are bounds."""
+    Zero-error points sit at their interval's upper end, drawn hollow: they are bounds. A
+    ``k`` (other than the paper's 12) is named in the title and the file name."""
     from act2comm.theory import capacity, capacity_curve
 
     out = Path(out_dir)
@@ -251,9 +254,9 @@ def plot_evaluations(reports: list[dict], mdp, out_dir: str | Path) -> list[Path
         ],
         {p["label"] for p in pts},
     )
-    fig.suptitle(mdp.name)
+    fig.suptitle(mdp.name if k is None else f"{mdp.name}, k = {k}")
     fig.tight_layout(rect=(0, 0.1, 1, 1))
-    path = out / f"{slug(mdp.name)}_tradeoff.png"
+    path = out / f"{slug(mdp.name)}{'' if k is None else f'_k{k}'}_tradeoff.png"
     fig.savefig(path)
     plt.close(fig)
     return [path]
@@ -264,14 +267,17 @@ def _level_name(level: float | None) -> str:
 
 
 def plot_by_env(reports: list[dict], out_dir: str | Path) -> list[Path]:
-    """:func:`plot_evaluations` for each environment among the reports."""
+    """:func:`plot_evaluations` for each environment and message length among the reports
+    (k = 12, the paper's figures, in ``ENV_tradeoff.png``; another k in ``ENV_kK_tradeoff.png``)."""
     from act2comm.envs import env_from_config
 
-    by_env: dict[str, list[dict]] = {}
+    groups: dict[tuple, list[dict]] = {}
     for r in reports:
-        by_env.setdefault(r["env"], []).append(r)
+        groups.setdefault((r["env"], r["k"]), []).append(r)
     return [
         path
-        for group in by_env.values()
-        for path in plot_evaluations(group, env_from_config(group[0]["config"]["env"]), out_dir)
+        for (_, k), group in groups.items()
+        for path in plot_evaluations(
+            group, env_from_config(group[0]["config"]["env"]), out_dir, None if k == 12 else k
+        )
     ]
