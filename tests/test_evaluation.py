@@ -296,13 +296,18 @@ def test_plots_from_a_folder_of_evaluations(tmp_path, capsys):
     from act2comm.evaluation.runs import run_baseline
 
     env = {"name": "catch_ball", "p": 0.0, "reward": 5.0}
-    code = CodeConfig(k=6, mu=3, rate="1/5", target="capacity", min_reward=1.5)
-    for seed in (0, 1):
+    for seed, k in ((0, 6), (1, 6), (2, 12)):
+        code = CodeConfig(k=k, mu=3, rate="1/5", target="capacity", min_reward=1.5)
         report = run_baseline("random_code", env, code, 500, 500, seed=seed, mode="continuous")
         (tmp_path / f"e{seed}.json").write_text(json.dumps(report))
     (tmp_path / "other.json").write_text('{"not": "a report"}')
     assert main(["plots", str(tmp_path)]) == 0
-    assert (tmp_path / "catch_ball_p0_tradeoff.png").stat().st_size > 20_000
+    # a figure per message length; the paper's k = 12 keeps the plain name
+    assert sorted(p.name for p in tmp_path.glob("*.png")) == [
+        "catch_ball_p0_k6_tradeoff.png",
+        "catch_ball_p0_tradeoff.png",
+    ]
+    assert (tmp_path / "catch_ball_p0_k6_tradeoff.png").stat().st_size > 20_000
     empty = tmp_path / "empty"
     empty.mkdir()
     with pytest.raises(SystemExit) as exit_:

@@ -50,7 +50,7 @@ def test_a_row_is_trained_evaluated_and_tabulated(tmp_path):
     assert entry["checkpoint"].endswith("tiny/best.ckpt") and entry["encoder_init"] is None
     assert entry["ber"] == neural["ber"] and entry["n_messages"] == 300
     assert entry["iterations"] == 2 and entry["wall_minutes"] >= 0
-    assert (out / "figures" / "lucky_wheel_p0.2_tradeoff.png").exists()
+    assert (out / "figures" / "lucky_wheel_p0.2_k6_tradeoff.png").exists()  # a figure per k
     assert [p.name for p in (out / "figures").glob("learning_curves*.png")] == [
         "learning_curves_lucky_wheel_p0.2_k6_r0.333.png"
     ]

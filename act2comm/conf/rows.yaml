@@ -376,3 +376,17 @@ rows:
     budget: []
     messages: 1600000
     map_messages: 2000
+  recipe_ball_p02_v08_r14_k24:
+    what: Catch the Ball p = 0.2, V = 0.8, R = 1/4, k = 24, the trade-off recipe
+    train: [+experiment=tradeoff, env=catch_ball, env.p=0.2, code.k=24, code.rate=1/4,
+            code.min_reward=0.8]
+    paper: null
+    budget: []
+    map: false
+  recipe_robot_v045_r15_k24:
+    what: Erratic Robot p = 0.2, V = 0.45, R = 1/5, k = 24, the trade-off recipe
+    train: [+experiment=tradeoff, env=erratic_robot, code.k=24, code.rate=1/5,
+            code.min_reward=0.45]
+    paper: null
+    budget: []
+    map: false
