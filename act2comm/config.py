@@ -629,6 +629,22 @@ def run_settings(
     return config
 
 
+def less_named(default: dict, overrides: list[str]) -> dict:
+    """``default`` (the config with no overrides) less the settings ``overrides`` (Hydra's
+    ``key=value`` strings) name, so that a resume counts a named setting as changed even
+    where it asks for the default value (``iterations=1000``, the default, on a checkpoint
+    of 600 iterations)."""
+    out = copy.deepcopy(default)
+    for override in overrides:
+        *parents, leaf = override.split("=", 1)[0].lstrip("+~").split(".")
+        node = out
+        for part in parents:
+            node = node.get(part) if isinstance(node, dict) else None
+        if isinstance(node, dict):
+            node.pop(leaf, None)
+    return out
+
+
 def flatten(config: dict, prefix: str = "") -> dict:
     """Nested dicts as one level of dotted keys (``{"model": {"net": {"d": 32}}}`` ->
     ``model.net.d``)."""

@@ -14,6 +14,8 @@ from act2comm.config import (
     TrainConfig,
     as_dict,
     flatten,
+    less_named,
+    run_settings,
     upgrade,
     validate,
 )
@@ -92,3 +94,20 @@ def test_the_evaluation_schema_checks_its_own_settings():
         validate({"scheme": "turbo"}, EvaluateConfig)
     with pytest.raises(ConfigError, match="code.k must be an integer"):
         compose_config("code.k=abc")  # Hydra's composition, in the schema's words
+
+
+def test_a_resume_counts_a_setting_named_at_its_default_value():
+    """``iterations=1000`` (the default) on a checkpoint of 600 iterations extends the run:
+    compared with the defaults alone it looked unchanged, and the run ended at 600."""
+    default = as_dict(validate({}))
+    assert default["iterations"] == 1000
+    stored = validate({"iterations": 600, "code": {"k": 6}})
+    composed = {**default, "iterations": 1000, "ckpt_path": "run/checkpoints/last.ckpt"}
+    overrides = ["iterations=1000", "ckpt_path=run/checkpoints/last.ckpt"]
+    named = less_named(default, overrides)
+    assert "iterations" not in named and named["code"] == default["code"]
+    assert run_settings(composed, stored, named, done=600).iterations == 1000
+    assert run_settings(composed, stored, default, done=600).iterations == 600  # unnamed
+    nested = less_named(default, ["+model.net.d=64", "~data.batch_size"])
+    assert "d" not in nested["model"]["net"] and "batch_size" not in nested["data"]
+    assert run_settings(composed, stored, named, done=600).code.k == 6  # the run's own

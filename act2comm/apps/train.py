@@ -7,10 +7,10 @@ from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from act2comm.apps.common import exit_on_error, hydra_exit_codes
-from act2comm.config import CONF_DIR, TrainConfig
+from act2comm.config import CONF_DIR, TrainConfig, less_named
 from act2comm.training.checkpoint import resume_arguments
 from act2comm.training.run import train
 
@@ -20,7 +20,10 @@ from act2comm.training.run import train
 def main(cfg: DictConfig) -> None:
     hc = HydraConfig.get()
     jobs = hc.launcher.get("n_jobs", 1) if hc.mode.name == "MULTIRUN" else 1
-    default = hydra.compose("train") if cfg.ckpt_path else None  # what the overrides changed
+    default = None  # resuming: the config with no overrides, less the settings named
+    if cfg.ckpt_path:
+        plain = OmegaConf.to_container(hydra.compose("train"), resolve=True)
+        default = OmegaConf.create(less_named(plain, list(hc.overrides.task)))
     metrics = train(cfg, hc.runtime.output_dir, default, jobs=jobs if jobs > 0 else 10**6)
     if metrics.pop("stopped", None):  # Ctrl-C or SIGTERM
         last = f"{hc.runtime.output_dir}/checkpoints/last.ckpt"
