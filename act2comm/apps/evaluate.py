@@ -79,10 +79,6 @@ def evaluate_job(job: Job, overrides) -> dict:
     """Run the scheme the settings name: a baseline, or the checkpoint at ``ckpt_path``
     (refused where a setting on the command line differs from the checkpoint's own)."""
     if job.scheme in BASELINES:
-        # glibc's own thresholds again: the baselines' large numpy arrays, of other sizes
-        # every batch, fragmented the kept heap (posterior matching at k = 128, batch 4096:
-        # 0.73 GB peak after one batch, 0.99 GB after 25)
-        keep_freed_memory(False)
         decoder = job.decoder or "ml"
         return run_baseline(
             job.scheme,
@@ -112,11 +108,15 @@ def evaluate_job(job: Job, overrides) -> dict:
 
 
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="evaluate")
-@exit_on_error
+@exit_on_error(keep_memory=False)
 def main(cfg: DictConfig) -> None:
     config = OmegaConf.to_container(cfg, resolve=True)
     config.pop("hydra", None)
     job = read_settings(validate(config, EvaluateConfig))
+    # freed memory kept for the coder's tensors; a baseline's large numpy arrays, of other
+    # sizes every batch, fragmented that heap (posterior matching at k = 128, batch 4096:
+    # 0.73 GB peak after one batch, 0.99 GB after 25), so glibc's own thresholds serve them
+    keep_freed_memory(job.scheme not in BASELINES)
     out = prepare_output(job.output or f"{HydraConfig.get().runtime.output_dir}/evaluation.json")
     # (before any work: an unwritable output is found now)
     torch.set_num_threads(threads_for(job.threads))

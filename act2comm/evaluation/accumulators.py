@@ -142,8 +142,9 @@ class PlayedFrequencies(Metric):
         n_states, n_actions = self.target.shape
         pairs = batch.sent.states[:, :-1] * n_actions + batch.sent.actions  # (s_t, x_t) as one
         sums = torch.bincount(pairs.flatten(), minlength=n_states * n_actions)
-        self.played += sums.view(n_states, n_actions)
-        self.visits += sums.view(n_states, n_actions).sum(1)
+        sums = sums.view(n_states, n_actions)
+        self.played += sums
+        self.visits += sums.sum(1)
 
     def compute(self) -> float:
         pi = torch.as_tensor(self.target).float()
