@@ -34,6 +34,7 @@ REWARD_SLACK = 0.02  # a reward level V counts as met by a reward >= V - this (z
 MODES = ("continuous", "reset")
 STATE_REPRS = ("index", "onehot", "vector")
 DECODER_INPUTS = ("transitions", "states", "pairs", "start_pairs")
+ENCODER_ATTENTIONS = ("prefix", "causal")
 ENCODER_LOSSES = ("critic", "bound", "search")
 SCHEMES = ("act2comm", "random_code", "posterior_matching")
 BEAM_WIDTH = 16  # decoder=beam: prefixes kept per received sequence and round
@@ -117,6 +118,9 @@ class NetConfig(_Checked):
     start_feedback: bool = False  # true: the first round's feedback C^(1) holds the state the
     # message starts in, where the paper's is 0 (ours), so every round's rules may depend on
     # the round's start state (needs feedback)
+    encoder_attention: str = setting("prefix", choices=ENCODER_ATTENTIONS)  # prefix: round
+    # tau's rules from the encoder run on rows 1..tau (the paper) | causal: one pass, each row
+    # attending to the rows before it (ours; rounds times cheaper for long messages)
     decoder_input: str = setting("transitions", choices=DECODER_INPUTS)  # transitions
     # (s_t, s_{t+1}) | states (the paper's literal input) | pairs: a learned vector per (step
     # of the round, s_t, s_{t+1}), summed over the round (ours; the form of a round's

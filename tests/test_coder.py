@@ -127,13 +127,16 @@ def test_rollout_plays_the_decision_rules():
         assert (torch.tensor(mdp.T)[states[:, t], actions[:, t], states[:, t + 1]] > 0).all()
 
 
+@pytest.mark.parametrize("attention", ["prefix", "causal"])
 @pytest.mark.parametrize("feedback", [True, False, "start"])
-def test_round_by_round_encoding_equals_teacher_forcing(feedback):
+def test_round_by_round_encoding_equals_teacher_forcing(feedback, attention):
     torch.manual_seed(0)
     spec = CodeSpec.create(12, 3, "1/3")
     features = StateFeatures("onehot", 16, 5, None)
     start = feedback == "start"
-    encoder = Encoder(spec, 16, features, feedback=bool(feedback), start_feedback=start)
+    encoder = Encoder(
+        spec, 16, features, feedback=bool(feedback), start_feedback=start, attention=attention
+    )
     bits = torch.randint(0, 2, (32, 12))
     sent = transmit(
         encoder,
@@ -145,6 +148,41 @@ def test_round_by_round_encoding_equals_teacher_forcing(feedback):
     Z = belief_map(encoder.beliefs(message_blocks(bits, spec), sent.feedback, [0, 1, 2, 3]))
     torch.testing.assert_close(Z, sent.Z, atol=1e-5, rtol=0)
     assert torch.equal(sent.U, quantize(sent.Z, 5))
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_the_causal_encoder_sees_only_earlier_rounds(fast):
+    """One causal pass gives each round the z the encoder gives run on that round's prefix
+    alone, in the compiled and in torch's layers; a later round's block moves no earlier z."""
+    torch.manual_seed(3)
+    spec = CodeSpec.create(24, 3, "1/2")
+    encoder = Encoder(spec, 9, StateFeatures("onehot", 9, 3, None), attention="causal")
+    encoder.transformer.fast = fast
+    message = 2.0 * torch.randint(0, 2, (16, 8, 3)) - 1
+    feedback = torch.randn(16, 8, encoder.feedback_width)
+    z = encoder.beliefs(message, feedback, list(range(8)))
+    for tau in range(8):
+        alone = encoder.beliefs(message[:, : tau + 1], feedback[:, : tau + 1], [tau])
+        torch.testing.assert_close(z[:, tau], alone[:, 0], rtol=1e-5, atol=1e-5)
+    later = message.clone()
+    later[:, 5] = -later[:, 5]
+    moved = encoder.beliefs(later, feedback, list(range(8)))
+    torch.testing.assert_close(moved[:, :5], z[:, :5], rtol=0, atol=0)
+    assert (moved[:, 5:] - z[:, 5:]).abs().amax() > 1e-3
+
+
+def test_the_causal_encoder_is_not_the_prefix_encoder():
+    """The same parameters give another function: a prefix checkpoint is not a causal one."""
+    torch.manual_seed(4)
+    spec = CodeSpec.create(12, 3, "1/2")
+    encoder = Encoder(spec, 9, StateFeatures("onehot", 9, 3, None))
+    message = 2.0 * torch.randint(0, 2, (16, 4, 3)) - 1
+    feedback = torch.randn(16, 4, encoder.feedback_width)
+    prefix = encoder.beliefs(message, feedback, [0, 1, 2, 3])
+    encoder.causal = True
+    causal = encoder.beliefs(message, feedback, [0, 1, 2, 3])
+    torch.testing.assert_close(causal[:, 0], prefix[:, 0], rtol=1e-5, atol=1e-5)  # one row
+    assert (causal[:, 1:] - prefix[:, 1:]).abs().amax() > 1e-3
 
 
 def test_block_labels_round_trip():

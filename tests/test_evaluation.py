@@ -219,6 +219,18 @@ def test_map_decoding_of_a_feedback_code_beats_its_neural_decoder(checkpoint):
     _check_map_report(report)
 
 
+def test_a_causal_coder_is_read_back_causal_and_decoded_by_map(tmp_path):
+    """``model.net.encoder_attention=causal`` travels in the checkpoint: the coder read back
+    is causal, and exact MAP (the prefix tree, which runs the encoder on prefixes) is at
+    least as good as its neural decoder on the same messages."""
+    from act2comm.schemes.neural import load_coder
+
+    ckpt = tiny_checkpoint(tmp_path / "causal", "model.net.encoder_attention=causal")
+    assert load_coder(ckpt)[0].encoder.causal
+    report = run(str(ckpt), 300, 100, seed=0, mode="continuous", decoder="ml_bitwise")
+    _check_map_report(report)
+
+
 def test_map_refuses_long_messages():
     from act2comm.evaluation.runs import run_baseline
 

@@ -45,28 +45,37 @@ def test_the_written_out_layer_is_torch_s_layer():
     torch.testing.assert_close(g1, g0, rtol=1e-5, atol=1e-5)
 
 
-def _tensor_attention(qkv: torch.Tensor, heads: int, hidden: torch.Tensor) -> torch.Tensor:
+def _tensor_attention(
+    qkv: torch.Tensor, heads: int, hidden: torch.Tensor, causal: bool
+) -> torch.Tensor:
     N, L, d = qkv.shape[0], qkv.shape[1], qkv.shape[2] // 3
     q, k, v = qkv.view(N, L, 3, heads, d // heads).permute(2, 0, 3, 1, 4)
     scores = (q * (d // heads) ** -0.5) @ k.transpose(-1, -2)
     scores = scores.masked_fill(hidden[:, None, None, :], float("-inf"))
+    if causal:
+        scores = scores.masked_fill(torch.ones(L, L, dtype=torch.bool).triu(1), float("-inf"))
     return (scores.softmax(-1) @ v).transpose(1, 2).reshape(N, L, d)
 
 
+@pytest.mark.parametrize("length", [4, 12], ids=["compiled", "fused"])
+@pytest.mark.parametrize("causal", [False, True])
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
-def test_the_compiled_attention_is_the_tensor_form(dtype):
-    """Forward and gradient against torch's products and softmax, with hidden keys."""
+def test_the_compiled_attention_is_the_tensor_form(dtype, causal, length):
+    """Forward and gradient against torch's products and softmax, with hidden keys, and
+    with the keys after each query left out (``causal``); short sequences by the compiled
+    loop, long ones (beyond ``SHORT``) by torch's fused kernel."""
     torch.manual_seed(1)
-    qkv = torch.randn(40, 4, 3 * 16, dtype=dtype, requires_grad=True)
-    hidden = torch.arange(4)[None, :] > torch.randint(0, 4, (40, 1))  # key 0 always seen
-    y, y_ref = self_attention(qkv, 2, hidden), _tensor_attention(qkv, 2, hidden)
+    qkv = torch.randn(40, length, 3 * 16, dtype=dtype, requires_grad=True)
+    hidden = torch.arange(length)[None, :] > torch.randint(0, length, (40, 1))  # key 0 seen
+    y = self_attention(qkv, 2, hidden, causal)
+    y_ref = _tensor_attention(qkv, 2, hidden, causal)
     tol = 1e-6 if dtype == torch.float32 else 1e-13
     torch.testing.assert_close(y, y_ref, rtol=tol, atol=tol)
     w = torch.randn_like(y)
     (g,), (g_ref,) = (torch.autograd.grad((out * w).sum(), qkv) for out in (y, y_ref))
     torch.testing.assert_close(g, g_ref, rtol=10 * tol, atol=10 * tol)
-    small = torch.randn(3, 4, 12, dtype=torch.float64, requires_grad=True)
-    assert torch.autograd.gradcheck(lambda x: self_attention(x, 2, hidden[:3]), (small,))
+    small = torch.randn(3, length, 12, dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(lambda x: self_attention(x, 2, hidden[:3], causal), (small,))
 
 
 def _three_iterations(fast: bool, extra: tuple) -> tuple[dict, dict]:

@@ -6,6 +6,14 @@ for j = 1; ours, ``model.net.start_feedback``: C^(1) holds the message's start s
 slot, as if a round had ended there); an MLP embeds each, the two are concatenated, projected,
 position-encoded and passed through L_t transformer layers; the last row gives z^(tau) in
 R^{|S| mu / R}.
+
+``attention="prefix"`` (the paper) runs the transformer on rows 1..tau for each tau, so a
+message of l rounds costs l (l + 1) / 2 rows. ``attention="causal"`` (ours,
+``model.net.encoder_attention``) lets each row attend to itself and the rows before it only: row
+tau's output then depends on rows 1..tau alone, as the code needs, and one pass over the l rows
+gives every z^(tau) -- a different function of the same parameters (a prefix-trained encoder is
+not a causal one), l times cheaper to train at 32 rounds (k = 128, mu = 4), and sent round by
+round from cached keys and values (one row a round).
 """
 
 from __future__ import annotations
@@ -28,9 +36,11 @@ class Encoder(nn.Module):
         heads: int = 4,
         feedback: bool = True,
         start_feedback: bool = False,
+        attention: str = "prefix",
     ):
         super().__init__()
         self.spec, self.n_states, self.feedback = spec, n_states, feedback
+        self.causal = attention == "causal"
         self.start_feedback = start_feedback
         self.features = features
         self.message_mlp = mlp(spec.mu, d)
@@ -66,6 +76,14 @@ class Encoder(nn.Module):
             rows[:, -self.features.state_dim :] = self.features.states(s0)
         return rows
 
+    def rows(self, message: torch.Tensor, feedback: torch.Tensor | None) -> torch.Tensor:
+        """The embedded rows before the positional encoding: message (N, L, mu) in +-1 and
+        feedback (N, L, steps * per_step) -> (N, L, d)."""
+        h = self.message_mlp(message)
+        if self.feedback:
+            h = torch.cat([h, self.feedback_mlp(feedback)], dim=-1)
+        return self.project(h)
+
     def beliefs(
         self, message: torch.Tensor, feedback: torch.Tensor | None, rounds: list[int]
     ) -> torch.Tensor:
@@ -75,17 +93,47 @@ class Encoder(nn.Module):
         encoder at round tau attends over rows 0..tau only (later rows are masked), exactly as
         if it were run on the prefix. Returns (N, len(rounds), |S|, mu / R).
         """
-        h = self.message_mlp(message)
-        if self.feedback:
-            h = torch.cat([h, self.feedback_mlp(feedback)], dim=-1)
-        h = self.position(self.project(h))  # F_0
+        taus = torch.as_tensor(rounds, device=message.device)
+        if self.causal:  # one pass: row tau sees rows 0..tau
+            last = max(rounds) + 1
+            h = self.position(self.rows(message[:, :last], _rows(feedback, last)))
+            h = self.transformer(h, causal=True)[:, taus]
+            return self.head(h).reshape(len(h), len(rounds), self.n_states, -1)
+        h = self.position(self.rows(message, feedback))  # F_0
         N, L, d = h.shape
-        taus = torch.as_tensor(rounds, device=h.device)
         hidden = torch.arange(L, device=h.device)[None, :] > taus[:, None]  # keys after tau
         h = h[:, None].expand(N, len(rounds), L, d).reshape(-1, L, d)
         h = self.transformer(h, src_key_padding_mask=hidden.repeat(N, 1))  # F_{L_t}
         h = h.reshape(N, len(rounds), L, d)[:, torch.arange(len(rounds), device=h.device), taus]
         return self.head(h).reshape(N, len(rounds), self.n_states, self.spec.steps_per_round)
+
+    def round_by_round(self, n: int) -> list[torch.Tensor] | None:
+        """What :meth:`round_belief` keeps between the rounds of n messages: every layer's
+        keys and values (causal), nothing (prefix: each round runs the whole prefix)."""
+        if not self.causal:
+            return None
+        d, rounds = self.head.in_features, self.spec.rounds
+        return [self.head.weight.new_empty((n, rounds, 2 * d)) for _ in self.transformer.layers]
+
+    def round_belief(
+        self,
+        message: torch.Tensor,
+        feedback: torch.Tensor | None,
+        tau: int,
+        cache: list[torch.Tensor] | None,
+    ) -> torch.Tensor:
+        """z^(tau), (N, |S|, mu / R), from rows 0..tau of message and feedback (later rows may
+        be unset), the rounds before tau having been asked in turn with the same ``cache``
+        (:meth:`round_by_round`): the same numbers as :meth:`beliefs` at [tau]."""
+        if cache is None:
+            return self.beliefs(message[:, : tau + 1], _rows(feedback, tau + 1), [tau])[:, 0]
+        x = self.rows(message[:, tau], None if feedback is None else feedback[:, tau])
+        h = self.transformer.next_row(x + self.position.pe[tau], cache, tau)
+        return self.head(h).reshape(len(h), self.n_states, -1)
+
+
+def _rows(feedback: torch.Tensor | None, last: int) -> torch.Tensor | None:
+    return None if feedback is None else feedback[:, :last]
 
 
 def belief_map(z: torch.Tensor) -> torch.Tensor:

@@ -40,25 +40,59 @@ class Transformer(nn.TransformerEncoder):
 
     fast = True
 
-    def forward(self, x: torch.Tensor, src_key_padding_mask: torch.Tensor | None = None):
+    def forward(
+        self,
+        x: torch.Tensor,
+        src_key_padding_mask: torch.Tensor | None = None,
+        causal: bool = False,
+    ):
+        """x (N, L, d); keys ``src_key_padding_mask`` (N, L) left out; ``causal``: row i
+        attends to rows 0..i only."""
         if not self.fast or x.device.type != "cpu":  # the compiled loop is for the CPU
-            return super().forward(x, src_key_padding_mask=src_key_padding_mask)
+            mask = nn.Transformer.generate_square_subsequent_mask(x.shape[1]) if causal else None
+            return super().forward(
+                x,
+                mask=None if mask is None else mask.to(x.device),
+                src_key_padding_mask=src_key_padding_mask,
+                is_causal=causal,
+            )
         for layer in self.layers:
-            x = post_norm_layer(layer, x, src_key_padding_mask)
+            x = post_norm_layer(layer, x, src_key_padding_mask, causal)
+        return x
+
+    def next_row(self, x: torch.Tensor, cache: list[torch.Tensor], t: int) -> torch.Tensor:
+        """The causal transformer's output at row t, from its input there, x (N, d), and
+        every layer's keys and values of rows 0..t - 1 (``cache``: one (N, L, 2d) tensor a
+        layer; row t is written here): the row ``forward(..., causal=True)`` gives, at the cost
+        of one row rather than t + 1."""
+        N, d = x.shape
+        for layer, keys_values in zip(self.layers, cache, strict=True):
+            attention = layer.self_attn
+            heads = attention.num_heads
+            qkv = F.linear(x, attention.in_proj_weight, attention.in_proj_bias)
+            q, kv = qkv[:, :d], qkv[:, d:]
+            keys_values[:, t] = kv
+            k, v = keys_values[:, : t + 1].view(N, t + 1, 2, heads, -1).permute(2, 0, 3, 1, 4)
+            o = F.scaled_dot_product_attention(q.view(N, heads, 1, -1), k, v).reshape(N, d)
+            x = layer.norm1(x + attention.out_proj(o))
+            x = layer.norm2(x + layer.linear2(F.relu(layer.linear1(x))))
         return x
 
 
 def post_norm_layer(
-    layer: nn.TransformerEncoderLayer, x: torch.Tensor, hidden: torch.Tensor | None
+    layer: nn.TransformerEncoderLayer,
+    x: torch.Tensor,
+    hidden: torch.Tensor | None,
+    causal: bool = False,
 ) -> torch.Tensor:
     """One encoder layer (Vaswani et al.): x = LN(x + MHA(x)), x = LN(x + FF(x)), FF =
-    W_2 relu(W_1 x), attention over keys not ``hidden`` (N, L) -- torch's
-    TransformerEncoderLayer (post-norm, ReLU, no dropout) written out on its parameters, the
-    attention as one compiled loop (coder/attention.py) and the ReLU in place (the first
-    feed-forward product's output is not needed for its gradient)."""
+    W_2 relu(W_1 x), attention over keys not ``hidden`` (N, L) (and, ``causal``, not after the
+    query) -- torch's TransformerEncoderLayer (post-norm, ReLU, no dropout) written out on its
+    parameters, the attention as one compiled loop (coder/attention.py) and the ReLU in place
+    (the first feed-forward product's output is not needed for its gradient)."""
     attention = layer.self_attn
     qkv = F.linear(x, attention.in_proj_weight, attention.in_proj_bias)  # (N, L, 3d)
-    o = self_attention(qkv, attention.num_heads, hidden)  # (N, L, d), compiled
+    o = self_attention(qkv, attention.num_heads, hidden, causal)  # (N, L, d), compiled
     x = layer.norm1(x + attention.out_proj(o))
     return layer.norm2(x + layer.linear2(F.relu(layer.linear1(x), inplace=True)))
 

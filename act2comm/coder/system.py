@@ -70,9 +70,9 @@ def transmit(
     )
     feedback[:, 0] = encoder.first_feedback(s0)  # C^(1)
     zs, state_parts, action_parts = [], [s0[:, None]], []
-    s = s0
+    s, cache = s0, encoder.round_by_round(message.shape[0])
     for tau in rounds:
-        z = encoder.beliefs(message[:, : tau + 1], feedback[:, : tau + 1], [tau])[:, 0]  # z^(tau)
+        z = encoder.round_belief(message, feedback, tau, cache)  # z^(tau)
         st, ac = channel.rollout(s, quantize(z, channel.n_actions), gen)
         if tau + 1 < spec.rounds:
             feedback[:, tau + 1] = encoder.feedback_rows(st, ac)  # C_tau
