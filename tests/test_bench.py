@@ -26,6 +26,21 @@ def test_decode_benchmark_writes_its_rows(tmp_path, capsys):
     assert "paper (A5000 GPU" in capsys.readouterr().out
 
 
+@pytest.mark.slow  # seven processes, each starting torch
+def test_decode_lengths_times_every_decoder_of_both_encoders(tmp_path):
+    out = tmp_path / "lengths.json"
+    args = ["decode", "--lengths", "--ks", "12", "--widths", "1", "2", "--batch", "4"]
+    assert main(["bench", *args, "--repeats", "1", "--output", str(out)]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    kinds = {(r["decoder"], r["width"], r["attention"]) for r in rows}
+    assert kinds == {("posterior matching", None, None)} | {
+        (decoder, width, attention)
+        for attention in ("prefix", "causal")
+        for decoder, width in (("neural", None), ("beam", 1), ("beam", 2))
+    }
+    assert all(r["decode_s"] > 0 and r["peak_rss_bytes"] > 0 for r in rows)
+
+
 def test_decode_compare_times_both_forms_and_finds_the_same_bits(tmp_path):
     out = tmp_path / "compare.json"
     args = ["decode", "--compare", "--points", "wheel", "--repeats", "1", "--output", str(out)]

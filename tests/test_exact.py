@@ -131,12 +131,15 @@ def test_map_decoders_against_brute_force_posteriors():
     assert differ.any()  # the two rules do differ here
 
 
-def test_the_prefix_tree_gives_a_feedback_code_its_exact_likelihoods():
+@pytest.mark.parametrize("attention", ["prefix", "causal"])
+def test_the_prefix_tree_gives_a_feedback_code_its_exact_likelihoods(attention):
     """Every candidate's likelihood from the tree equals the one found by replaying that
-    candidate step by step through the plug-in path (round_rules) on the observed states."""
+    candidate step by step through the plug-in path (round_rules) on the observed states;
+    the causal encoder's tree grows children from their parents' cached keys and values."""
     from act2comm.schemes.map_decoder import all_messages
 
-    module, _ = tiny_module("env=lucky_wheel", "code.rate=1/3")
+    attend = f"model.net.encoder_attention={attention}"
+    module, _ = tiny_module("env=lucky_wheel", "code.rate=1/3", attend)
     scheme = module.eval().scheme()
     spec, T = scheme.spec, scheme.mdp.T
     gen = torch.Generator().manual_seed(2)

@@ -61,6 +61,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ks", nargs="+", type=int, default=list(LENGTHS), choices=list(LENGTHS))
     parser.add_argument("--widths", nargs=2, type=int, default=[8, 64])
     parser.add_argument("--batch", type=int, default=256, help="--lengths: every row's batch")
+    parser.add_argument(
+        "--attention",
+        nargs="+",
+        default=list(ATTENTIONS),
+        choices=list(ATTENTIONS),
+        help="--lengths: the encoders (model.net.encoder_attention) of the neural and beam rows",
+    )
 
 
 def _median_seconds(fn, repeats: int) -> float:
@@ -240,7 +247,12 @@ def compare(args) -> dict:
 LENGTHS = {12: 3, 24: 3, 36: 3, 128: 4}  # k: mu (mu divides k)
 
 
-def _length_row(k: int, decoder: str, width: int, batch: int, repeats: int, threads: int):
+ATTENTIONS = ("prefix", "causal")
+
+
+def _length_row(
+    k: int, decoder: str, width: int, attention: str, batch: int, repeats: int, threads: int
+):
     """One row, run in a fresh process so that its peak RSS is its own: seconds per message
     to send and to decode (posterior matching's receiver works while it sends: its decode
     time is the sending), and the process's peak RSS."""
@@ -254,7 +266,8 @@ def _length_row(k: int, decoder: str, width: int, batch: int, repeats: int, thre
             MAP_DECODERS,
         )
     else:
-        scheme = build(compose_config(*overrides))[0].eval().scheme()
+        attend = f"model.net.encoder_attention={attention}"
+        scheme = build(compose_config(*overrides, attend))[0].eval().scheme()
         scheme.beam_width, rules = width, BEAM_DECODERS if decoder == "beam" else ("neural",)
     send, decode = _time_scheme(scheme, batch, repeats, rules)
     if decoder == "posterior matching":
@@ -265,6 +278,7 @@ def _length_row(k: int, decoder: str, width: int, batch: int, repeats: int, thre
         "mu": LENGTHS[k],
         "decoder": decoder,
         "width": width,
+        "attention": attention,
         "batch": batch,
         "send_s": send,
         "decode_s": decode,
@@ -276,25 +290,28 @@ def lengths(args) -> dict:
     """Each row in its own process (spawned: nothing inherited), one after another."""
     jobs = []
     for k in args.ks:
-        jobs += [(k, "posterior matching", None), (k, "neural", None)]
-        jobs += [(k, "beam", w) for w in args.widths]
+        jobs.append((k, "posterior matching", None, None))
+        for attention in args.attention:
+            jobs.append((k, "neural", None, attention))
+            jobs += [(k, "beam", w, attention) for w in args.widths]
     rows = []
-    for k, decoder, width in jobs:
+    for k, decoder, width, attention in jobs:
         with ProcessPoolExecutor(1, mp_context=get_context("spawn")) as pool:
-            job = (k, decoder, width, args.batch, args.repeats, torch.get_num_threads())
+            job = (k, decoder, width, attention, args.batch, args.repeats, torch.get_num_threads())
             rows.append(pool.submit(_length_row, *job).result())
     peak = matmul_gflops()
     print(f"float32 matmul (1024^3) on this machine, same run: {peak:.1f} GFLOP/s")
     print(f"wheel, lambda = 0, R = 1/3, batch {args.batch}, freshly initialised networks")
     print(
-        f"{'k':>4} {'mu':>3} {'decoder':<19} {'W':>4} {'send ms/msg':>11} "
+        f"{'k':>4} {'mu':>3} {'decoder':<19} {'W':>4} {'encoder':>7} {'send ms/msg':>11} "
         f"{'decode msg/s':>12} {'peak RSS MB':>11}"
     )
     for r in rows:
         send = "" if r["send_s"] is None else f"{1e3 * r['send_s']:.3g}"
         width = "" if r["width"] is None else r["width"]
         print(
-            f"{r['k']:>4} {r['mu']:>3} {r['decoder']:<19} {width:>4} {send:>11} "
+            f"{r['k']:>4} {r['mu']:>3} {r['decoder']:<19} {width:>4} {r['attention'] or '':>7} "
+            f"{send:>11} "
             f"{1 / r['decode_s']:12.4g} {r['peak_rss_bytes'] / 2**20:11.0f}"
         )
     print("(posterior matching: sent and decoded together, its receiver runs as it sends)")

@@ -380,6 +380,21 @@ rows:
     # 8.33e-5 on 1.6M messages (docs/tradeoff.md), but is what these checkpoints ran
     messages: 1600000
     map_messages: 2000
+  recipe_wheel_k128_r13:
+    what: Lucky Wheel, lambda = 0, k = 128, R = 1/3, the trade-off recipe, causal encoder
+    train: [+experiment=tradeoff, env=lucky_wheel, code.k=128, code.mu=4, code.rate=1/3,
+            code.min_reward=null, model.control.lam=0, model.control.update=none,
+            model.net.encoder_attention=causal]
+    paper: null
+    budget: []
+    map: false  # the beam at 32 rounds of 16 values is a decoder for thousands of messages
+  recipe_ball_p02_v08_r14_k128:
+    what: Catch the Ball p = 0.2, V = 0.8, R = 1/4, k = 128, the trade-off recipe, causal encoder
+    train: [+experiment=tradeoff, env=catch_ball, env.p=0.2, code.k=128, code.mu=4,
+            code.rate=1/4, code.min_reward=0.8, model.net.encoder_attention=causal]
+    paper: null
+    budget: []
+    map: false
   recipe_ball_p02_v08_r14_k24:
     what: Catch the Ball p = 0.2, V = 0.8, R = 1/4, k = 24, the trade-off recipe
     train: [+experiment=tradeoff, env=catch_ball, env.p=0.2, code.k=24, code.rate=1/4,

@@ -130,8 +130,10 @@ class PrefixTree:
     fed its prefix and the feedback rows built from the *observed* states with the actions
     this candidate would have played; its decision rules then score the round's observed
     transitions. A node of likelihood 0 is dropped with its whole subtree (exact: its leaves
-    all have likelihood 0). With ``width`` W, only each sequence's W most likely nodes are
-    expanded after a round (a beam; W >= 2^(k - mu) keeps every node: the exact tree).
+    all have likelihood 0). A causal encoder (``model.net.encoder_attention=causal``) runs one
+    row a child, on its parent's cached keys and values. With ``width`` W, only each
+    sequence's W most likely nodes are expanded after a round (a beam; W >= 2^(k - mu) keeps
+    every node: the exact tree).
     Received sequences are processed ``chunk`` at a time so that the nodes alive at once
     take about ``budget`` bytes (:meth:`node_bytes`).
     """
@@ -147,9 +149,10 @@ class PrefixTree:
         """One node's memory at the last round, roughly: its message and feedback rows and
         the encoder's activations on them (float32): about 16 model widths a row (the
         attention's projections, its feed-forward 4d, the norms) and the attention weights
-        (4 heads x rows)."""
+        (4 heads x rows), and a causal encoder's cached keys and values (2d a layer)."""
         enc, rounds, d = self.encoder, self.spec.rounds, self.encoder.project.out_features
-        return 4 * rounds * (self.spec.mu + enc.feedback_width + 16 * d + 4 * rounds)
+        cached = 2 * d * len(enc.transformer.layers) if enc.causal else 0
+        return 4 * rounds * (self.spec.mu + enc.feedback_width + 16 * d + 4 * rounds + cached)
 
     @torch.no_grad()
     def leaves(self, states: torch.Tensor):
@@ -170,6 +173,7 @@ class PrefixTree:
         message = torch.empty(B, 0, spec.mu, device=device)
         feedback = enc.first_feedback(states[:, 0])[:, None]  # C^(1)
         ll = torch.zeros(B, dtype=torch.float64, device=device)
+        cache = enc.round_by_round(B)  # a causal encoder's keys and values, per node
         for tau in range(spec.rounds):
             nodes = len(owner)  # children: node p gets p * 2^mu + b, leaves in message order
             owner, ll = owner.repeat_interleave(A), ll.repeat_interleave(A)
@@ -177,7 +181,9 @@ class PrefixTree:
                 [message.repeat_interleave(A, 0), blocks.repeat(nodes, 1)[:, None]], 1
             )
             feedback = feedback.repeat_interleave(A, 0)
-            z = enc.beliefs(message, feedback, [tau])[:, 0]  # z^(tau), (nodes, S, steps)
+            if cache is not None:
+                cache = [c.repeat_interleave(A, 0) for c in cache]
+            z = enc.round_belief(message, feedback, tau, cache)  # z^(tau), (nodes, S, steps)
             U = quantize(z, self.n_actions)  # Sec. 5 (3b)
             seg = states[owner, tau * steps : (tau + 1) * steps + 1]  # the round's states
             node, at = torch.arange(len(U), device=device), torch.arange(steps, device=device)
@@ -188,6 +194,8 @@ class PrefixTree:
                 keep = keep.nonzero()[:, 0]
                 keep = keep[_top_per_owner(owner[keep], ll[keep], self.width)]
             owner, ll, message = owner[keep], ll[keep], message[keep]
+            if cache is not None:
+                cache = [c[keep] for c in cache]
             if tau + 1 < spec.rounds:
                 rows = enc.feedback_rows(seg[keep], x[keep])[:, None]  # C_tau
                 feedback = torch.cat([feedback[keep], rows], 1)
