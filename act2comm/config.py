@@ -190,6 +190,9 @@ class SearchConfig(_Checked):
     # it promises)
     messages: int | None = setting(None, 1)  # bound, search: score the code on this many of
     # the batch's messages (null: all; the cost grows with messages 4^mu steps |S|^2)
+    rounds: int | None = setting(None, 1)  # bound, search: score this many of each message's
+    # rounds, a window moved on by as many every iteration so that every round is scored in
+    # turn (null: all; the cost grows with the rounds: 32 at k = 128, mu = 4)
     anchor: float = setting(0.0, 0.0)  # weight of a cross-entropy holding every entry at the
     # flipped code (keeps a warm-started code while its flipped entries move)
 

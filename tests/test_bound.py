@@ -229,6 +229,31 @@ def test_search_messages_scores_the_first_messages_only():
     assert float(few[1]) == pytest.approx(float(sliced[1]), rel=1e-6)
 
 
+def test_search_rounds_scores_a_window_of_rounds_that_moves_through_them_all():
+    """``model.search.rounds``: the loss and J over the window are the means of those rounds'
+    own terms (each round scored alone), and the windows of consecutive iterations cover
+    every round in turn."""
+    from act2comm.training.strategies import scored_rounds
+
+    assert scored_rounds(None, 32, 5) is None and scored_rounds(4, 4, 5) is None
+    assert scored_rounds(4, 32, 7) == [28, 29, 30, 31] and scored_rounds(4, 32, 8) == [0, 1, 2, 3]
+    assert sorted(sum((scored_rounds(3, 8, i) for i in range(8)), [])) == sorted(list(range(8)) * 3)
+    spec, mdp, encoder, _, message, sent = _wheel_round(feedback=True)
+    T, r = torch.tensor(mdp.T, dtype=torch.float32), torch.tensor(mdp.r, dtype=torch.float32)
+
+    def objective(rounds):
+        args = (encoder, T, message, sent.feedback, sent.states, "search", 5.0, 2, 1.0, r, 3.0)
+        return encoder_objective(*args, rounds=rounds)
+
+    every, none = objective([0, 1]), objective(None)  # k = 6, mu = 3: two rounds
+    assert every[0].item() == pytest.approx(none[0].item(), rel=1e-6)
+    alone = [objective([tau]) for tau in (0, 1)]
+    pair = objective([1, 0])
+    assert alone[0][0].item() != pytest.approx(alone[1][0].item(), rel=1e-3)
+    assert pair[0].item() == pytest.approx(sum(a[0].item() for a in alone) / 2, rel=1e-5)
+    assert float(pair[1]) == pytest.approx(sum(float(a[1]) for a in alone) / 2, rel=1e-5)
+
+
 def test_a_random_round_code_is_drawn_from_the_policy_and_the_best_of_its_draws():
     from act2comm.coder.warm_start import codewords, random_round_code, simplex_code
 

@@ -205,8 +205,10 @@ def encoder_objective(
     reward_weight: float = 0.0,
     messages: int | None = None,
     anchor: float = 0.0,
+    rounds: list[int] | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """(loss, J of the hard code), both means over messages and rounds.
+    """(loss, J of the hard code), both means over messages and rounds (``rounds``: those
+    rounds only; None: every round).
 
     ``bound``: the loss is J, its gradient that of the soft actions (straight-through at the
     pair kernels). ``search`` adds, for the entries the greedy flips change, the cross-entropy
@@ -224,7 +226,8 @@ def encoder_objective(
         feedback = None if feedback is None else feedback[:messages]
     h = bit_fractions(spec.mu).to(T.device, T.dtype)
     loss, J = 0.0, 0.0
-    for tau in range(spec.rounds):
+    rounds = list(range(spec.rounds)) if rounds is None else rounds
+    for tau in rounds:
         z = round_codebooks(encoder, message, feedback, tau)  # (N, V, S, steps)
         s0 = states[:, tau * spec.steps_per_round]
         U = quantize(z.detach(), X)
@@ -243,4 +246,4 @@ def encoder_objective(
             if anchor > 0:
                 kept = better.to(z.dtype) / (X - 1)
                 loss = loss + anchor * F.binary_cross_entropy_with_logits(z, kept)
-    return loss / spec.rounds, J / spec.rounds
+    return loss / len(rounds), J / len(rounds)

@@ -391,7 +391,8 @@ rows:
   recipe_ball_p02_v08_r14_k128:
     what: Catch the Ball p = 0.2, V = 0.8, R = 1/4, k = 128, the trade-off recipe, causal encoder
     train: [+experiment=tradeoff, env=catch_ball, env.p=0.2, code.k=128, code.mu=4,
-            code.rate=1/4, code.min_reward=0.8, model.net.encoder_attention=causal]
+            code.rate=1/4, code.min_reward=0.8, model.net.encoder_attention=causal,
+            model.search.rounds=4]  # 4 of the 32 rounds scored an iteration: 30 minutes
     paper: null
     budget: []
     map: false

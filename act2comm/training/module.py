@@ -175,9 +175,10 @@ class Act2CommModule(L.LightningModule):
             logged["train/critic_loss"] = self._critic_steps(opt_critic, main.Z, data)
         self.toggle_optimizer(opt_encoder)  # the critic is frozen: no gradients for it
         Z = belief_map(self.encoder.beliefs(message, main.feedback, list(range(self.spec.rounds))))
-        lam = self.lam(int(self.iteration))
+        iteration = int(self.iteration)
+        lam = self.lam(iteration)
         L_com, more = self.com(
-            Z, labels, self.critic, self.encoder, self.T, self.r, message, main, lam=lam
+            Z, labels, self.critic, self.encoder, self.T, self.r, message, main, lam, iteration
         )
         logged.update(more)
         L_cont = self.control(Z, main.states, self.target)

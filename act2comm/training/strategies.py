@@ -153,8 +153,10 @@ class CommunicationLoss:
         self.mode, self.uses_critic = loss.encoder, loss.encoder == "critic"
         self.gamma, self.search = loss.bound_gamma, search
 
-    def __call__(self, Z, labels, critic, encoder, T, r, message, sent, lam: float) -> tuple:
-        """(L_com, what it logs) for belief maps Z of the rollout ``sent``."""
+    def __call__(
+        self, Z, labels, critic, encoder, T, r, message, sent, lam: float, iteration: int = 0
+    ) -> tuple:
+        """(L_com, what it logs) for belief maps Z of the rollout ``sent`` at ``iteration``."""
         if self.uses_critic:
             return F.cross_entropy(critic(Z).flatten(0, 1), labels.flatten()), {}
         loss, J = encoder_objective(
@@ -171,8 +173,17 @@ class CommunicationLoss:
             reward_weight=lam,
             messages=self.search.messages,
             anchor=self.search.anchor,
+            rounds=scored_rounds(self.search.rounds, encoder.spec.rounds, iteration),
         )
         return loss, {"train/J": J}
+
+
+def scored_rounds(count: int | None, rounds: int, iteration: int) -> list[int] | None:
+    """``model.search.rounds``: the window of ``count`` rounds scored at ``iteration``, moved
+    on by ``count`` each iteration (None: every round)."""
+    if count is None or count >= rounds:
+        return None
+    return [(iteration * count + j) % rounds for j in range(count)]
 
 
 class DecoderTail:
