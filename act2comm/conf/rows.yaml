@@ -351,9 +351,8 @@ rows:
     train: [+experiment=tradeoff, env=lucky_wheel, code.k=24, code.rate=1/5,
             code.min_reward=null, model.control.lam=0, model.control.update=none]
     paper: 1.62e-5
-    budget: [iterations=1000]  # 400 more of the decoder alone: at 600 its validation
-    # BER still halved every 50 iterations (8.1e-5 at k = 24); it did not pay, 8.78e-5 ->
-    # 8.33e-5 on 1.6M messages (docs/tradeoff.md), but is what these checkpoints ran
+    budget: []  # 400 more iterations of the decoder alone did not pay (8.78e-5 -> 8.33e-5
+    # on 1.6M messages at k = 24, docs/tradeoff.md) and took the row past 30 minutes
     messages: 1600000
     map_messages: 2000
   recipe_wheel_k36_r12:
@@ -375,9 +374,8 @@ rows:
     train: [+experiment=tradeoff, env=lucky_wheel, code.k=36, code.rate=1/5,
             code.min_reward=null, model.control.lam=0, model.control.update=none]
     paper: 2.06e-5
-    budget: [iterations=1000]  # 400 more of the decoder alone: at 600 its validation
-    # BER still halved every 50 iterations (8.1e-5 at k = 24); it did not pay, 8.78e-5 ->
-    # 8.33e-5 on 1.6M messages (docs/tradeoff.md), but is what these checkpoints ran
+    budget: []  # 400 more iterations of the decoder alone did not pay (8.78e-5 -> 8.33e-5
+    # on 1.6M messages at k = 24, docs/tradeoff.md) and took the row past 30 minutes
     messages: 1600000
     map_messages: 2000
   recipe_wheel_k128_r13:
