@@ -54,6 +54,18 @@ def test_decode_compare_times_both_forms_and_finds_the_same_bits(tmp_path):
         assert r["speedup"] == r["msg_per_s"] / r["reference_msg_per_s"] > 0
 
 
+@pytest.mark.slow  # eight trainings, up to 32 rounds each
+def test_train_lengths_times_both_encoders_at_every_length(tmp_path):
+    out = tmp_path / "lengths.json"
+    args = ["train", "--lengths", "--batch-sizes", "4", "--iterations", "1", "--repeats", "1"]
+    assert main(["bench", *args, "--output", str(out)]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    assert [(r["k"], r["attention"]) for r in rows] == [
+        (k, a) for k in (12, 24, 36, 128) for a in ("prefix", "causal")
+    ]
+    assert all(r["s_per_iteration"] > 0 for r in rows)
+
+
 def test_train_compare_writes_its_fields(tmp_path):
     out = tmp_path / "train.json"
     args = [

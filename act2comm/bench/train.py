@@ -57,6 +57,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--compare",
     )
     parser.add_argument(
+        "--lengths",
+        action="store_true",
+        help="the trade-off recipe's iteration at the wheel (lambda = 0, R = 1/3) for "
+        "k = 12, 24, 36, 128, with the prefix and the causal encoder",
+    )
+    parser.add_argument(
         "--encoder-losses",
         nargs="+",
         default=list(ENCODER_LOSSES),
@@ -105,7 +111,10 @@ def matmul_gflops(size: int = 1024, repeats: int = 20, accelerator: str = "cpu")
 
 
 def run(args) -> dict:
-    args.output = args.output or f"results/bench/train{'_compare' * args.compare}.json"
+    which = "_lengths" if args.lengths else "_compare" * args.compare
+    args.output = args.output or f"results/bench/train{which}.json"
+    if args.lengths:
+        return lengths(args)
     if args.compare:
         if args.accelerator != "cpu":
             raise ConfigError("--compare times the CPU paths: leave out --accelerator")
@@ -235,6 +244,62 @@ def compare(args) -> dict:
         "machine": platform.machine(),
         "threads": torch.get_num_threads(),
         "allocator_kept": kept,
+        "gemm_gflops": peak,
+        "rows": rows,
+    }
+
+
+LENGTHS = {12: 3, 24: 3, 36: 3, 128: 4}  # k: mu (mu divides k)
+RECIPE_AT_LAMBDA_0 = (  # the zoo's lambda = 0 rows, less the warm start (not timed)
+    "+experiment=tradeoff",
+    "env=lucky_wheel",
+    "code.rate=1/3",
+    "code.min_reward=null",
+    "model.control.lam=0",
+    "model.control.update=none",
+    NO_WARM_START,
+)
+
+
+def lengths(args) -> dict:
+    """``--lengths``: seconds per iteration of the recipe at each k (batch: the first of
+    ``--batch-sizes``), the paper's prefix encoder against the causal one."""
+    batch, rows = args.batch_sizes[0], []
+    for k, mu in LENGTHS.items():
+        for attention in ("prefix", "causal"):
+            overrides = (
+                *RECIPE_AT_LAMBDA_0,
+                f"code.k={k}",
+                f"code.mu={mu}",
+                f"data.batch_size={batch}",
+                f"model.net.encoder_attention={attention}",
+            )
+            seconds = _seconds_per_iteration(overrides, args.iterations, args.repeats)
+            rows.append(
+                {
+                    "k": k,
+                    "mu": mu,
+                    "attention": attention,
+                    "batch": batch,
+                    "runs": seconds,
+                    "s_per_iteration": statistics.median(seconds),
+                }
+            )
+    peak = matmul_gflops()
+    print(f"float32 matmul (1024^3) on this machine, same run: {peak:.1f} GFLOP/s")
+    print(f"the recipe at the wheel, lambda = 0, R = 1/3, batch {batch}")
+    print(f"{'k':>4} {'mu':>3} {'rounds':>6} {'prefix s/it':>11} {'causal s/it':>11} {'ratio':>6}")
+    for prefix, causal in zip(rows[::2], rows[1::2], strict=True):
+        a, b = prefix["s_per_iteration"], causal["s_per_iteration"]
+        print(
+            f"{prefix['k']:>4} {prefix['mu']:>3} {prefix['k'] // prefix['mu']:>6} "
+            f"{a:11.3f} {b:11.3f} {a / b:5.2f}x"
+        )
+    print(f"(medians of {args.repeats} runs of {args.iterations} iterations, one warm-up)")
+    return {
+        "benchmark": "train --lengths",
+        "machine": platform.machine(),
+        "threads": torch.get_num_threads(),
         "gemm_gflops": peak,
         "rows": rows,
     }
