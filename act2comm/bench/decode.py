@@ -25,7 +25,7 @@ from multiprocessing import get_context
 import torch
 
 from act2comm.bench.reference import ReferencePosteriorMatching, ReferenceRandomCode
-from act2comm.bench.train import matmul_gflops
+from act2comm.bench.train import LENGTHS, matmul_gflops
 from act2comm.coder.build import problem_from_config
 from act2comm.runtime.allocator import keep_freed_memory
 from act2comm.schemes.map_decoder import BEAM_DECODERS, MAP_DECODERS
@@ -243,9 +243,6 @@ def compare(args) -> dict:
 
 
 # --- ``--lengths``: long messages, every decoder on the same batch --------------------------
-
-LENGTHS = {12: 3, 24: 3, 36: 3, 128: 4}  # k: mu (mu divides k)
-
 
 ATTENTIONS = ("prefix", "causal")
 
