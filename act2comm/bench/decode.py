@@ -27,6 +27,7 @@ import torch
 from act2comm.bench.reference import ReferencePosteriorMatching, ReferenceRandomCode
 from act2comm.bench.train import LENGTHS, matmul_gflops
 from act2comm.coder.build import problem_from_config
+from act2comm.config import ENCODER_ATTENTIONS
 from act2comm.runtime.allocator import keep_freed_memory
 from act2comm.schemes.map_decoder import BEAM_DECODERS, MAP_DECODERS
 from act2comm.schemes.neural import NeuralScheme
@@ -64,8 +65,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--attention",
         nargs="+",
-        default=list(ATTENTIONS),
-        choices=list(ATTENTIONS),
+        default=list(ENCODER_ATTENTIONS),
+        choices=list(ENCODER_ATTENTIONS),
         help="--lengths: the encoders (model.net.encoder_attention) of the neural and beam rows",
     )
 
@@ -243,8 +244,6 @@ def compare(args) -> dict:
 
 
 # --- ``--lengths``: long messages, every decoder on the same batch --------------------------
-
-ATTENTIONS = ("prefix", "causal")
 
 
 def _length_row(

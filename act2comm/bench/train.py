@@ -18,7 +18,7 @@ import lightning as L
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
-from act2comm.config import check_device
+from act2comm.config import ENCODER_ATTENTIONS, check_device
 from act2comm.errors import ConfigError
 from act2comm.runtime.allocator import keep_freed_memory
 from act2comm.training.module import optimizer_steps
@@ -266,7 +266,7 @@ def lengths(args) -> dict:
     ``--batch-sizes``), the paper's prefix encoder against the causal one."""
     batch, rows = args.batch_sizes[0], []
     for k, mu in LENGTHS.items():
-        for attention in ("prefix", "causal"):
+        for attention in ENCODER_ATTENTIONS:
             overrides = (
                 *RECIPE_AT_LAMBDA_0,
                 f"code.k={k}",

@@ -12,8 +12,8 @@ message of l rounds costs l (l + 1) / 2 rows. ``attention="causal"`` (ours,
 ``model.net.encoder_attention``) lets each row attend to itself and the rows before it only: row
 tau's output then depends on rows 1..tau alone, as the code needs, and one pass over the l rows
 gives every z^(tau) -- a different function of the same parameters (a prefix-trained encoder is
-not a causal one), l times cheaper to train at 32 rounds (k = 128, mu = 4), and sent round by
-round from cached keys and values (one row a round).
+not a causal one), trained on l rows a message where the prefix encoder takes l^2 (32 rounds
+at k = 128, mu = 4), and sent round by round from cached keys and values (one row a round).
 """
 
 from __future__ import annotations

@@ -374,8 +374,8 @@ rows:
     train: [+experiment=tradeoff, env=lucky_wheel, code.k=36, code.rate=1/5,
             code.min_reward=null, model.control.lam=0, model.control.update=none]
     paper: 2.06e-5
-    budget: []  # 400 more iterations of the decoder alone did not pay (8.78e-5 -> 8.33e-5
-    # on 1.6M messages at k = 24, docs/tradeoff.md) and took the row past 30 minutes
+    budget: []  # 1000 iterations (a run stopped at 850) gave 4.48e-5 where 600 give 8.65e-5
+    # on 1.6M messages, both above the paper, and took the row past 30 minutes (32 min)
     messages: 1600000
     map_messages: 2000
   recipe_wheel_k128_r13:
