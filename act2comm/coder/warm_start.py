@@ -28,16 +28,18 @@ import torch.nn.functional as F
 
 from act2comm.bits import all_values
 from act2comm.channel import EASChannel
-from act2comm.coder.bound import (
-    bit_fractions,
-    flip_gains,
-    hard_bound,
-    reward_gains,
-    transition_kernels,
-)
+from act2comm.coder.bound import bit_fractions
 from act2comm.coder.encoder import Encoder, belief_map
 from act2comm.coder.quantizer import quantize
 from act2comm.coder.spec import CodeSpec
+from act2comm.coder.support import (
+    Edges,
+    flip_gains,
+    hard_bound,
+    mean_round_product,
+    reward_gains,
+    search_form,
+)
 from act2comm.coder.system import block_labels, message_blocks, transmit
 from act2comm.mdp import cesaro_limit
 from act2comm.theory.erasure_codes import simplex_generator
@@ -69,7 +71,7 @@ def random_round_code(
     """Of ``draws`` codes with entries C[tau, v, s, t] ~ policy(.|s), the one whose rounds
     have the lowest union bound J, averaged over every start state: (l, S, 2^mu, S, mu / R),
     the same rules from every start."""
-    gen = torch.Generator().manual_seed(seed)
+    gen, T = torch.Generator().manual_seed(seed), search_form(T)
     (S, X), V, n = policy.shape, spec.n_symbols, spec.steps_per_round
     h, starts = bit_fractions(spec.mu).to(T.dtype), torch.arange(S)
     rows = policy.to(torch.float64)[None, :, None].expand(V, S, n, X).reshape(-1, X)
@@ -83,30 +85,25 @@ def random_round_code(
     return best[:, None].expand(-1, S, -1, -1, -1).clone()
 
 
-def round_chain(code: torch.Tensor, T: torch.Tensor) -> torch.Tensor:
+def round_chain(code: torch.Tensor, T: torch.Tensor | Edges) -> torch.Tensor:
     """The round-to-round chain on start states when the code is played with uniform values:
     M(s_tau, s') = mean_v [prod_t P_v(t)](s_tau, s'), for a round code (V, S, n) or a code per
     start state (S_start, V, S, n) (row s_tau from the rules played from s_tau). (S, S)."""
-    per_start = code if code.dim() == 4 else code[None]
-    P = transition_kernels(F.one_hot(per_start, T.shape[1]).to(T.dtype), T)  # (A, V, n, S, S)
-    M = P[:, :, 0]
-    for t in range(1, P.shape[2]):
-        M = M @ P[:, :, t]
-    M = M.mean(1)  # (A, S, S)
+    M = mean_round_product(code if code.dim() == 4 else code[None], T)  # (A, S, S)
     if code.dim() == 3:
         return M[0]
     S = M.shape[1]
     return M[torch.arange(S), torch.arange(S)]
 
 
-def round_start(code: torch.Tensor, T: torch.Tensor, initial_state: int) -> torch.Tensor:
+def round_start(code: torch.Tensor, T: torch.Tensor | Edges, initial_state: int) -> torch.Tensor:
     """The long-run distribution of a round's start state when the code is played back to
     back from ``initial_state`` with uniform values: the Cesaro limit of
     :func:`round_chain`, (S,) float64."""
     return torch.as_tensor(cesaro_limit(round_chain(code, T).numpy(), initial_state))
 
 
-def code_value(code: torch.Tensor, T: torch.Tensor, r: torch.Tensor, initial_state: int):
+def code_value(code: torch.Tensor, T: torch.Tensor | Edges, r: torch.Tensor, initial_state: int):
     """(J, reward per step) of the round code (V, S, n) or code per start state (S_start, V,
     S, n) played back to back: the union bound and the exact long-run reward, both from the
     round-start distribution of :func:`round_start` (they are linear in it, coder/bound.py)."""
@@ -127,7 +124,7 @@ def _scored(code: torch.Tensor, w: torch.Tensor):
     return code[starts], starts, w[starts]
 
 
-def _value_and_gains(code: torch.Tensor, T: torch.Tensor, r: torch.Tensor, w: torch.Tensor):
+def _value_and_gains(code: torch.Tensor, T: torch.Tensor | Edges, r: torch.Tensor, w: torch.Tensor):
     """J and the reward per step of ``code`` at the start distribution w, and their exact
     changes (code's shape + (X,)) when one entry changes (coder/bound.py), each start's
     weighted as in :func:`_scored` (zero at the starts it leaves out)."""
@@ -165,8 +162,9 @@ def searched_round_code(
     (J alone for None) of ``restarts`` independent searches (:func:`search_from_draws`, seeds
     seed, seed + 1, ...), whose local optima differ widely (docs/tradeoff.md). ``by_start``: that
     code is then searched further as one code per start state (:func:`start_state_code`). Returns
-    (l, S_start, V, S, n)."""
-    floor = -float("inf") if level is None else level
+    (l, S_start, V, S, n). The search runs on T's support where it is sparse
+    (coder/support.py)."""
+    floor, T = -float("inf") if level is None else level, search_form(T)
     found = []
     for i in range(restarts):
         code = search_from_draws(spec, policy, T, r, floor, draws, flips, initial_state, seed + i)
@@ -180,7 +178,7 @@ def searched_round_code(
 
 def start_state_code(
     code: torch.Tensor,
-    T: torch.Tensor,
+    T: torch.Tensor | Edges,
     r: torch.Tensor,
     floor: float,
     flips: int,
@@ -199,7 +197,7 @@ def start_state_code(
 def search_from_draws(
     spec: CodeSpec,
     policy: torch.Tensor,
-    T: torch.Tensor,
+    T: torch.Tensor | Edges,
     r: torch.Tensor,
     floor: float,
     draws: int,
@@ -225,7 +223,7 @@ def search_from_draws(
 
 def greedy_search(
     code: torch.Tensor,
-    T: torch.Tensor,
+    T: torch.Tensor | Edges,
     r: torch.Tensor,
     floor: float,
     flips: int,

@@ -1,0 +1,60 @@
+"""The code search on T's support (coder/support.py) against the dense forms of coder/bound.py."""
+
+import pytest
+import torch
+
+from act2comm.coder import bound, support
+from act2comm.envs import make_env
+
+
+def _sparse_case(seed=0):
+    mdp = make_env("random", n_states=96, n_actions=3, n_next=2, seed=seed)
+    T = torch.tensor(mdp.T)
+    gen = torch.Generator().manual_seed(seed)
+    U = torch.randint(0, 3, (2, 8, 96, 5), generator=gen)
+    s0 = torch.softmax(torch.randn(2, 96, generator=gen, dtype=T.dtype), -1)
+    return T, torch.tensor(mdp.r), U, s0
+
+
+def test_sparse_mdps_get_the_edge_form_and_the_papers_keep_the_dense_one():
+    T = _sparse_case()[0]
+    assert isinstance(support.search_form(T), support.Edges)
+    for name in ("lucky_wheel", "catch_ball", "erratic_robot"):
+        dense = torch.tensor(make_env(name).T)
+        assert support.search_form(dense) is dense
+
+
+@pytest.mark.parametrize("start", ["distribution", "state"])
+def test_edge_gains_equal_the_dense_gains(start):
+    T, r, U, s0 = _sparse_case()
+    if start == "state":
+        s0 = torch.tensor([3, 17])
+    G, h = support.Edges.of(T), bound.bit_fractions(3).to(T.dtype)
+    for edge, dense in [
+        (support.flip_gains(U, G, s0, h), bound.flip_gains(U, T, s0, h)),
+        (support.reward_gains(U, G, r, s0), bound.reward_gains(U, T, r, s0)),
+    ]:
+        for a, b in zip(edge, dense, strict=True):
+            torch.testing.assert_close(a, b, rtol=1e-9, atol=1e-12)
+    torch.testing.assert_close(
+        support.hard_bound(U, G, s0, h), bound.hard_bound(U, T, s0, h), rtol=1e-9, atol=1e-12
+    )
+    torch.testing.assert_close(
+        support.mean_round_product(U, G), support.mean_round_product(U, T), rtol=1e-9, atol=1e-12
+    )
+
+
+def test_every_flip_of_the_edge_search_is_one_the_dense_search_would_take():
+    """The two forms break exact ties (structurally equal gains) by rounding, so their greedy
+    paths may part at a tie; each edge-form flip must be a best flip in the dense form."""
+    from act2comm.coder.warm_start import _value_and_gains, round_start
+
+    T, r, U = _sparse_case(1)[:3]
+    G, code = support.Edges.of(T), U[0]
+    for _ in range(12):
+        gains = [_value_and_gains(code, form, r, round_start(code, form, 0))[2] for form in (G, T)]
+        where = int(gains[0].flatten().argmin())
+        assert float(gains[1].flatten()[where]) <= float(gains[1].min()) + 1e-12
+        flat = code.flatten().clone()
+        flat[where // 3] = where % 3
+        code = flat.reshape(code.shape)
