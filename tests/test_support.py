@@ -22,14 +22,17 @@ def test_sparse_mdps_get_the_edge_form_and_the_papers_keep_the_dense_one():
     for name in ("lucky_wheel", "catch_ball", "erratic_robot"):
         dense = torch.tensor(make_env(name).T)
         assert support.search_form(dense) is dense
+    many = torch.tensor(make_env("random", n_states=40, n_actions=2).T)
+    assert isinstance(support.search_form(many), support.Full)
 
 
+@pytest.mark.parametrize("form", [support.Edges, support.Full])
 @pytest.mark.parametrize("start", ["distribution", "state"])
-def test_edge_gains_equal_the_dense_gains(start):
+def test_edge_gains_equal_the_dense_gains(start, form):
     T, r, U, s0 = _sparse_case()
     if start == "state":
         s0 = torch.tensor([3, 17])
-    G, h = support.Edges.of(T), bound.bit_fractions(3).to(T.dtype)
+    G, h = form.of(T), bound.bit_fractions(3).to(T.dtype)
     for edge, dense in [
         (support.flip_gains(U, G, s0, h), bound.flip_gains(U, T, s0, h)),
         (support.reward_gains(U, G, r, s0), bound.reward_gains(U, T, r, s0)),

@@ -23,6 +23,8 @@ on from the fitted encoder and the optimizer's state.
 
 from __future__ import annotations
 
+import time
+
 import torch
 import torch.nn.functional as F
 
@@ -145,6 +147,20 @@ def _mu(code: torch.Tensor) -> int:
     return code.shape[-3].bit_length() - 1
 
 
+def evaluation_seconds(
+    spec: CodeSpec, T: torch.Tensor | Edges, r: torch.Tensor, initial_state: int
+) -> float:
+    """The wall time of one evaluation of :func:`greedy_search`'s gains (the round-start
+    distribution, J and the reward with their changes) on a uniformly drawn round code."""
+    gen = torch.Generator().manual_seed(0)
+    code = torch.randint(
+        0, T.shape[1], (spec.n_symbols, T.shape[0], spec.steps_per_round), generator=gen
+    )
+    start = time.perf_counter()
+    _value_and_gains(code, T, r, round_start(code, T, initial_state))
+    return time.perf_counter() - start
+
+
 def searched_round_code(
     spec: CodeSpec,
     policy: torch.Tensor,
@@ -157,17 +173,21 @@ def searched_round_code(
     initial_state: int,
     seed: int,
     by_start: bool = False,
+    per_step: int = 1,
+    bar=None,
 ) -> torch.Tensor:
     """One round code for every round (ours): the lowest J met that meets the reward ``level``
     (J alone for None) of ``restarts`` independent searches (:func:`search_from_draws`, seeds
     seed, seed + 1, ...), whose local optima differ widely (docs/tradeoff.md). ``by_start``: that
     code is then searched further as one code per start state (:func:`start_state_code`). Returns
     (l, S_start, V, S, n). The search runs on T's support where it is sparse
-    (coder/support.py)."""
+    (coder/support.py); ``per_step`` and ``bar``: :func:`greedy_search`'s."""
     floor, T = -float("inf") if level is None else level, search_form(T)
     found = []
     for i in range(restarts):
-        code = search_from_draws(spec, policy, T, r, floor, draws, flips, initial_state, seed + i)
+        code = search_from_draws(
+            spec, policy, T, r, floor, draws, flips, initial_state, seed + i, per_step, bar
+        )
         J, reward = code_value(code, T, r, initial_state)
         found.append((reward < floor, J, i, code))
     code = min(found)[3]
@@ -204,6 +224,8 @@ def search_from_draws(
     flips: int,
     initial_state: int,
     seed: int,
+    per_step: int = 1,
+    bar=None,
 ) -> torch.Tensor:
     """Of ``draws`` round codes (V, S, n) with entries ~ policy(.|s), the one of lowest J +
     10 (shortfall of the long-run reward below ``floor``), then searched by
@@ -218,7 +240,7 @@ def search_from_draws(
 
     drawn = [torch.multinomial(rows, 1, generator=gen).reshape(V, S, n) for _ in range(draws)]
     code = min((key(c) + (c,) for c in drawn), key=lambda d: d[0])[-1]
-    return greedy_search(code, T, r, floor, flips, initial_state)
+    return greedy_search(code, T, r, floor, flips, initial_state, per_step=per_step, bar=bar)
 
 
 def greedy_search(
@@ -229,6 +251,8 @@ def greedy_search(
     flips: int,
     initial_state: int,
     patience: int = 50,
+    per_step: int = 1,
+    bar=None,
 ) -> torch.Tensor:
     """Up to ``flips`` greedy single-entry changes of the code (a round code or a code per
     start state), each the one that lowers J most among those that keep the reward at or
@@ -236,14 +260,19 @@ def greedy_search(
     the reward changes exact at the current round-start distribution (coder/bound.py).
     Stops after ``patience`` flips without a new best (the start distribution moves with the
     code, so the greedy path can cycle); returns the best code met that meets ``floor``, else
-    the start."""
-    X = T.shape[1]
-    best, best_J, stale = code, float("inf"), 0
-    for done in range(flips + 1):
+    the start. ``per_step`` > 1 (ours, for codes of many entries): each evaluation of the
+    gains makes the ``per_step`` best changes of distinct entries at once (their gains add
+    to first order), and a step that meets ``floor`` with no new best halves it, down to the
+    single flips above.
+    ``bar``: a tqdm bar, advanced by the flips made (and by those left when the search stops)."""
+    best, best_J, stale, done = code, float("inf"), 0, 0
+    while True:
         w = round_start(code, T, initial_state)
         J, reward, dJ, dR = _value_and_gains(code, T, r, w)  # changes: code's shape + (X,)
         if reward >= floor and J < best_J - 1e-12:
             best, best_J, stale = code, J, 0
+        elif done > 0 and per_step > 1 and reward >= floor:
+            per_step //= 2
         elif done > 0:
             stale += 1
             if stale >= patience:
@@ -254,11 +283,36 @@ def greedy_search(
             score = torch.where(reward + dR >= floor, dJ, torch.inf)
         else:
             score = torch.where(dR > 1e-12, dJ / dR, torch.inf)
+        entries, actions = _best_changes(score, dR, reward, floor, min(per_step, flips - done))
+        if not len(entries):
+            break
+        code = code.flatten().index_put((entries,), actions).reshape(code.shape)
+        done += len(entries)
+        if bar is not None:
+            bar.update(len(entries))
+            bar.set_postfix(J=f"{best_J:.3g}", reward=f"{reward:.4g}")
+    if bar is not None:
+        bar.update(flips - done)
+    return best
+
+
+def _best_changes(score: torch.Tensor, dR: torch.Tensor, reward: float, floor: float, k: int):
+    """The entries and actions of greedy_search's next step: the k lowest scores of distinct
+    entries (the single lowest for k = 1) that lower J (while the reward meets ``floor``)
+    and, added up, keep the reward at or above it."""
+    X = score.shape[-1]
+    if k == 1:
         gain, where = score.flatten().min(0)
         if not torch.isfinite(gain) or (reward >= floor and gain >= -1e-12):
-            break
-        code = code.flatten().index_put((where // X,), where % X).reshape(code.shape)
-    return best
+            return where[None][:0], where[None][:0]
+        return (where // X)[None], (where % X)[None]
+    per_entry, action = score.reshape(-1, X).min(1)
+    gain, entries = per_entry.topk(k, largest=False)
+    ok = torch.isfinite(gain) & ((gain < -1e-12) if reward >= floor else True)
+    if reward >= floor:
+        ok &= reward + dR.reshape(-1, X)[entries, action[entries]].cumsum(0) >= floor
+    n = int(ok.long().cumprod(0).sum())  # the leading run of acceptable changes
+    return entries[:n], action[entries[:n]]
 
 
 def codewords(

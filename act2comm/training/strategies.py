@@ -27,6 +27,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from lightning.pytorch.utilities import rank_zero_info
+from tqdm.auto import tqdm
 
 from act2comm.coder.bound import encoder_objective
 from act2comm.coder.quantizer import (
@@ -36,8 +37,14 @@ from act2comm.coder.quantizer import (
     soft_actions,
     soft_frequencies,
 )
+from act2comm.coder.support import Edges, search_form
 from act2comm.coder.system import Transmission
-from act2comm.coder.warm_start import random_round_code, searched_round_code, simplex_code
+from act2comm.coder.warm_start import (
+    evaluation_seconds,
+    random_round_code,
+    searched_round_code,
+    simplex_code,
+)
 from act2comm.config import (
     REWARD_SLACK,
     ControlConfig,
@@ -259,22 +266,31 @@ def warm_start_code(
         return random_round_code(spec, pi, T.float().double(), init.draws, seed)
     if level is not None:  # aim above V: the fit and the flips may lose a little
         level = level + REWARD_SLACK / 2
+    T, r = search_form(T), torch.tensor(mdp.r)
+    evaluation = evaluation_seconds(spec, T, r, mdp.initial_state)
+    steps = init.restarts * math.ceil(init.search / init.flips_per_step)
+    form = f"{len(T.src)} edges" if isinstance(T, Edges) else f"dense, {mdp.n_states}^2 pairs"
     rank_zero_info(
         f"model.init.code={init.code}: searching one round code ({init.restarts} searches of "
         f"at most {init.search} flips)"
         + (", then one per start state" if init.by_start else "")
-        + f", then fitting the encoder to it ({init.steps} steps)"
+        + f", then fitting the encoder to it ({init.steps} steps). One evaluation of the flip "
+        f"gains takes {evaluation:.2g} s ({form}): at most {steps} of them, "
+        f"{steps * evaluation / 60:.1f} min; a search stops after 50 flips without a better code"
     )
-    return searched_round_code(
-        spec,
-        pi,
-        T,
-        torch.tensor(mdp.r),
-        level,
-        draws=init.draws,
-        flips=init.search,
-        restarts=init.restarts,
-        initial_state=mdp.initial_state,
-        seed=seed,
-        by_start=init.by_start,
-    )
+    with tqdm(total=init.restarts * init.search, desc="code search", unit="flip") as bar:
+        return searched_round_code(
+            spec,
+            pi,
+            T,
+            r,
+            level,
+            draws=init.draws,
+            flips=init.search,
+            restarts=init.restarts,
+            initial_state=mdp.initial_state,
+            seed=seed,
+            by_start=init.by_start,
+            per_step=init.flips_per_step,
+            bar=bar,
+        )
