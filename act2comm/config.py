@@ -464,7 +464,10 @@ def explain(error: OmegaConfBaseException, schema=TrainConfig) -> str:
         kind = next((words for t, words in _KINDS.items() if kind in (t, t | None)), None)
         if kind is not None:
             return f"{key} must be {kind}, got {error.value!r}"
-    return f"{key}: {error.msg.splitlines()[0]}"
+    message = error.msg.splitlines()[0]
+    if "not in struct" in message:  # e.g. env.kwargs.map_name: an open dict's new key
+        message += f"; a key the config does not hold yet is added as +{key}=VALUE"
+    return f"{key}: {message}"
 
 
 def composition_error(error: Exception, schema) -> str:

@@ -56,6 +56,15 @@ def test_min_reward_and_plot(capsys, tmp_path):
     assert json.loads(out)["points"] == []
 
 
+def test_options_reach_the_environment(capsys):
+    code, out, _ = run(
+        capsys, "capacity", "--env", "gym:FrozenLake-v1", "--option", "map_name=8x8", "--json"
+    )
+    assert code == 0 and json.loads(out)["n_states"] == 64
+    code, out, _ = run(capsys, "capacity", "--env", "random", "--option", "n_states=7", "--json")
+    assert code == 0 and json.loads(out)["n_states"] == 7
+
+
 def test_user_mdp_file(capsys, tmp_path):
     save_mdp(make_env("lucky_wheel"), tmp_path / "w.npz")
     code, out, _ = run(capsys, "capacity", "--mdp", str(tmp_path / "w.npz"), "--json")
@@ -125,6 +134,9 @@ def test_malformed_files_are_refused(capsys, tmp_path):
         (["capacity", "--env", "lucky_wheel", "--min-reward", "x"], "invalid float"),
         (["capacity"], "required"),
         (["capacity", "--env", "lucky_wheel", "--solver", "magic"], "invalid choice"),
+        (["capacity", "--env", "gym:FrozenLake-v1", "--option", "map_name"], "KEY=VALUE"),
+        (["capacity", "--env", "gym:FrozenLake-v1", "--option", "map_name=9x9"], "9x9"),
+        (["capacity", "--env", "lucky_wheel", "--option", "q=1"], "bad parameters"),
     ],
 )
 def test_bad_arguments(capsys, argv, match):

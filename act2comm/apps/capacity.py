@@ -3,6 +3,7 @@
     act2comm capacity --env catch_ball --p 0 --min-reward 1.5   # C(V) at V = 1.5
     act2comm capacity --env erratic_robot --curve 20 --json     # 20 levels up to V*
     act2comm capacity --mdp my_mdp.npz --solver gradient --plot cv.png
+    act2comm capacity --env gym:FrozenLake-v1 --option map_name=8x8 --min-reward 0.01
 
 Bad input (unreadable or malformed MDP file, non-stochastic T, unknown env, V > V*) gives one
 line ``error: ...`` on stderr and exit code 2.
@@ -11,6 +12,8 @@ line ``error: ...`` on stderr and exit code 2.
 from __future__ import annotations
 
 import json
+
+import yaml
 
 from act2comm.envs import env_names, make_env
 from act2comm.mdp import MDPError, TabularMDP
@@ -23,6 +26,14 @@ def add_arguments(parser) -> None:
     src.add_argument("--env", help=f"a registered environment ({', '.join(env_names())}) or gym:ID")
     src.add_argument("--mdp", help="an MDP file (.npz, .json or .yaml with T, r)")
     parser.add_argument("--p", type=float, help="the environment's slip probability p")
+    parser.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a parameter of the environment, repeatable: gymnasium.make's options for gym:ID "
+        "(map_name=8x8, is_slippery=false), n_states=64 for random (values read as YAML)",
+    )
     parser.add_argument(
         "--min-reward",
         type=float,
@@ -44,12 +55,21 @@ def add_arguments(parser) -> None:
 
 def load_env(args) -> TabularMDP:
     if args.mdp is not None:
-        if args.p is not None:
-            raise MDPError("--p applies to --env, not to --mdp")
+        if args.p is not None or args.option:
+            raise MDPError("--p and --option apply to --env, not to --mdp")
         return make_env("file", path=args.mdp)
     if args.env == "file":
         raise MDPError("use --mdp FILE for an MDP file")
-    return make_env(args.env, **({} if args.p is None else {"p": args.p}))
+    options = dict(_option(text) for text in args.option)
+    return make_env(args.env, **options, **({} if args.p is None else {"p": args.p}))
+
+
+def _option(text: str) -> tuple[str, object]:
+    """``KEY=VALUE`` as (KEY, VALUE read as YAML: 8x8 a string, false a bool, 64 an int)."""
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise MDPError(f"--option takes KEY=VALUE, got {text!r}")
+    return key, yaml.safe_load(value)
 
 
 def run_capacity(args) -> dict:
