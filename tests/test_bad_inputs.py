@@ -124,6 +124,7 @@ def _cases(d):
         ["code.min_reward=nan", "code.target=capacity"],
         ["env.p=2"],
         ["env.p=nan"],
+        ["env=gym", "env.kwargs.map_name=8x8"],  # a new key needs a +
         ["data.mode=sometimes"],
         ["trainer.devices=0"],
         ["trainer.threads=0"],
