@@ -60,6 +60,7 @@ bench: $(STAMP)
 	$(ACT2COMM) bench train --compare --batch-sizes 256 1024 4096
 	$(ACT2COMM) bench decode --compare
 	$(ACT2COMM) bench target
+	$(ACT2COMM) bench search
 
 # On a machine with a CUDA GPU (make TORCH=torch gpu-check): the device tests, which are
 # skipped or stand-ins without one, and the training iterations with the networks on the GPU.

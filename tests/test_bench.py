@@ -91,3 +91,19 @@ def test_train_compare_writes_its_fields(tmp_path):
         assert r["share_of_gemm"] == pytest.approx(
             r["gflop_per_iteration"] / r["s_per_iteration"] / result["gemm_gflops"]
         )
+
+
+@pytest.mark.slow  # a process per form, each starting torch
+def test_search_benchmark_times_the_forms_and_marks_the_one_runs_use(tmp_path):
+    out = tmp_path / "search.json"
+    args = ["search", "--cases", "random 16x20", "FrozenLake 8x8", "--repeats", "1"]
+    assert main(["bench", *args, "--output", str(out)]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    forms = {(r["case"], r["form"]): r["used_by_runs"] for r in rows}
+    assert forms == {
+        ("random 16x20", "dense"): True,
+        ("random 16x20", "full"): False,
+        ("FrozenLake 8x8", "dense"): False,
+        ("FrozenLake 8x8", "edges"): True,
+    }
+    assert all(r["median_s"] > 0 and r["peak_rss_mib"] > 0 for r in rows)

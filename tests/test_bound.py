@@ -9,15 +9,14 @@ import torch
 from act2comm.channel import EASChannel
 from act2comm.coder.bound import (
     bit_fractions,
-    encoder_objective,
     flip_gains,
-    greedy_flips,
     hard_bound,
     reward_gains,
     round_codebooks,
 )
 from act2comm.coder.encoder import Encoder
 from act2comm.coder.layers import StateFeatures
+from act2comm.coder.objective import encoder_objective, greedy_flips
 from act2comm.coder.quantizer import quantize
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import message_blocks, transmit

@@ -61,3 +61,42 @@ def test_every_flip_of_the_edge_search_is_one_the_dense_search_would_take():
         flat = code.flatten().clone()
         flat[where // 3] = where % 3
         code = flat.reshape(code.shape)
+
+
+@pytest.mark.parametrize("form", [support.Edges, support.Full])
+def test_the_straight_through_bound_and_its_gradient_equal_the_dense_ones(form):
+    T, _, U, s0 = _sparse_case()
+    h = bound.bit_fractions(3).to(T.dtype)
+    z = torch.randn(*U.shape, 3, dtype=T.dtype, generator=torch.Generator().manual_seed(2))
+    found = []
+    for kernels in (form.of(T), T):
+        logits = z.clone().requires_grad_()
+        J = support.straight_through_bound(U, logits.softmax(-1), kernels, s0, h)
+        J.sum().backward()
+        found.append((J.detach(), logits.grad))
+    for a, b in zip(*found, strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-8, atol=1e-12)
+    torch.testing.assert_close(found[0][0], support.hard_bound(U, T, s0, h))
+
+
+def test_the_pairs_decoder_keys_only_the_transitions_that_can_happen():
+    from act2comm.coder.decoder import Decoder
+    from act2comm.coder.layers import StateFeatures
+    from act2comm.coder.spec import CodeSpec
+
+    T = _sparse_case()[0]
+    keys, (S, X, _) = support.pair_keys(T), T.shape
+    assert support.pair_keys(torch.tensor(make_env("catch_ball").T)) is None
+    spec, features = CodeSpec.create(6, 3, 0.5), StateFeatures("onehot", S, X, None)
+    small = Decoder(spec, features, 16, 1, 2, "pairs", keys)
+    full = Decoder(spec, features, 16, 1, 2, "pairs")
+    assert small.embed.num_embeddings == spec.steps_per_round * len(keys) < S * S
+    steps = torch.arange(spec.steps_per_round)[:, None]
+    with torch.no_grad():
+        full.embed.weight[(steps * S * S + keys).flatten()] = small.embed.weight
+    gen, states = torch.Generator().manual_seed(0), [torch.randint(0, S, (64,))]
+    for _ in range(spec.n):
+        x = torch.randint(0, X, (64,), generator=gen)
+        states.append(torch.multinomial(T[states[-1], x], 1, generator=gen)[:, 0])
+    states = torch.stack(states, 1)
+    torch.testing.assert_close(small.round_rows(states), full.round_rows(states))

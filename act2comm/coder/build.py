@@ -7,6 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import torch
 
 from act2comm.channel import EASChannel
 from act2comm.coder.critic import Critic
@@ -14,6 +15,7 @@ from act2comm.coder.decoder import Decoder
 from act2comm.coder.encoder import Encoder
 from act2comm.coder.layers import StateFeatures
 from act2comm.coder.spec import CodeSpec
+from act2comm.coder.support import pair_keys
 from act2comm.coder.target import target_policy
 from act2comm.config import CodeConfig, NetConfig
 from act2comm.envs import env_from_config
@@ -68,6 +70,8 @@ def networks(problem: Problem, net: NetConfig, init: str | None = None):
             f"model.net.heads must divide the decoder's width 2^(code.mu + 1) = {d_r}, got "
             f"heads = {net.heads} (or set model.net.decoder_d)"
         )
-    decoder = Decoder(spec, features, d_r, net.decoder_layers, net.heads, net.decoder_input)
+    T = torch.tensor(mdp.T, device="cpu")  # the support, also while counting on "meta"
+    pairs = pair_keys(T) if net.decoder_input.endswith("pairs") else None
+    decoder = Decoder(spec, features, d_r, net.decoder_layers, net.heads, net.decoder_input, pairs)
     encoder.transformer.fast = decoder.transformer.fast = net.fast_path
     return encoder, decoder, Critic(spec, S, net.critic_hidden)

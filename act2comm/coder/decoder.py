@@ -13,7 +13,8 @@ sum_t log T(s_{t+1} | s_t, u_v(s_t, t)), has exactly that form, where the concat
 of s_t and s_{t+1} need the transformer's nonlinear layers to pair them. ``start_pairs``
 (ours) adds the round's start state s_tau to the key, e(t, s_tau, s_t, s_{t+1}): the same form
 for a code whose rules depend on the round's start (``model.init.by_start``); steps x |S|^3
-vectors.
+vectors. On an MDP of more than 32 states whose transitions reach few states (coder/support.py)
+the keys run over the (s, s') pairs some action reaches, not all |S|^2 (Taxi: 3077 of 250000).
 """
 
 from __future__ import annotations
@@ -36,15 +37,18 @@ class Decoder(nn.Module):
         layers: int = 4,
         heads: int = 4,
         decoder_input: str = "transitions",
+        pairs: torch.Tensor | None = None,
     ):
         super().__init__()
         if decoder_input not in DECODER_INPUTS:
             raise ConfigError(f"model.net.decoder_input must be one of {DECODER_INPUTS}")
         self.spec, self.features, self.input = spec, features, decoder_input
         steps, S = spec.steps_per_round, features.n_states
+        # pairs: the sorted keys s |S| + s' of the transitions that can happen (None: all)
+        self.register_buffer("pairs", pairs, persistent=False)
         if decoder_input.endswith("pairs"):  # a linear layer on one-hot keys, as a lookup
             starts = S if decoder_input == "start_pairs" else 1
-            self.embed = nn.Embedding(steps * starts * S * S, d)
+            self.embed = nn.Embedding(steps * starts * self.n_pairs, d)
             nn.init.uniform_(self.embed.weight, -(steps**-0.5), steps**-0.5)  # sum: variance 1/3
         else:
             per_step = features.state_dim * (2 if decoder_input == "transitions" else 1)
@@ -52,6 +56,11 @@ class Decoder(nn.Module):
         self.position = PositionalEncoding(d, spec.rounds)
         self.transformer = transformer(d, layers, heads)
         self.head = nn.Linear(d, spec.n_symbols)
+
+    @property
+    def n_pairs(self) -> int:
+        S = self.features.n_states
+        return S * S if self.pairs is None else len(self.pairs)
 
     def forward(self, states: torch.Tensor) -> torch.Tensor:
         """states (N, n + 1), s_0 ... s_n -> logits M_hat (N, l, 2^mu)."""
@@ -66,7 +75,10 @@ class Decoder(nn.Module):
             key = place.repeat(rounds)[None]
             if self.input == "start_pairs":  # and the state its round started in
                 key = key * S + states[:, :-1:steps].repeat_interleave(steps, 1)
-            pair = (key * S + states[:, :-1]) * S + states[:, 1:]  # (N, n)
+            pair = states[:, :-1] * S + states[:, 1:]  # (N, n): s_t |S| + s_{t+1}
+            if self.pairs is not None:  # its place among the pairs that can happen
+                pair = torch.searchsorted(self.pairs, pair).clamp_max(len(self.pairs) - 1)
+            pair = key * self.n_pairs + pair
             return self.embed(pair).reshape(N, rounds, steps, -1).sum(2)
         f = self.features.states
         x = f(states[:, 1:])

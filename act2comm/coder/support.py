@@ -58,6 +58,11 @@ class Edges:
         actions = U[:, :, self.src].transpose(2, 3)  # (N, V, n, E): u_v(src, t)
         return self.T_x[actions, torch.arange(len(self.src))]
 
+    def mixed(self, pi: torch.Tensor) -> torch.Tensor:
+        """P_v(dst | src, t) = sum_x pi_v(x | src, t) T(src, x, dst) on the edges for
+        stochastic codebooks pi (N, V, S, n, X): (N, V, n, E)."""
+        return torch.einsum("nvetx,xe->nvte", pi[:, :, self.src], self.T_x)
+
     def at_src(self, x: torch.Tensor) -> torch.Tensor:
         """x(src) on the edges for x (..., S)."""
         return x[..., self.src]
@@ -120,6 +125,9 @@ class Full(Edges):
         """P_v(s' | s, t) for U (N, V, S, n): (N, V, n, S, S)."""
         return self.T_x[U.transpose(2, 3), torch.arange(self.n_states)]
 
+    def mixed(self, pi: torch.Tensor) -> torch.Tensor:
+        return torch.einsum("nvstx,xsy->nvtsy", pi, self.T_x)
+
     def at_src(self, x: torch.Tensor) -> torch.Tensor:
         return x[..., :, None]
 
@@ -158,6 +166,27 @@ def search_form(T: torch.Tensor | Edges) -> torch.Tensor | Edges:
     return edges if len(edges.src) <= SPARSE_FRACTION * T.shape[0] ** 2 else Full.of(T)
 
 
+def pair_keys(T: torch.Tensor) -> torch.Tensor | None:
+    """The support's (s, s') pairs as sorted keys s |S| + s' where :func:`search_form` takes
+    the edge form, else None (every pair): the pairs decoder's lookup (coder/decoder.py)."""
+    G = search_form(T)
+    return G.src * G.n_states + G.dst if type(G) is Edges else None
+
+
+def search_bytes(N: int, V: int, n: int, T: torch.Tensor | Edges, item: int, grad: bool) -> int:
+    """About the peak bytes of one round's bound and flip gains for N codebooks of V values
+    over n steps in T's form, ``item`` bytes a number; ``grad``: with the autograd graph of
+    the straight-through bound (the training loss). An estimate, for the refusal before a run
+    (training/memory.py); the factors count the tensors alive at once."""
+    S, X = T.shape[0], T.shape[1]
+    if not isinstance(T, Edges):  # bound.py: K, K_new and the gains' einsum output
+        numbers = 3 * N * V * V * n * S * S + N * V * n * S * X * S + N * V * V * n * S * X
+        return item * (numbers + (2 * N * V * V * n * S * S if grad else 0))
+    P, E = V * (V - 1) // 2, len(T.src)
+    numbers = 2 * N * P * (n + 1) * S + 2 * N * P * E + N * V * (X + n) * E
+    return item * (numbers + (3 * N * P * n * E if grad else 0))
+
+
 def _kernel(root: torch.Tensor, t: int) -> torch.Tensor:
     """K_t(s, s') = sqrt(P_v(s'|s, t)) sqrt(P_w(s'|s, t)) (bound.pair_kernels) on the edges,
     for the pairs v < w only (B(v, w) = B(w, v), and h(v, v) = 0), from root = sqrt(P)
@@ -166,14 +195,15 @@ def _kernel(root: torch.Tensor, t: int) -> torch.Tensor:
     return root[:, v, t] * root[:, w, t]
 
 
-def _forward(G: Edges, root: torch.Tensor, s0: torch.Tensor) -> list[torch.Tensor]:
+def _forward(G: Edges, root: torch.Tensor, s0: torch.Tensor, kernel=None) -> list[torch.Tensor]:
     """bound.forward_messages for the pairs v < w: alpha_{t+1}(s') = sum_s alpha_t(s) K_t(s, s'),
-    n + 1 tensors (N, pairs, S)."""
+    n + 1 tensors (N, pairs, S); ``kernel``: K_t (N, pairs, E) from t (default: _kernel)."""
     N, V, n = root.shape[:3]
+    kernel = kernel or (lambda t: _kernel(root, t))
     start = bound.start_rows(s0, G.n_states, root.dtype)[:, None]
     alpha = [start.expand(N, V * (V - 1) // 2, -1)]
     for t in range(n):
-        alpha.append(G.push(alpha[-1], _kernel(root, t)))
+        alpha.append(G.push(alpha[-1], kernel(t)))
     return alpha
 
 
@@ -198,6 +228,32 @@ def hard_bound(U: torch.Tensor, T: torch.Tensor | Edges, s0: torch.Tensor, h: to
     if not isinstance(T, Edges):
         return bound.hard_bound(U, T, s0, h)
     return _union_bound(_forward(T, T.played(U).sqrt(), s0)[-1].sum(-1), h)
+
+
+def straight_through_bound(
+    U: torch.Tensor, soft: torch.Tensor | None, T: torch.Tensor | Edges, s0, h: torch.Tensor
+) -> torch.Tensor:
+    """J per codebook (N,) of hard codebooks U (N, V, S, n) from s0, with the gradient of J at
+    the soft actions ``soft`` (N, V, S, n, X) where given: straight-through at the pair
+    kernels, K = K_hard + K_soft - K_soft.detach() (the search loss's, coder/objective.py)."""
+    if not isinstance(T, Edges):
+        X = T.shape[1]
+        K = bound.pair_kernels(bound.transition_kernels(F.one_hot(U, X).to(T.dtype), T))
+        if soft is not None:
+            K_soft = bound.pair_kernels(bound.transition_kernels(soft, T))
+            K = K + K_soft - K_soft.detach()
+        return bound.union_bound(bound.forward_messages(K, s0)[-1].sum(-1), h)
+    root = T.played(U).sqrt()
+    if soft is None:
+        return _union_bound(_forward(T, root, s0)[-1].sum(-1), h)
+    P_soft = T.mixed(soft)
+    root_soft = P_soft.clamp_min(1e-30).sqrt()  # the floor keeps sqrt's gradient finite
+
+    def kernel(t):
+        K_soft = _kernel(root_soft, t)
+        return _kernel(root, t) + K_soft - K_soft.detach()
+
+    return _union_bound(_forward(T, root, s0, kernel)[-1].sum(-1), h)
 
 
 def flip_gains(U: torch.Tensor, T: torch.Tensor | Edges, s0: torch.Tensor, h: torch.Tensor):

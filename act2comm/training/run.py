@@ -20,14 +20,13 @@ from hydra.errors import HydraException
 from lightning.fabric.utilities.exceptions import MisconfigurationException
 from lightning.pytorch.callbacks import EarlyStopping
 from lightning.pytorch.loggers import TensorBoardLogger
-from lightning.pytorch.utilities import rank_zero_only
+from lightning.pytorch.utilities import rank_zero_info, rank_zero_only
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from act2comm.coder.build import problem_from_config
 from act2comm.config import (
     CONF_DIR,
-    GPU_ACCELERATORS,
     TrainConfig,
     composition_error,
     validate,
@@ -45,6 +44,7 @@ from act2comm.training.callbacks import (
 )
 from act2comm.training.checkpoint import run_config
 from act2comm.training.data import MessageDataModule
+from act2comm.training.memory import check_memory, describe, gib
 from act2comm.training.module import Act2CommModule, optimizer_steps
 
 
@@ -72,6 +72,8 @@ def build(
     """The module and the data of a validated config (a ConfigError before any training)."""
     L.seed_everything(config.seed, verbose=False)
     problem = problem_from_config(config.env, config.code)  # the target pi: solved once
+    parts = check_memory(problem, config)
+    rank_zero_info(f"memory: about {gib(sum(parts.values()))} at most ({describe(parts)})")
     module = Act2CommModule(config, problem)
     data = config.data
     datamodule = MessageDataModule(
@@ -85,7 +87,6 @@ def build(
         val_batch_size=data.val_batch_size,
         iterations_done=iterations_done,
     )
-    check_memory(module, config)
     check_capacity(problem.mdp)
     return module, datamodule
 
@@ -100,40 +101,6 @@ def check_capacity(mdp) -> None:
             f"{mdp.name}: every action has the same next-state distribution in every state "
             "reachable from the initial state, so its capacity is 0: no message can be sent"
         )
-
-
-def check_memory(module: Act2CommModule, config: TrainConfig) -> None:
-    """Refuse, before training, a run whose largest tensors would not fit in memory: the
-    critic's s_in neighbour maps and their rollouts, (s_in + 2) B |S| n entries of belief
-    map, noise and codeword, and the one-hot decoder inputs B (n + 1) |S|."""
-    S, n = module.mdp.n_states, module.spec.n
-    B = max(config.data.batch_size, config.data.val_batch_size)
-    loss = config.model.loss
-    K = loss.s_in if loss.encoder == "critic" else 1
-    need = B * S * n * (16 * (K + 2) + 64)  # bytes: float32 Z, W, Z_k; int64 U; one-hots
-    gpu = config.trainer.accelerator in GPU_ACCELERATORS
-    have = available_memory(gpu)
-    if have is not None and need > have:
-        raise ConfigError(
-            f"this run needs about {need / 2**30:.1f} GiB for its batch of {B} messages over "
-            f"{S} states and n = {n} steps, more than the {have / 2**30:.1f} GiB available"
-            f"{' on the GPU' if gpu else ''}: lower data.batch_size (or model.loss.s_in)"
-        )
-
-
-def available_memory(gpu: bool = False) -> int | None:
-    """Bytes of memory available to new allocations where the networks run: the GPU's
-    (``gpu``, CUDA) or the host's (Linux); None where unknown."""
-    if gpu:
-        return torch.cuda.mem_get_info()[0] if torch.cuda.is_available() else None
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return None
 
 
 def train(

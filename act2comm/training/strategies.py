@@ -29,7 +29,7 @@ import torch.nn.functional as F
 from lightning.pytorch.utilities import rank_zero_info
 from tqdm.auto import tqdm
 
-from act2comm.coder.bound import encoder_objective
+from act2comm.coder.objective import encoder_objective
 from act2comm.coder.quantizer import (
     hard_frequencies,
     played_counts,
