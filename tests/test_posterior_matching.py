@@ -97,8 +97,8 @@ def test_posterior_matching_refuses_what_it_cannot_hold():
     with pytest.raises(Act2CommError, match="k = 21 > 20; form=intervals runs at any k"):
         PosteriorMatching(mdp, CodeSpec.create(21, 3, "1/2"), pi, 0)
     pm = PosteriorMatching(mdp, CodeSpec.create(18, 3, "1/2"), pi, 0)
-    with pytest.raises(Act2CommError, match=r"takes 14.0 GiB at .* use batch_size <= 146, or"):
-        _send(pm, 1024)  # 1024 x 2^18 x (5 + 2) x 8 bytes; 146 fit in 2 GiB
+    with pytest.raises(Act2CommError, match=r"takes 12.0 GiB at .* use batch_size <= 170, or"):
+        _send(pm, 1024)  # 1024 x 2^18 x 6 x 8 bytes; 170 fit in 2 GiB
     with pytest.raises(Act2CommError, match="k = 963 > 960"):
         PosteriorMatching(mdp, CodeSpec.create(963, 3, "1/2"), pi, 0, form="intervals")
     pm = PosteriorMatching(mdp, CodeSpec.create(900, 3, "1/5"), pi, 0, form="intervals")

@@ -32,7 +32,7 @@ PAPER_STATES = 32  # MDPs of at most this many states keep coder/bound.py's own 
 @dataclass(frozen=True)
 class Edges:
     """The (s, s') pairs some action reaches, sorted by s: ``src``, ``dst`` (E,) and
-    ``T_x`` (X, E) = T(src, x, dst). ``shape`` and ``dtype`` are those of the dense T.
+    ``T_x`` (X, E) = T(src, x, dst). ``shape``, ``dtype`` and ``device`` are those of the dense T.
     Values on the edges have one trailing axis E."""
 
     src: torch.Tensor
@@ -52,6 +52,10 @@ class Edges:
     @property
     def dtype(self) -> torch.dtype:
         return self.T_x.dtype
+
+    @property
+    def device(self) -> torch.device:
+        return self.T_x.device
 
     def played(self, U: torch.Tensor) -> torch.Tensor:
         """P_v(dst | src, t) on the edges for hard codebooks U (N, V, S, n): (N, V, n, E)."""

@@ -119,23 +119,32 @@ def matching_step(
 
 
 @njit(parallel=True, cache=True)
-def matching_order(post, order, alive, x, z, groups, by_posterior):  # pragma: no cover
+def matching_order(post, order, alive, x, z, members, n_actions, by_posterior):  # pragma: no cover
     """Bayes' division by the normaliser ``z`` (B,) and the next order of every row.
 
     All messages of one group were multiplied by the same T(s' | s, x), which keeps each
     group's order (rounding is monotone, up to new ties, put in column order), so the next
-    order is a merge of the groups rather than a new sort; posteriors of 0 leave it."""
-    X = groups.shape[1]
+    order is a merge of the groups rather than a new sort; posteriors of 0 leave it. The
+    groups lie one after another in ``members`` (B, W), a counting sort's layout: one list
+    of columns per row, not one per group."""
+    X = n_actions
     for b in prange(post.shape[0]):
-        row, sizes, heads = post[b], np.zeros(X, np.int64), np.zeros(X, np.int64)
+        row, sizes = post[b], np.zeros(X, np.int64)
         for i in range(alive[b]):
             c = order[b, i]
             row[c] /= z[b]
             if row[c] > 0:
+                sizes[x[b, c]] += 1
+        starts = np.zeros(X + 1, np.int64)
+        starts[1:] = np.cumsum(sizes)
+        heads = starts[:X].copy()
+        for i in range(alive[b]):
+            c = order[b, i]
+            if row[c] > 0:
                 g = x[b, c]
-                groups[b, g, sizes[g]] = c
-                sizes[g] += 1
-        n_alive = sizes.sum()
+                members[b, heads[g]] = c
+                heads[g] += 1
+        n_alive = starts[X]
         if not by_posterior:  # order=index: the survivors in column order
             n_alive = 0
             for c in range(row.shape[0]):
@@ -143,13 +152,14 @@ def matching_order(post, order, alive, x, z, groups, by_posterior):  # pragma: n
                     order[b, n_alive] = c
                     n_alive += 1
         else:
+            heads[:] = starts[:X]
             for g in range(X):
-                _sort_ties(groups[b, g], row, 0, sizes[g])
+                _sort_ties(members[b], row, starts[g], starts[g + 1])
             for i in range(n_alive):  # merge: posterior descending, ties by column
                 best, best_c = -1, 0
                 for g in range(X):
-                    if heads[g] < sizes[g]:
-                        c = groups[b, g, heads[g]]
+                    if heads[g] < starts[g + 1]:
+                        c = members[b, heads[g]]
                         if (
                             best < 0
                             or row[c] > row[best_c]

@@ -94,15 +94,14 @@ class PosteriorMatching:
 
     def _check_batch(self, batch: int) -> None:
         """The table form's arrays, counted before any is made: per message and candidate
-        its posterior, column, order, group and the (|X|, M) group lists (8 bytes each), and
+        its posterior, column, order, group and place in the group lists (8 bytes each), and
         the final (B, M) posterior."""
-        X = self.mdp.n_actions
-        need = batch * self.M * 8 * (5 + X)
+        need = batch * self.M * 8 * 6
         if need > MAX_BYTES:
             raise ConfigError(
                 f"posterior matching's table form takes {need / 2**30:.1f} GiB at batch_size = "
-                f"{batch} (batch x 2^k x {5 + X} numbers); use batch_size <= "
-                f"{max(1, MAX_BYTES // (self.M * 8 * (5 + X)))}, or form=intervals"
+                f"{batch} (batch x 2^k x 6 numbers); use batch_size <= "
+                f"{max(1, MAX_BYTES // (self.M * 8 * 6))}, or form=intervals"
             )
 
     def _run(self, states, u, noise, true, send: bool):
@@ -116,7 +115,7 @@ class PosteriorMatching:
         post = torch.full((B, M), 1.0 / M, dtype=torch.float64)
         cand = torch.arange(M).expand(B, -1).clone()
         order, alive = np.tile(np.arange(M), (B, 1)), np.full(B, M)
-        x, groups = np.zeros((B, M), np.int64), np.empty((B, X, M), np.int64)
+        x, members = np.zeros((B, M), np.int64), np.empty((B, M), np.int64)
         actions, U = np.zeros((B, n), np.int64), np.zeros((B, S, n), np.int64)
         true_col, by_posterior = true.numpy().copy(), self.order == "posterior"
         threads()
@@ -139,7 +138,9 @@ class PosteriorMatching:
                 t,
             )
             z = post.sum(1)  # Bayes' normaliser, summed as the tensor form sums it
-            kernels.matching_order(post.numpy(), order, alive, x, z.numpy(), groups, by_posterior)
+            kernels.matching_order(
+                post.numpy(), order, alive, x, z.numpy(), members, X, by_posterior
+            )
             width = int(alive.max())
             if width <= post.shape[1] // 2:
                 new = torch.empty(B, width, dtype=torch.float64), torch.empty(B, width).long()
