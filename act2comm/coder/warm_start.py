@@ -27,6 +27,7 @@ import time
 
 import torch
 import torch.nn.functional as F
+from tqdm.auto import tqdm
 
 from act2comm.bits import all_values
 from act2comm.channel import EASChannel
@@ -335,13 +336,14 @@ def fit_to_code(
     seed: int,
     opt: torch.optim.Optimizer,
     lr: float,
+    progress: bool = False,
 ) -> float:
     """Fit ``encoder`` to the code (l, S_start, 2^mu, S, n_round) in every state row; returns the
     fraction of a fresh batch's codeword entries (all states) that quantize to the code's
     action. Action x is taught as sigmoid(z) -> x / (|X| - 1), inside the quantizer's bin of
     x (0 and 1 for binary actions). ``opt`` steps the encoder: the training's own optimizer,
     so training goes on with the fit's moments rather than a fresh Adam's. The fit runs at
-    rate ``lr``; the optimizer's own rates are restored after it."""
+    rate ``lr``; the optimizer's own rates are restored after it. ``progress``: a bar in steps."""
     spec, gen = encoder.spec, torch.Generator().manual_seed(seed)
     rates = [group["lr"] for group in opt.param_groups]
     for group in opt.param_groups:
@@ -356,7 +358,7 @@ def fit_to_code(
         starts = sent.states[:, :: spec.steps_per_round][:, : spec.rounds].cpu()  # s_tau
         return message, sent.feedback, codewords(bits, starts, code, spec).to(encoder.device)
 
-    for _ in range(steps):
+    for _ in tqdm(range(steps), desc="fitting the encoder", unit="step", disable=not progress):
         message, feedback, target = batch_of_targets()
         Z = belief_map(encoder.beliefs(message, feedback, rounds))  # (N, S, n)
         loss = F.binary_cross_entropy_with_logits(Z, target.float() / (X - 1))

@@ -200,7 +200,8 @@ class Act2CommModule(L.LightningModule):
             return
         pi = self.target.double().cpu()
         level = self.config.code.min_reward
-        code = warm_start_code(init, self.spec, self.mdp, pi, level, seed)
+        progress = self.config.trainer.enable_progress_bar
+        code = warm_start_code(init, self.spec, self.mdp, pi, level, seed, progress)
         adam = self.optimizers()[1].optimizer.inner  # the encoder's (inside Lookahead)
         agreement = fit_to_code(
             self.encoder,
@@ -211,6 +212,7 @@ class Act2CommModule(L.LightningModule):
             seed=seed + 20_000,
             opt=adam,
             lr=init.lr or self.settings.optim.lr_encoder,
+            progress=progress,
         )
         rank_zero_info(
             f"model.init.code={init.code}: {agreement:.4%} of the codeword entries agree"

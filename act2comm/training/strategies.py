@@ -252,13 +252,19 @@ class DecoderTail:
 
 
 def warm_start_code(
-    init: InitConfig, spec, mdp, pi: torch.Tensor, level: float | None, seed: int
+    init: InitConfig,
+    spec,
+    mdp,
+    pi: torch.Tensor,
+    level: float | None,
+    seed: int,
+    progress: bool = True,
 ) -> torch.Tensor:
     """``model.init.code=simplex|random_code`` (ours, coder/warm_start.py): the round code a
     fresh run's encoder is first fitted to -- the simplex code, one drawn from the target
     policy pi (the best of ``init.draws`` by the union bound), or with ``init.search`` one
     drawn and then searched on the exact bound and long-run reward at the reward ``level``
-    (per start state with ``init.by_start``)."""
+    (per start state with ``init.by_start``); ``progress``: the search's bar."""
     T = torch.tensor(mdp.T)
     if init.code == "simplex":
         return simplex_code(spec, mdp.n_states)
@@ -278,7 +284,10 @@ def warm_start_code(
         f"gains takes {evaluation:.2g} s ({form}): at most {steps} of them, "
         f"{steps * evaluation / 60:.1f} min; a search stops after 50 flips without a better code"
     )
-    with tqdm(total=init.restarts * init.search, desc="code search", unit="flip") as bar:
+    bar = tqdm(
+        total=init.restarts * init.search, desc="code search", unit="flip", disable=not progress
+    )
+    with bar:
         return searched_round_code(
             spec,
             pi,
