@@ -61,6 +61,7 @@ bench: $(STAMP)
 	$(ACT2COMM) bench decode --compare
 	$(ACT2COMM) bench target
 	$(ACT2COMM) bench search
+	$(ACT2COMM) bench complexity
 
 # On a machine with a CUDA GPU (make TORCH=torch gpu-check): the device tests, which are
 # skipped or stand-ins without one, and the training iterations with the networks on the GPU.

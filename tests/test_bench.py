@@ -107,3 +107,15 @@ def test_search_benchmark_times_the_forms_and_marks_the_one_runs_use(tmp_path):
         ("FrozenLake 8x8", "edges"): True,
     }
     assert all(r["median_s"] > 0 and r["peak_rss_mib"] > 0 for r in rows)
+
+
+@pytest.mark.slow  # ten processes, each starting torch
+def test_complexity_benchmark_has_the_papers_five_settings_beside_its_numbers(tmp_path):
+    out = tmp_path / "complexity.json"
+    args = ["complexity", "--networks", "paper", "recipe", "--repeats", "1", "--batch", "4"]
+    assert main(["bench", *args, "--output", str(out)]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    settings = [(5, 16), (20, 16), (40, 16), (5, 64), (5, 256)]
+    assert [(r["actions"], r["states"]) for r in rows] == settings * 2
+    assert all(r["encoder_flops"] > 0 and r["decode_ms_batch_4"] > 0 for r in rows)
+    assert rows[0]["paper"]["enc_k"] == 32.244

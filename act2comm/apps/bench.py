@@ -1,18 +1,19 @@
-"""``act2comm bench capacity|decode|forms|search|train|target [options]`` (``make bench``): a
-table, and JSON to a file (``--output``). Each benchmark is a module of :mod:`act2comm.bench`
-with its own ``add_arguments`` and ``run``."""
+"""``act2comm bench NAME [options]`` (``make bench``; NAME: capacity, complexity, decode, forms,
+search, train, target): a table, and JSON to a file (``--output``). Each benchmark is a module
+of :mod:`act2comm.bench` with its own ``add_arguments`` and ``run``."""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
 
-from act2comm.bench import capacity, decode, forms, search, target, train
+from act2comm.bench import capacity, complexity, decode, forms, search, target, train
 from act2comm.runtime.allocator import keep_freed_memory
 from act2comm.runtime.process import quiet_lightning
 
 BENCHMARKS = {
     "capacity": capacity,
+    "complexity": complexity,
     "decode": decode,
     "forms": forms,
     "search": search,
