@@ -212,8 +212,6 @@ class InitConfig(_Checked):
     # improved first by up to this many greedy flips of its exact bound and long-run reward
     restarts: int = setting(1, 1)  # search: independent searches, each from its best of
     # draws; the lowest bound that meets the level is fitted
-    flips_per_step: int = setting(1, 1)  # search: entry changes made per evaluation of the
-    # gains, halved at a step without a new best (1: the single greedy flips)
     by_start: bool = False  # search: then search that code further as one round code per
     # start state s_tau, which the encoder sees in its feedback (needs net.start_feedback)
     lr: float | None = setting(None, above=0.0)  # the fit's learning rate (null: lr_encoder)
@@ -538,7 +536,6 @@ FLAT_MODEL_KEYS = {  # version 1's model.KEY: today's model.GROUP.NAME
     "init_search": "init.search",
     "init_restarts": "init.restarts",
     "init_by_start": "init.by_start",
-    "init_flips_per_step": "init.flips_per_step",
     "init_lr": "init.lr",
     "encoder_iterations": "tail.encoder_iterations",
     "tail_optimizer": "tail.optimizer",

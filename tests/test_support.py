@@ -100,16 +100,3 @@ def test_the_pairs_decoder_keys_only_the_transitions_that_can_happen():
         states.append(torch.multinomial(T[states[-1], x], 1, generator=gen)[:, 0])
     states = torch.stack(states, 1)
     torch.testing.assert_close(small.round_rows(states), full.round_rows(states))
-
-
-def test_several_flips_a_step_lower_the_bound_and_keep_the_reward_level():
-    from act2comm.coder.warm_start import code_value, greedy_search
-
-    T, r, U = _sparse_case(1)[:3]
-    G, start = support.Edges.of(T), U[0]
-    J0, reward0 = code_value(start, G, r, 0)
-    floor = reward0 - 0.01
-    found = greedy_search(start, G, r, floor, 120, 0, per_step=8)
-    J, reward = code_value(found, G, r, 0)
-    assert J < 0.1 * J0 and reward >= floor
-    assert int((found != start).sum()) > 8  # more than one step's changes were kept

@@ -174,7 +174,6 @@ def searched_round_code(
     initial_state: int,
     seed: int,
     by_start: bool = False,
-    per_step: int = 1,
     bar=None,
 ) -> torch.Tensor:
     """One round code for every round (ours): the lowest J met that meets the reward ``level``
@@ -182,12 +181,12 @@ def searched_round_code(
     seed, seed + 1, ...), whose local optima differ widely (docs/tradeoff.md). ``by_start``: that
     code is then searched further as one code per start state (:func:`start_state_code`). Returns
     (l, S_start, V, S, n). The search runs on T's support where it is sparse
-    (coder/support.py); ``per_step`` and ``bar``: :func:`greedy_search`'s."""
+    (coder/support.py); ``bar``: :func:`greedy_search`'s."""
     floor, T = -float("inf") if level is None else level, search_form(T)
     found = []
     for i in range(restarts):
         code = search_from_draws(
-            spec, policy, T, r, floor, draws, flips, initial_state, seed + i, per_step, bar
+            spec, policy, T, r, floor, draws, flips, initial_state, seed + i, bar
         )
         J, reward = code_value(code, T, r, initial_state)
         found.append((reward < floor, J, i, code))
@@ -225,7 +224,6 @@ def search_from_draws(
     flips: int,
     initial_state: int,
     seed: int,
-    per_step: int = 1,
     bar=None,
 ) -> torch.Tensor:
     """Of ``draws`` round codes (V, S, n) with entries ~ policy(.|s), the one of lowest J +
@@ -241,7 +239,7 @@ def search_from_draws(
 
     drawn = [torch.multinomial(rows, 1, generator=gen).reshape(V, S, n) for _ in range(draws)]
     code = min((key(c) + (c,) for c in drawn), key=lambda d: d[0])[-1]
-    return greedy_search(code, T, r, floor, flips, initial_state, per_step=per_step, bar=bar)
+    return greedy_search(code, T, r, floor, flips, initial_state, bar=bar)
 
 
 def greedy_search(
@@ -252,7 +250,6 @@ def greedy_search(
     flips: int,
     initial_state: int,
     patience: int = 50,
-    per_step: int = 1,
     bar=None,
 ) -> torch.Tensor:
     """Up to ``flips`` greedy single-entry changes of the code (a round code or a code per
@@ -261,19 +258,15 @@ def greedy_search(
     the reward changes exact at the current round-start distribution (coder/bound.py).
     Stops after ``patience`` flips without a new best (the start distribution moves with the
     code, so the greedy path can cycle); returns the best code met that meets ``floor``, else
-    the start. ``per_step`` > 1 (ours, for codes of many entries): each evaluation of the
-    gains makes the ``per_step`` best changes of distinct entries at once (their gains add
-    to first order), and a step that meets ``floor`` with no new best halves it, down to the
-    single flips above.
-    ``bar``: a tqdm bar, advanced by the flips made (and by those left when the search stops)."""
-    best, best_J, stale, done = code, float("inf"), 0, 0
-    while True:
+    the start. ``bar``: a tqdm bar, advanced a flip at a time (and by the flips left when the
+    search stops)."""
+    X = T.shape[1]
+    best, best_J, stale = code, float("inf"), 0
+    for done in range(flips + 1):
         w = round_start(code, T, initial_state)
         J, reward, dJ, dR = _value_and_gains(code, T, r, w)  # changes: code's shape + (X,)
         if reward >= floor and J < best_J - 1e-12:
             best, best_J, stale = code, J, 0
-        elif done > 0 and per_step > 1 and reward >= floor:
-            per_step //= 2
         elif done > 0:
             stale += 1
             if stale >= patience:
@@ -284,36 +277,16 @@ def greedy_search(
             score = torch.where(reward + dR >= floor, dJ, torch.inf)
         else:
             score = torch.where(dR > 1e-12, dJ / dR, torch.inf)
-        entries, actions = _best_changes(score, dR, reward, floor, min(per_step, flips - done))
-        if not len(entries):
+        gain, where = score.flatten().min(0)
+        if not torch.isfinite(gain) or (reward >= floor and gain >= -1e-12):
             break
-        code = code.flatten().index_put((entries,), actions).reshape(code.shape)
-        done += len(entries)
+        code = code.flatten().index_put((where // X,), where % X).reshape(code.shape)
         if bar is not None:
-            bar.update(len(entries))
+            bar.update()
             bar.set_postfix(J=f"{best_J:.3g}", reward=f"{reward:.4g}")
     if bar is not None:
         bar.update(flips - done)
     return best
-
-
-def _best_changes(score: torch.Tensor, dR: torch.Tensor, reward: float, floor: float, k: int):
-    """The entries and actions of greedy_search's next step: the k lowest scores of distinct
-    entries (the single lowest for k = 1) that lower J (while the reward meets ``floor``)
-    and, added up, keep the reward at or above it."""
-    X = score.shape[-1]
-    if k == 1:
-        gain, where = score.flatten().min(0)
-        if not torch.isfinite(gain) or (reward >= floor and gain >= -1e-12):
-            return where[None][:0], where[None][:0]
-        return (where // X)[None], (where % X)[None]
-    per_entry, action = score.reshape(-1, X).min(1)
-    gain, entries = per_entry.topk(k, largest=False)
-    ok = torch.isfinite(gain) & ((gain < -1e-12) if reward >= floor else True)
-    if reward >= floor:
-        ok &= reward + dR.reshape(-1, X)[entries, action[entries]].cumsum(0) >= floor
-    n = int(ok.long().cumprod(0).sum())  # the leading run of acceptable changes
-    return entries[:n], action[entries[:n]]
 
 
 def codewords(

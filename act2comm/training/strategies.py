@@ -274,7 +274,7 @@ def warm_start_code(
         level = level + REWARD_SLACK / 2
     T, r = search_form(T), torch.tensor(mdp.r)
     evaluation = evaluation_seconds(spec, T, r, mdp.initial_state)
-    steps = init.restarts * math.ceil(init.search / init.flips_per_step)
+    steps = init.restarts * init.search
     form = f"{len(T.src)} edges" if isinstance(T, Edges) else f"dense, {mdp.n_states}^2 pairs"
     rank_zero_info(
         f"model.init.code={init.code}: searching one round code ({init.restarts} searches of "
@@ -300,6 +300,5 @@ def warm_start_code(
             initial_state=mdp.initial_state,
             seed=seed,
             by_start=init.by_start,
-            per_step=init.flips_per_step,
             bar=bar,
         )
