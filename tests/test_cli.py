@@ -210,6 +210,6 @@ def test_the_tools_are_subcommands_with_their_own_arguments(capsys):
     code, _, err = run(capsys, "reproduce", "no_such_row")  # the tool's own check, exit 2
     assert code == 2 and err.startswith("error: no row 'no_such_row'")
     code, out, _ = run(capsys, "bench", "--help")
-    assert code == 0 and "capacity,decode,forms,train" in out
+    assert code == 0 and "capacity,complexity,decode,forms,search,train" in out
     proc = act2comm("evaluate", "--help")  # Hydra's own help
     assert proc.returncode == 0 and "powered by Hydra" in proc.stdout

@@ -10,14 +10,13 @@ import torch.nn.functional as F
 
 from act2comm.coder.bound import (
     bit_fractions,
-    encoder_objective,
     flip_gains,
-    greedy_flips,
     hard_bound,
     reward_gains,
     round_codebooks,
 )
 from act2comm.coder.build import networks, problem_from_config
+from act2comm.coder.objective import encoder_objective, greedy_flips
 from act2comm.coder.quantizer import quantize
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import message_blocks

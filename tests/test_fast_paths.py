@@ -241,8 +241,8 @@ def test_the_merge_keeps_only_the_live_columns_by_posterior_then_column(by_poste
     order = np.stack([np.lexsort((np.arange(W), -row)) for row in before])
     x = gen.integers(0, X, size=(B, W))
     post = before * np.array([0.0, 0.5, 2.0])[x]
-    alive, z, groups = np.full(B, W), np.ones(B), np.empty((B, X, W), np.int64)
-    kernels.matching_order(post, order, alive, x, z, groups, by_posterior)
+    alive, z, members = np.full(B, W), np.ones(B), np.empty((B, W), np.int64)
+    kernels.matching_order(post, order, alive, x, z, members, X, by_posterior)
     for b in range(B):
         live = np.flatnonzero(post[b] > 0)
         expected = live[np.lexsort((live, -post[b, live]))] if by_posterior else live
