@@ -9,11 +9,20 @@ device and hands the states and actions back on the codewords' device.
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from numba import njit, prange
 
 from act2comm.mdp import TabularMDP
 from act2comm.runtime.compiled import threads
+
+
+def action_dtype(n_actions: int) -> np.dtype:
+    """The smallest signed integer type that holds actions 0 .. n_actions - 1: the classical
+    schemes keep their decision rules (B, S, n) in it (int8 up to 128 actions)."""
+    return next(
+        np.dtype(t) for t in (np.int8, np.int16, np.int32) if n_actions - 1 <= np.iinfo(t).max
+    )
 
 
 @njit(cache=True)

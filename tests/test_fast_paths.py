@@ -221,11 +221,11 @@ def test_the_compiled_rollout_is_the_step_by_step_channel(env):
 
 @pytest.mark.parametrize("largest", [127, 128])
 def test_the_compiled_codebook_holds_every_action(largest):
-    """int8 while the actions fit in it, int64 from action 128 on: the values unchanged."""
+    """int8 while the actions fit in it, int16 from action 128 on: the values unchanged."""
     codebook = torch.randint(0, largest + 1, (8, 3, 5), generator=torch.Generator().manual_seed(0))
     codebook[0, 0, 0] = largest
     rules = kernels.as_rules(codebook)
-    assert rules.dtype == (np.int8 if largest < 128 else np.int64)
+    assert rules.dtype == (np.int8 if largest < 128 else np.int16)
     assert (torch.from_numpy(rules.astype(np.int64)) == codebook.permute(1, 2, 0)).all()
 
 

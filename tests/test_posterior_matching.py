@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from act2comm.coder.spec import CodeSpec
-from act2comm.envs import make_env
+from act2comm.envs import make_env, random_mdp
 from act2comm.errors import Act2CommError
 from act2comm.evaluation.evaluate import evaluate
 from act2comm.mdp import TabularMDP
@@ -97,14 +97,16 @@ def test_posterior_matching_refuses_what_it_cannot_hold():
     with pytest.raises(Act2CommError, match="k = 21 > 20; form=intervals runs at any k"):
         PosteriorMatching(mdp, CodeSpec.create(21, 3, "1/2"), pi, 0)
     pm = PosteriorMatching(mdp, CodeSpec.create(18, 3, "1/2"), pi, 0)
-    with pytest.raises(Act2CommError, match=r"takes 12.0 GiB at .* use batch_size <= 170, or"):
-        _send(pm, 1024)  # 1024 x 2^18 x 6 x 8 bytes; 170 fit in 2 GiB
+    with pytest.raises(Act2CommError, match=r"takes 2.3 GiB at .* use batch_size <= 861, or"):
+        _send(pm, 1024)  # 1024 posteriors of 2^18 x 8 bytes, 108 bytes of rules each, and one
+        # chunk of 48 messages x 2^18 x 27 bytes; 861 fit in 2 GiB
     with pytest.raises(Act2CommError, match="k = 963 > 960"):
         PosteriorMatching(mdp, CodeSpec.create(963, 3, "1/2"), pi, 0, form="intervals")
     pm = PosteriorMatching(mdp, CodeSpec.create(900, 3, "1/5"), pi, 0, form="intervals")
-    with pytest.raises(Act2CommError, match="classes take 2.3 GiB at batch_size = 1024 .*<= 738$"):
+    with pytest.raises(Act2CommError, match="classes take 2.2 GiB at batch_size = 1024 .*<= 798$"):
         _send(pm, 1024)  # 4501 classes of 15 words (start, size) and a posterior, 1024 rows of
-        # them and a chunk of scratch (33 words a class), the rules and actions (4 x 4500)
+        # them and a chunk of scratch (33 words a class), the rules (3 x 4500 bytes) and
+        # actions (4500 words)
     PosteriorMatching(mdp, CodeSpec.create(20, 4, "1/2"), pi, 0)  # the limits themselves pass
     PosteriorMatching(mdp, CodeSpec.create(960, 3, "1/2"), pi, 0, form="intervals")
     with pytest.raises(Act2CommError, match="form must be one of .*, got 'tree'"):
@@ -225,3 +227,49 @@ def test_the_interval_receiver_breaks_ties_with_generators_of_its_own():
     assert post.shape == (2, 2**18) and torch.allclose(
         post.sum(1), torch.ones(2, dtype=torch.float64)
     )
+
+
+def test_decoding_in_chunks_changes_no_bit(monkeypatch):
+    """The MAP decoders score a few messages at a time (SCORE_BYTES): with chunks of 3 and
+    of 7 messages both rules give the bits of one pass, ties drawn alike (Catch the Ball's
+    posteriors tie)."""
+    from act2comm.schemes import map_decoder
+
+    mdp = make_env("catch_ball", p=0.2)
+    pm = PosteriorMatching(mdp, CodeSpec.create(6, 3, "1/2"), capacity(mdp, 0.8).policy, seed=1)
+    _, sent = _send(pm, 20)
+    decoded = []
+    for rows in (20, 3, 7):
+        monkeypatch.setattr(map_decoder, "SCORE_BYTES", rows * 2**6 * 8)
+        pm.receiver = type(pm.receiver)(pm, seed=1)  # its tie generators afresh
+        decoded.append(pm.decode(sent.states))
+    for rule in decoded[0]:
+        assert all(torch.equal(decoded[0][rule], d[rule]) for d in decoded[1:])
+
+
+def test_a_batch_in_chunks_sends_the_same_messages(monkeypatch):
+    """A batch too large for CHUNK_BYTES runs a few messages at a time. On an MDP without
+    ties up to a rounding, chunks of 3 and of 5 give the states, actions and rules of one
+    pass, posteriors equal to a rounding and the same decoded bits; the rules take a byte an
+    action."""
+    from act2comm.schemes import posterior_matching
+
+    mdp = random_mdp(6, 3, seed=4)
+    spec = CodeSpec.create(6, 3, "1/2")
+    policy = capacity(mdp).policy
+    out = []
+    for rows in (None, 3, 5):
+        if rows is not None:
+            per = 2**spec.k * PosteriorMatching(mdp, spec, policy, seed=1)._candidate_bytes()
+            monkeypatch.setattr(posterior_matching, "CHUNK_BYTES", rows * per)
+        pm = PosteriorMatching(mdp, spec, policy, seed=1)
+        assert min(pm._chunk_rows(), 20) == (rows or 20)
+        _, sent = _send(pm, 20)
+        out.append((sent, pm._last[2], pm.decode(sent.states)))
+    (sent, post, decoded), chunked = out[0], out[1:]
+    assert sent.U.dtype == torch.int8
+    for other, other_post, other_decoded in chunked:
+        for name in ("states", "actions", "U"):
+            assert torch.equal(getattr(sent, name), getattr(other, name))
+        assert torch.allclose(post, other_post, rtol=1e-12, atol=0)
+        assert all(torch.equal(decoded[r], other_decoded[r]) for r in decoded)

@@ -33,7 +33,7 @@ class ReferenceCodebookDecoder(CodebookDecoder):
         rows = torch.arange(self.codebook.shape[1])[:, None]
         total = torch.zeros(states.shape[0], self.codebook.shape[0], dtype=torch.float64)
         for t in range(self.codebook.shape[2]):
-            L = self.log_T[rows, self.codebook[:, :, t].T].permute(0, 2, 1)
+            L = self.log_T[rows, self.codebook[:, :, t].T.long()].permute(0, 2, 1)
             total += L[states[:, t], states[:, t + 1]]
         return total
 

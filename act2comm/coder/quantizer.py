@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import torch
 
+COUNT_ENTRIES = 1 << 22  # entries of U one comparison of hard_frequencies takes
+
 
 def quantize(Z: torch.Tensor, n_actions: int) -> torch.Tensor:
     """U = floor(|X| sigmoid(Z)), clipped to |X| - 1 (eq. control_policy_eq; hard rounding as
@@ -13,9 +15,15 @@ def quantize(Z: torch.Tensor, n_actions: int) -> torch.Tensor:
 
 def hard_frequencies(U: torch.Tensor, n_actions: int) -> torch.Tensor:
     """f_U(x|s): the frequency of action x in row s of each codeword U (B, S, n) -> (B, S, X),
-    counted in place (a one-hot of U would take 8 |X| bytes an entry)."""
-    counts = torch.zeros(*U.shape[:2], n_actions, device=U.device)
-    return counts.scatter_add_(2, U, torch.ones((), device=U.device).expand(U.shape)) / U.shape[2]
+    counted one action and a slice of messages at a time, so U may be of any integer type
+    (the classical schemes keep it as int8) and nothing of 8 bytes an entry of U is made
+    (torch's sum of a comparison makes one: 590 MB for Taxi's rules at batch 4096)."""
+    counts = torch.empty(*U.shape[:2], n_actions, device=U.device)
+    step = max(1, COUNT_ENTRIES // max(1, U[0].numel()))
+    for rows in (slice(a, a + step) for a in range(0, U.shape[0], step)):
+        for x in range(n_actions):
+            counts[rows, :, x] = (U[rows] == x).sum(2)
+    return counts.div_(U.shape[2])
 
 
 def soft_actions(Z: torch.Tensor, n_actions: int, gamma: float) -> torch.Tensor:

@@ -107,6 +107,7 @@ def run(
             accumulator.update(batch)
         done, messages, bits = done + 1, messages + len(batch.bits), bits + batch.bits.numel()
         bar.update(len(batch.bits))
+        del batch  # its rules (B, S, n) go before the next batch's are made
         bar.set_postfix(ber=f"{bit_errors / max(1, bits):.3g}")
     bar.close()
     return LoopResult(done, messages, errors, time.perf_counter() - t0)

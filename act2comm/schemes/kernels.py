@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from numba import njit, prange
 
-from act2comm.channel import next_state
+from act2comm.channel import action_dtype, next_state
 
 
 @njit(parallel=True, cache=True)
@@ -198,6 +198,7 @@ def compact(post, cand, order, alive, true_col, new_post, new_cand):  # pragma: 
 
 def as_rules(codebook: torch.Tensor) -> np.ndarray:
     """A codebook (M, S, n) of actions as :func:`codebook_log_likelihood` reads it: (S, n, M),
-    int8 where the actions fit (a row of M then spans M bytes of the cache)."""
-    dtype = np.int8 if int(codebook.max()) < 128 else np.int64
-    return np.ascontiguousarray(codebook.permute(1, 2, 0).numpy().astype(dtype))
+    in the smallest type that holds its actions (a row of M then spans M bytes of the cache
+    where they fit in int8)."""
+    dtype = action_dtype(int(codebook.max()) + 1)
+    return np.ascontiguousarray(codebook.permute(1, 2, 0).numpy().astype(dtype, copy=False))

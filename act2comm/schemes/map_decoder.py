@@ -30,6 +30,7 @@ from act2comm.schemes import kernels
 MAX_K = 16
 TREE_BYTES = 256 << 20  # the prefix tree's (and the beam's) nodes alive at once
 MAP_DECODERS = ("ml", "ml_bitwise")  # block MAP, bitwise MAP
+SCORE_BYTES = 16 << 20  # the rows of (B, 2^k) float64 scores one decoding step holds
 
 
 def check_enumerable(k: int, limit: int = MAX_K, instead: str = "") -> None:
@@ -92,11 +93,24 @@ class MapDecoder:
         kernels.bit_marginals(p.numpy(), sums.numpy())  # P(bit j = 0), P(bit j = 1)
         return decide_bits(sums[..., 0], sums[..., 1], self.bitwise_gen)
 
+    def rows_log_likelihood(self, states: torch.Tensor, rows: slice) -> torch.Tensor:
+        """:meth:`log_likelihood` of the received sequences ``states[rows]``."""
+        return self.log_likelihood(states[rows])
+
     def decode(self, states: torch.Tensor, rules=MAP_DECODERS) -> dict[str, torch.Tensor]:
-        """Decoded bits per rule (``ml``, ``ml_bitwise``) from one posterior computation."""
-        ll = self.log_likelihood(states)
+        """Decoded bits per rule (``ml``, ``ml_bitwise``) from one posterior computation, in
+        chunks of rows that hold :data:`SCORE_BYTES` of scores each. A rule's tie-breaking
+        uniforms are drawn row after row from its own generator, and a generator's draws
+        for consecutive chunks are its draws for the whole batch, so the bits do not depend
+        on the chunk size."""
         rule = {"ml": self.block_map, "ml_bitwise": self.bitwise_map}
-        return {name: rule[name](ll) for name in rules}
+        step = max(1, SCORE_BYTES // (8 * len(self.message_bits)))
+        parts = {name: [] for name in rules}
+        for a in range(0, states.shape[0], step):
+            ll = self.rows_log_likelihood(states, slice(a, a + step))
+            for name in rules:
+                parts[name].append(rule[name](ll))
+        return {name: torch.cat(parts[name]) for name in rules}
 
 
 class CodebookDecoder(MapDecoder):

@@ -31,7 +31,7 @@ import numpy as np
 import torch
 
 from act2comm.bits import bit_weights
-from act2comm.channel import EASChannel
+from act2comm.channel import EASChannel, action_dtype
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import Transmission
 from act2comm.errors import ConfigError
@@ -50,6 +50,7 @@ ORDERS = ("posterior", "index")  # how messages are laid on [0, 1) at each step
 FORMS = ("intervals", "table")  # the posterior as classes of indices, or as 2^k numbers
 MAX_BYTES = 2 << 30  # either form's arrays for one batch
 CHUNK = 1024  # the interval form's rows per kernel call (its scratch arrays' rows)
+CHUNK_BYTES = 256 << 20  # the table form's per-candidate arrays for one chunk of messages
 
 
 class PosteriorMatching:
@@ -92,34 +93,76 @@ class PosteriorMatching:
         self.receiver = _Receiver(self, seed) if form == "table" else _IntervalReceiver(self, seed)
         self._last = None  # (states, shared uniforms, posterior) of the last transmission
 
+    def _candidate_bytes(self) -> int:
+        """The table form's bytes per message and candidate while it runs: the posterior (8),
+        its column, its place in the order and in the group lists (:meth:`_index` each) and
+        its group (the action's type)."""
+        return 8 + 3 * self._index().itemsize + action_dtype(self.mdp.n_actions).itemsize
+
+    def _index(self) -> np.dtype:
+        """The type of a column: int16 up to 2^15 messages, else int32."""
+        return np.dtype(np.int16 if self.M <= 2**15 else np.int32)
+
+    def _chunk_rows(self) -> int:
+        """The messages one pass of :meth:`_rows` takes at a time: :data:`CHUNK_BYTES` of
+        per-candidate arrays, batch 4096 at k = 12 in one pass."""
+        return max(1, CHUNK_BYTES // (self.M * self._candidate_bytes()))
+
     def _check_batch(self, batch: int) -> None:
-        """The table form's arrays, counted before any is made: per message and candidate
-        its posterior, column, order, group and place in the group lists (8 bytes each), and
-        the final (B, M) posterior."""
-        need = batch * self.M * 8 * 6
+        """The table form's arrays, counted before any is made: the final (B, M) posterior
+        (8 bytes a candidate), the decision rules (B, S, n) in a byte or two an action, and
+        one chunk's per-candidate arrays (:meth:`_chunk_rows`) with a compaction's copy of
+        the posteriors and columns (half the columns)."""
+        rows = min(batch, self._chunk_rows())
+        rules = self.mdp.n_states * self.spec.n * action_dtype(self.mdp.n_actions).itemsize
+        chunk = rows * self.M * (self._candidate_bytes() + (8 + self._index().itemsize) // 2)
+        need = batch * (self.M * 8 + rules) + chunk
         if need > MAX_BYTES:
             raise ConfigError(
                 f"posterior matching's table form takes {need / 2**30:.1f} GiB at batch_size = "
-                f"{batch} (batch x 2^k x 6 numbers); use batch_size <= "
-                f"{max(1, MAX_BYTES // (self.M * 8 * 6))}, or form=intervals"
+                f"{batch} (the batch's 2^k posteriors and decision rules); use batch_size <= "
+                f"{max(1, (MAX_BYTES - chunk) // (self.M * 8 + rules))}, or form=intervals"
             )
 
     def _run(self, states, u, noise, true, send: bool):
-        """Posterior matching over a batch, step by step in compiled loops
-        (schemes/kernels.py): the final posteriors (B, M) and, with ``send``, the drawn
-        states (in place), the actions and the decision rules. The normaliser Z is torch's
-        sum over the same (B, W) columns as the tensor form (those of posterior 0 dropped
-        once they are half of them), so every posterior is the same to the last bit."""
-        B, n, S, M, X = states.shape[0], self.spec.n, self.mdp.n_states, self.M, self.mdp.n_actions
+        """Posterior matching over a batch, :meth:`_chunk_rows` messages at a time: the final
+        posteriors (B, M) and, with ``send``, the drawn states (in place), the actions and
+        the decision rules. A message's posterior is its own, but a chunk drops the columns
+        of posterior 0 when its own widest row allows, so a batch run in several chunks may
+        sum a normaliser in another order than in one: its posteriors then agree to a
+        rounding, and a tie up to a rounding (Catch the Ball has them) may go the other way.
+        Batches that fit :data:`CHUNK_BYTES` (4096 messages at k = 12) run in one pass."""
+        B, n, S, M = states.shape[0], self.spec.n, self.mdp.n_states, self.M
         self._check_batch(B)
-        post = torch.full((B, M), 1.0 / M, dtype=torch.float64)
-        cand = torch.arange(M).expand(B, -1).clone()
-        order, alive = np.tile(np.arange(M), (B, 1)), np.full(B, M)
-        x, members = np.zeros((B, M), np.int64), np.empty((B, M), np.int64)
-        actions, U = np.zeros((B, n), np.int64), np.zeros((B, S, n), np.int64)
-        true_col, by_posterior = true.numpy().copy(), self.order == "posterior"
+        full = np.zeros((B, M))
+        actions = np.zeros((B, n), np.int64)
+        U = np.zeros((B, S, n), action_dtype(self.mdp.n_actions))
+        true_col, states_ = true.numpy(), states.numpy()
+        step = self._chunk_rows()
         threads()
-        for t in range(n):
+        for a in range(0, B, step):
+            rows = slice(a, a + step)
+            post, cand = self._rows(
+                states_[rows], u[rows], noise[rows], true_col[rows], send, actions[rows], U[rows]
+            )
+            np.put_along_axis(full[rows], cand, post, axis=1)
+        return torch.from_numpy(full), torch.from_numpy(actions), torch.from_numpy(U)
+
+    def _rows(self, states, u, noise, true_col, send, actions, U):
+        """Posterior matching over some messages, step by step in compiled loops
+        (schemes/kernels.py): their posteriors on the columns ``cand`` (those still alive
+        and some of 0) and, with ``send``, the drawn states, the actions and the decision
+        rules, written in place. The normaliser Z is torch's sum over the same (B, W)
+        columns as the tensor form (those of posterior 0 dropped once they are half of
+        them), so every posterior is the tensor form's on the same messages to the last
+        bit."""
+        B, M, X = states.shape[0], self.M, self.mdp.n_actions
+        post = torch.full((B, M), 1.0 / M, dtype=torch.float64)
+        cand = np.tile(np.arange(M, dtype=self._index()), (B, 1))
+        order, alive = cand.copy(), np.full(B, M)
+        x, members = np.zeros((B, M), action_dtype(X)), np.empty_like(cand)
+        true_col, by_posterior = true_col.copy(), self.order == "posterior"
+        for t in range(self.spec.n):
             kernels.matching_step(
                 post.numpy(),
                 order,
@@ -128,7 +171,7 @@ class PosteriorMatching:
                 self.cuts,
                 self.T,
                 self.cdf_rows,
-                states.numpy(),
+                states,
                 u.numpy(),
                 noise.numpy(),
                 true_col,
@@ -143,13 +186,10 @@ class PosteriorMatching:
             )
             width = int(alive.max())
             if width <= post.shape[1] // 2:
-                new = torch.empty(B, width, dtype=torch.float64), torch.empty(B, width).long()
-                kernels.compact(
-                    post.numpy(), cand.numpy(), order, alive, true_col, *(a.numpy() for a in new)
-                )
+                new = torch.empty(B, width, dtype=torch.float64), np.empty((B, width), cand.dtype)
+                kernels.compact(post.numpy(), cand, order, alive, true_col, new[0].numpy(), new[1])
                 post, cand = new
-        full = torch.zeros(B, M, dtype=torch.float64).scatter_(1, cand, post)
-        return full, torch.from_numpy(actions), torch.from_numpy(U)
+        return post.numpy(), cand
 
     @torch.no_grad()
     def transmit(self, bits: torch.Tensor, slots: torch.Tensor, gen: torch.Generator):
@@ -182,7 +222,7 @@ class PosteriorMatching:
         rows = min(B, CHUNK)
         # bytes: each row's classes (start, size, post), decision rules and actions, and one
         # chunk's scratch (the same classes again and two index arrays)
-        per_row = capacity * (2 * K + 1) * 8 + n * (S + 1) * 8
+        per_row = capacity * (2 * K + 1) * 8 + n * (S * action_dtype(X).itemsize + 8)
         scratch_bytes = rows * capacity * (2 * K + 3) * 8
         need = B * per_row + scratch_bytes
         if need > MAX_BYTES:
@@ -195,7 +235,8 @@ class PosteriorMatching:
         size[:, 0, k // 64] = np.uint64(1) << np.uint64(k % 64)  # one class: all 2^k messages
         post, count = np.zeros((B, capacity)), np.ones(B, np.int64)
         post[:, 0] = 2.0**-k
-        actions, U = np.zeros((B, n), np.int64), np.zeros((B, S, n), np.int64)
+        actions = np.zeros((B, n), np.int64)
+        U = np.zeros((B, S, n), action_dtype(X))
         true = intervals.from_bits(bits.numpy(), K)
         threads()
         scratch = (
@@ -318,5 +359,8 @@ class _Receiver(MapDecoder):
         self.scheme = scheme
 
     def log_likelihood(self, states: torch.Tensor) -> torch.Tensor:
-        post = self.scheme.received(states)
+        return self.rows_log_likelihood(states, slice(None))
+
+    def rows_log_likelihood(self, states: torch.Tensor, rows: slice) -> torch.Tensor:
+        post = self.scheme.received(states)[rows]  # the whole batch's, made once and kept
         return torch.log(post)  # a uniform prior: log posterior = log likelihood + const

@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from act2comm.bits import bit_weights
-from act2comm.channel import EASChannel
+from act2comm.channel import EASChannel, action_dtype
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.system import Transmission
 from act2comm.mdp import TabularMDP
@@ -32,8 +32,11 @@ class RandomCode:
         gen = torch.Generator().manual_seed(seed)
         M, S, n = 2**spec.k, mdp.n_states, spec.n
         pi = torch.tensor(self.target, dtype=torch.float64)
-        draws = torch.multinomial(pi, M * n, replacement=True, generator=gen)  # (S, M n)
-        codebook = draws.reshape(S, M, n).permute(1, 0, 2).contiguous()  # (M, S, n)
+        dtype = torch.from_numpy(np.empty(0, action_dtype(mdp.n_actions))).dtype
+        codebook = torch.empty(M, S, n, dtype=dtype)
+        for s in range(S):  # a state's row at a time: the same draws as all rows at once
+            draws = torch.multinomial(pi[s : s + 1], M * n, replacement=True, generator=gen)
+            codebook[:, s] = draws.reshape(M, n)
         self.decoder = CodebookDecoder(mdp, codebook, spec.k, seed)
         self.codebook, self.weights = codebook, bit_weights(spec.k)
 
