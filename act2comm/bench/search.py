@@ -18,14 +18,15 @@ from concurrent.futures import ProcessPoolExecutor
 from fractions import Fraction
 from multiprocessing import get_context
 
-CASES = {  # name: make_env's arguments
+CASES = {  # name: make_env's arguments; "4 next": 4 successors a row (docs/large_mdps.md)
     "Taxi-v4": ("gym", {"id": "Taxi-v4"}),
     "FrozenLake 8x8": ("gym", {"id": "FrozenLake-v1", "kwargs": {"map_name": "8x8"}}),
-    "random 64x5": ("random", {"n_states": 64, "n_actions": 5}),
-    "random 256x5": ("random", {"n_states": 256, "n_actions": 5}),
+    "random 64x5, 4 next": ("random", {"n_states": 64, "n_actions": 5, "n_next": 4}),
+    "random 256x5, 4 next": ("random", {"n_states": 256, "n_actions": 5, "n_next": 4}),
+    "random 16x20, 4 next": ("random", {"n_states": 16, "n_actions": 20, "n_next": 4}),
+    "random 16x40, 4 next": ("random", {"n_states": 16, "n_actions": 40, "n_next": 4}),
     "random 256x5, 8 next": ("random", {"n_states": 256, "n_actions": 5, "n_next": 8}),
-    "random 16x20": ("random", {"n_states": 16, "n_actions": 20}),
-    "random 16x40": ("random", {"n_states": 16, "n_actions": 40}),
+    "random 256x5, dense": ("random", {"n_states": 256, "n_actions": 5}),
 }
 
 
@@ -71,9 +72,8 @@ def _time_form(name: str, form: str, repeats: int) -> dict:
 def run(args) -> dict:
     rows = []
     for name in args.cases:
-        forms = ["dense", "full"] if "next" not in name and "random" in name else ["dense"]
-        if name in ("Taxi-v4", "FrozenLake 8x8", "random 256x5, 8 next"):
-            forms.append("edges")
+        states = CASES[name][1].get("n_states", 0)
+        forms = ["dense", "edges", "full"] if states != 16 else ["dense", "full"]
         for form in forms:
             with ProcessPoolExecutor(1, mp_context=get_context("spawn")) as pool:
                 rows.append(pool.submit(_time_form, name, form, args.repeats).result())
