@@ -309,3 +309,19 @@ def test_the_decoder_is_wide_enough_for_the_scores_of_a_round_s_values(mu, decod
     encoder, decoder, _ = networks(problem, config.model.net)
     assert decoder.head.in_features == width
     assert encoder.head.in_features == 32
+
+
+@pytest.mark.parametrize("n_actions", [2, 3, 5, 6, 20, 40])
+def test_the_fit_teaches_each_action_well_inside_its_bin(n_actions):
+    """x / (|X| - 1) up to 5 actions (the paper's MDPs: their fits unchanged); beyond, every
+    interior target at least a quarter bin from its bin's edges, and each quantizes to x."""
+    from act2comm.coder.quantizer import quantize
+    from act2comm.coder.warm_start import fit_targets
+
+    x = torch.arange(n_actions, dtype=torch.float32)
+    taught = fit_targets(n_actions)
+    assert torch.equal(quantize(torch.logit(taught.double()), n_actions), x.long())
+    if n_actions <= 5:
+        assert torch.equal(taught, x / (n_actions - 1))
+    place = (n_actions * taught - x)[1:-1]  # where in its bin, 0 .. 1
+    assert bool(((place >= 0.25 - 1e-6) & (place <= 0.75 + 1e-6)).all())

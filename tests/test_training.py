@@ -926,3 +926,31 @@ def test_a_stop_signal_before_any_save_lets_one_iteration_finish_and_be_saved(tm
     with pytest.raises(RunStopped):
         callback.on_train_batch_start(trainer, None, None, 1)
     assert trainer.saved == 1
+
+
+def test_a_fitted_code_that_meets_the_reward_is_where_a_tail_can_start():
+    """model.tail.start=best_met: the encoder fitted to a searched code of exact reward at
+    the level, every sampled entry agreeing, is kept before any validation; the tail
+    restores it where the last validation missed the level, and a validation that meets the
+    level replaces it. A fit that missed an entry, or a code below the level, is not kept."""
+    from act2comm.config import TailConfig
+    from act2comm.training.strategies import DecoderTail
+
+    class Opt:
+        def reset(self):
+            self.was_reset = True
+
+    encoder, decoder, opt = torch.nn.Linear(2, 2), torch.nn.Linear(2, 1), Opt()
+    for reward, agreement in ((0.9, 1.0), (1.1, 0.999)):
+        tail = DecoderTail(TailConfig(encoder_iterations=4, start="best_met"))
+        tail.keep_fitted(reward, 1.0, agreement, encoder, decoder)
+        assert not tail.best
+    tail = DecoderTail(TailConfig(encoder_iterations=4, start="best_met"))
+    tail.keep_fitted(1.1, 1.0, 1.0, encoder, decoder)
+    fitted = encoder.weight.detach().clone()
+    with torch.no_grad():
+        encoder.weight.add_(1.0)  # the encoder's steps move the code
+    tail.restore({"meets_reward": False, "reward": 0.8}, encoder, decoder, opt)
+    assert torch.equal(encoder.weight, fitted) and opt.was_reset
+    tail.keep({"meets_reward": True, "ber": 0.01, "iteration": 50, "reward": 1.0}, encoder, decoder)
+    assert tail.best["iteration"] == 50

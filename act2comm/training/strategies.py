@@ -227,6 +227,18 @@ class DecoderTail:
             kept[name] = {k: t.detach().clone() for k, t in net.state_dict().items()}
         self.best = kept
 
+    def keep_fitted(self, reward: float, level: float, agreement: float, encoder, decoder):
+        """Before the first iteration: the encoder fitted to a searched code whose exact
+        long-run reward meets ``level``, where every sampled entry agreed (``agreement``), is
+        the first code that met it (BER not yet measured: any validation that meets the
+        level replaces it). On Taxi and a random (16, 40) MDP the encoder's steps lowered
+        the reward below the level at every validation; the tail then starts from this."""
+        if not self.from_best or self.best or agreement < 1.0 or reward < level:
+            return
+        self.best = {"iteration": 0, "ber": float("inf"), "reward": reward}
+        for name, net in (("encoder", encoder), ("decoder", decoder)):
+            self.best[name] = {k: t.detach().clone() for k, t in net.state_dict().items()}
+
     def restore(self, validation: dict, encoder, decoder, decoder_optimizer) -> None:
         """At the tail's start (``model.tail.start=best_met``): where the last validation missed
         the reward level, the encoder and decoder go back to those of the best validation
@@ -244,9 +256,10 @@ class DecoderTail:
         encoder.load_state_dict(best["encoder"])
         decoder.load_state_dict(best["decoder"])
         decoder_optimizer.reset()
+        measured = f"BER {best['ber']:.3g}" if best["iteration"] else "the fitted code"
         rank_zero_info(
             f"model.tail.start=best_met: the code of iteration {best['iteration']} (reward "
-            f"{best['reward']:.4f}, BER {best['ber']:.3g}) replaces the last one (reward "
+            f"{best['reward']:.4f}, {measured}) replaces the last one (reward "
             f"{validation['reward']:.4f}, below the level)"
         )
 
