@@ -96,15 +96,16 @@ def test_train_compare_writes_its_fields(tmp_path):
 @pytest.mark.slow  # a process per form, each starting torch
 def test_search_benchmark_times_the_forms_and_marks_the_one_runs_use(tmp_path):
     out = tmp_path / "search.json"
-    args = ["search", "--cases", "random 16x20", "FrozenLake 8x8", "--repeats", "1"]
+    args = ["search", "--cases", "random 16x20, 4 next", "FrozenLake 8x8", "--repeats", "1"]
     assert main(["bench", *args, "--output", str(out)]) == 0
     rows = json.loads(out.read_text())["rows"]
     forms = {(r["case"], r["form"]): r["used_by_runs"] for r in rows}
     assert forms == {
-        ("random 16x20", "dense"): True,
-        ("random 16x20", "full"): False,
+        ("random 16x20, 4 next", "dense"): True,
+        ("random 16x20, 4 next", "full"): False,
         ("FrozenLake 8x8", "dense"): False,
         ("FrozenLake 8x8", "edges"): True,
+        ("FrozenLake 8x8", "full"): False,
     }
     assert all(r["median_s"] > 0 and r["peak_rss_mib"] > 0 for r in rows)
 

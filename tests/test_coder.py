@@ -319,7 +319,7 @@ def test_the_fit_teaches_each_action_well_inside_its_bin(n_actions):
     from act2comm.coder.warm_start import fit_targets
 
     x = torch.arange(n_actions, dtype=torch.float32)
-    taught = fit_targets(n_actions)
+    taught = fit_targets(torch.arange(n_actions), n_actions)
     assert torch.equal(quantize(torch.logit(taught.double()), n_actions), x.long())
     if n_actions <= 5:
         assert torch.equal(taught, x / (n_actions - 1))

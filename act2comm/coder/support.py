@@ -25,8 +25,9 @@ from scipy import sparse
 
 from act2comm.coder import bound
 
-SPARSE_FRACTION = 1 / 4  # edges / S^2 at or below which the edge form is used (it was 2.4x
-# and 1.5x faster than Full at 256 x 5 with 4 and 8 successors a row: act2comm bench search)
+SPARSE_FRACTION = 1 / 4  # edges / S^2 at or below which the edge form is used (act2comm bench
+# search: 2.9x faster than Full at 256 x 5 with 4 successors a row, 7.6% of S^2; at 8, 15%,
+# the two were within the machine's noise; at 28% Full was 1.7x faster)
 PAPER_STATES = 32  # MDPs of at most this many states keep coder/bound.py's own dense search
 
 

@@ -300,14 +300,14 @@ def codewords(
     return rows.permute(0, 2, 1, 3).reshape(bits.shape[0], code.shape[-2], -1)
 
 
-def fit_targets(n_actions: int) -> torch.Tensor:
-    """The sigmoid(z) the fit teaches for each action x: x / (|X| - 1), which lies at the
-    place x / (|X| - 1) of x's quantizer bin [x / |X|, (x + 1) / |X|). Where that place is
-    within a quarter bin of an edge (an interior action of more than 5), the bin's center
-    (x + 1/2) / |X| instead: at 40 actions, 38 / 39 is 1/39 of a bin below the next one, and
-    a fit to it put 2% of the entries of a code in the next bin. Up to 5 actions (the paper's
-    MDPs) every target is x / (|X| - 1)."""
-    x = torch.arange(n_actions, dtype=torch.float32)
+def fit_targets(actions: torch.Tensor, n_actions: int) -> torch.Tensor:
+    """The sigmoid(z) the fit teaches for each action x of ``actions``: x / (|X| - 1), which
+    lies at the place x / (|X| - 1) of x's quantizer bin [x / |X|, (x + 1) / |X|). Where that
+    place is within a quarter bin of an edge (an interior action of more than 5), the bin's
+    center (x + 1/2) / |X| instead: at 40 actions, 38 / 39 is 1/39 of a bin below the next
+    one, and a fit to it put 2% of the entries of a code in the next bin. Up to 5 actions
+    (the paper's MDPs) every target is x / (|X| - 1)."""
+    x = actions.float()
     place = x / max(1, n_actions - 1)
     edge = ((place < 0.25) | (place > 0.75)) & (x > 0) & (x < n_actions - 1)
     return torch.where(edge, (x + 0.5) / n_actions, place)
@@ -335,7 +335,6 @@ def fit_to_code(
     for group in opt.param_groups:
         group["lr"] = lr
     rounds, X = list(range(spec.rounds)), channel.n_actions
-    taught = fit_targets(X).to(encoder.device)
 
     def batch_of_targets():
         bits = torch.randint(0, 2, (batch, spec.k), generator=gen, device="cpu")
@@ -348,7 +347,7 @@ def fit_to_code(
     for _ in tqdm(range(steps), desc="fitting the encoder", unit="step", disable=not progress):
         message, feedback, target = batch_of_targets()
         Z = belief_map(encoder.beliefs(message, feedback, rounds))  # (N, S, n)
-        loss = F.binary_cross_entropy_with_logits(Z, taught[target])
+        loss = F.binary_cross_entropy_with_logits(Z, fit_targets(target, X))
         opt.zero_grad()
         loss.backward()
         opt.step()

@@ -219,9 +219,10 @@ class Act2CommModule(L.LightningModule):
             f"model.init.code={init.code}: {agreement:.4%} of the codeword entries agree"
         )
         if init.search and level is not None:
-            T, first = search_form(torch.tensor(self.mdp.T)), code[0]  # (S_start, V, S, n)
-            first = first[0] if bool((first == first[:1]).all()) else first  # one round code
-            _, reward = code_value(first, T, torch.tensor(self.mdp.r), self.mdp.initial_state)
+            with torch.device("cpu"):  # the code's exact reward, on the CPU as its search
+                T, first = search_form(torch.tensor(self.mdp.T)), code[0].cpu()
+                first = first[0] if bool((first == first[:1]).all()) else first  # a round code
+                _, reward = code_value(first, T, torch.tensor(self.mdp.r), self.mdp.initial_state)
             self.tail.keep_fitted(reward, level, agreement, self.encoder, self.decoder)
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:
