@@ -44,3 +44,12 @@ def test_a_run_that_will_not_fit_is_refused_with_its_parts(tmp_path, monkeypatch
     monkeypatch.setattr(memory, "available_memory", lambda gpu=False: sum(parts.values()) - 1)
     with pytest.raises(ConfigError, match=r"needs about .* \(batch .*search loss.*lower data"):
         memory.check_memory(problem, config)
+
+
+def test_a_run_says_what_the_process_holds_beside_its_parts():
+    """The parts come on top of the process itself (torch and the package, loaded): its
+    resident memory now, more than torch alone takes."""
+    import sys
+
+    assert "torch" in sys.modules
+    assert memory.resident_bytes() > 100 * 2**20

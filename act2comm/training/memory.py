@@ -5,6 +5,8 @@ setting that shrinks it."""
 
 from __future__ import annotations
 
+import os
+
 import torch
 
 from act2comm.coder.build import Problem, networks
@@ -72,6 +74,16 @@ def describe(parts: dict[str, int]) -> str:
 def gib(size: int) -> str:
     """A size in GiB, or in MiB below 1 GiB."""
     return f"{size / 2**30:.1f} GiB" if size >= 2**30 else f"{size / 2**20:.0f} MiB"
+
+
+def resident_bytes() -> int:
+    """This process's resident memory now (Linux; 0 where unknown): torch and the package
+    loaded, which a run's parts come on top of."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError):
+        return 0
 
 
 def available_memory(gpu: bool = False) -> int | None:

@@ -44,7 +44,7 @@ from act2comm.training.callbacks import (
 )
 from act2comm.training.checkpoint import run_config
 from act2comm.training.data import MessageDataModule
-from act2comm.training.memory import check_memory, describe, gib
+from act2comm.training.memory import check_memory, describe, gib, resident_bytes
 from act2comm.training.module import Act2CommModule, optimizer_steps
 
 
@@ -73,7 +73,10 @@ def build(
     L.seed_everything(config.seed, verbose=False)
     problem = problem_from_config(config.env, config.code)  # the target pi: solved once
     parts = check_memory(problem, config)
-    rank_zero_info(f"memory: about {gib(sum(parts.values()))} at most ({describe(parts)})")
+    rank_zero_info(
+        f"memory: about {gib(sum(parts.values()))} at most ({describe(parts)}), beyond the "
+        f"{gib(resident_bytes())} this process holds now"
+    )
     module = Act2CommModule(config, problem)
     data = config.data
     datamodule = MessageDataModule(
