@@ -269,4 +269,19 @@ def small_mdp(env, if_small, otherwise):
     return if_small if mdp.n_states <= SMALL_MDP_STATES else otherwise
 
 
+MANY_ACTIONS = 10  # above this, the recipe's fit takes twice the steps
+
+
+def many_actions(env, if_many, otherwise):
+    """``${many_actions:${env},A,B}``: A where the run's MDP has more than ``MANY_ACTIONS``
+    actions, else B (the trade-off recipe's fit steps: at 20 actions 1000 steps reproduced
+    98.7% of a code's entries, 2000 every sampled one)."""
+    try:
+        mdp = env_from_config(OmegaConf.to_container(env, resolve=True))
+    except Act2CommError:  # a bad env: building the run's problem says what is wrong with it
+        return otherwise
+    return if_many if mdp.n_actions > MANY_ACTIONS else otherwise
+
+
 OmegaConf.register_new_resolver("small_mdp", small_mdp, replace=True)
+OmegaConf.register_new_resolver("many_actions", many_actions, replace=True)

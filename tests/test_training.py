@@ -891,6 +891,23 @@ def test_the_tradeoff_recipe_takes_codes_per_start_at_mu_6_on_an_mdp_of_few_stat
     assert compose_config("+experiment=tradeoff", f"env={env}", "code.mu=4").code.mu == 4
 
 
+@pytest.mark.parametrize(
+    "env, steps",
+    [
+        (("env=erratic_robot",), 1000),  # 5 actions: the paper's MDPs keep their fit
+        (("env=random", "env.n_states=6", "env.n_actions=10"), 1000),
+        (("env=random", "env.n_states=6", "env.n_actions=11"), 2000),
+    ],
+)
+def test_the_tradeoff_recipe_fits_twice_as_long_above_ten_actions(env, steps):
+    """${many_actions:...}: 2000 fit steps above 10 actions, 1000 up to it; an explicit
+    override still wins."""
+    config = compose_config("+experiment=tradeoff", *env, "code.rate=1/4")
+    assert config.model.init.steps == steps
+    again = compose_config("+experiment=tradeoff", *env, "model.init.steps=7")
+    assert again.model.init.steps == 7
+
+
 def test_a_stop_signal_before_any_save_lets_one_iteration_finish_and_be_saved(tmp_path):
     """A signal before the first iteration (or after the last save) must not end the run
     with a resume command naming a checkpoint that is missing or older than the stop."""

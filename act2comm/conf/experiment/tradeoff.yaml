@@ -15,7 +15,8 @@ model:
     search: 3000    # flips at most; each search stops after 50 without a better code
     restarts: ${small_mdp:${env},2,8}  # searches; their local optima differ widely
     by_start: ${small_mdp:${env},true,false}
-    steps: 1000     # the fit's Adam steps (docs/tradeoff.md: 300 were too few)
+    steps: ${many_actions:${env},2000,1000}  # the fit's Adam steps (docs/tradeoff.md: 300
+    # were too few; above 10 actions 1000 were too few)
   net:
     start_feedback: ${small_mdp:${env},true,false}
     decoder_input: ${small_mdp:${env},start_pairs,pairs}
