@@ -223,9 +223,7 @@ class DecoderTail:
         if best and best["ber"] <= validation["ber"]:
             return
         kept = {key: validation[key] for key in ("iteration", "ber", "reward")}
-        for name, net in (("encoder", encoder), ("decoder", decoder)):
-            kept[name] = {k: t.detach().clone() for k, t in net.state_dict().items()}
-        self.best = kept
+        self.best = {**kept, **_snapshot(encoder, decoder)}
 
     def keep_fitted(self, reward: float, level: float, agreement: float, encoder, decoder):
         """Before the first iteration: the encoder fitted to a searched code whose exact
@@ -235,9 +233,8 @@ class DecoderTail:
         the reward below the level at every validation; the tail then starts from this."""
         if not self.from_best or self.best or agreement < 1.0 or reward < level:
             return
-        self.best = {"iteration": 0, "ber": float("inf"), "reward": reward}
-        for name, net in (("encoder", encoder), ("decoder", decoder)):
-            self.best[name] = {k: t.detach().clone() for k, t in net.state_dict().items()}
+        kept = {"iteration": 0, "ber": float("inf"), "reward": reward}
+        self.best = {**kept, **_snapshot(encoder, decoder)}
 
     def restore(self, validation: dict, encoder, decoder, decoder_optimizer) -> None:
         """At the tail's start (``model.tail.start=best_met``): where the last validation missed
@@ -262,6 +259,14 @@ class DecoderTail:
             f"{best['reward']:.4f}, {measured}) replaces the last one (reward "
             f"{validation['reward']:.4f}, below the level)"
         )
+
+
+def _snapshot(encoder, decoder) -> dict:
+    """Copies of the two networks' weights, as :class:`DecoderTail` keeps them."""
+    nets = (("encoder", encoder), ("decoder", decoder))
+    return {
+        name: {k: t.detach().clone() for k, t in net.state_dict().items()} for name, net in nets
+    }
 
 
 def warm_start_code(
