@@ -262,11 +262,8 @@ SMALL_MDP_STATES = 4  # the mu = 6 search's flip gains cost 4^mu |S|^2 per step:
 def small_mdp(env, if_small, otherwise):
     """``${small_mdp:${env},A,B}``: A where the run's MDP has at most ``SMALL_MDP_STATES``
     states, else B (the trade-off recipe's block size and codes per start state)."""
-    try:
-        mdp = env_from_config(OmegaConf.to_container(env, resolve=True))
-    except Act2CommError:  # a bad env: building the run's problem says what is wrong with it
-        return otherwise
-    return if_small if mdp.n_states <= SMALL_MDP_STATES else otherwise
+    mdp = _config_mdp(env)
+    return if_small if mdp is not None and mdp.n_states <= SMALL_MDP_STATES else otherwise
 
 
 MANY_ACTIONS = 10  # above this, the recipe's fit takes twice the steps
@@ -276,11 +273,17 @@ def many_actions(env, if_many, otherwise):
     """``${many_actions:${env},A,B}``: A where the run's MDP has more than ``MANY_ACTIONS``
     actions, else B (the trade-off recipe's fit steps: at 20 actions 1000 steps reproduced
     98.7% of a code's entries, 2000 every sampled one)."""
+    mdp = _config_mdp(env)
+    return if_many if mdp is not None and mdp.n_actions > MANY_ACTIONS else otherwise
+
+
+def _config_mdp(env) -> TabularMDP | None:
+    """The MDP of a run's ``env`` config for the resolvers above; None for a bad env
+    (building the run's problem says what is wrong with it)."""
     try:
-        mdp = env_from_config(OmegaConf.to_container(env, resolve=True))
-    except Act2CommError:  # a bad env: building the run's problem says what is wrong with it
-        return otherwise
-    return if_many if mdp.n_actions > MANY_ACTIONS else otherwise
+        return env_from_config(OmegaConf.to_container(env, resolve=True))
+    except Act2CommError:
+        return None
 
 
 OmegaConf.register_new_resolver("small_mdp", small_mdp, replace=True)
