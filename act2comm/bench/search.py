@@ -70,10 +70,13 @@ def _time_form(name: str, form: str, repeats: int) -> dict:
 
 
 def run(args) -> dict:
+    from act2comm.coder.support import PAPER_STATES
+
     rows = []
     for name in args.cases:
-        states = CASES[name][1].get("n_states", 0)
-        forms = ["dense", "edges", "full"] if states != 16 else ["dense", "full"]
+        states = CASES[name][1].get("n_states", PAPER_STATES + 1)  # gym's: above it
+        # at most PAPER_STATES states a run keeps the dense form: the edge form is not timed
+        forms = ["dense", "full"] if states <= PAPER_STATES else ["dense", "edges", "full"]
         for form in forms:
             with ProcessPoolExecutor(1, mp_context=get_context("spawn")) as pool:
                 rows.append(pool.submit(_time_form, name, form, args.repeats).result())
