@@ -213,3 +213,49 @@ def test_the_tools_are_subcommands_with_their_own_arguments(capsys):
     assert code == 0 and "capacity,complexity,decode,forms,search,train" in out
     proc = act2comm("evaluate", "--help")  # Hydra's own help
     assert proc.returncode == 0 and "powered by Hydra" in proc.stdout
+
+
+def test_rounds_plays_the_searched_code_and_earns_its_exact_reward(capsys, tmp_path):
+    """act2comm rounds: the round code written out as a codebook earns the reward the search
+    computed exactly (the evaluation's interval holds it), for each mu asked."""
+    out = tmp_path / "rounds.json"
+    argv = ["rounds", "--env", "lucky_wheel", "--min-reward", "1.5", "--rate", "1/3", "--k", "6"]
+    code, printed, err = run(
+        capsys,
+        *argv,
+        "--mu",
+        "2",
+        "3",
+        "--restarts",
+        "1",
+        "--messages",
+        "4096",
+        "--output",
+        str(out),
+    )
+    assert code == 0, err
+    rows = json.loads(out.read_text())["rows"]
+    assert [row["mu"] for row in rows] == [2, 3] and printed.count("block MAP BER") == 2
+    for row in rows:
+        lo, hi = row["reward_ci95"]
+        assert row["exact_reward"] >= 1.5 and lo <= row["exact_reward"] <= hi
+        assert 0 <= row["ber_ci95"][0] <= row["ber"] <= row["ber_ci95"][1] < 0.5
+
+
+def test_the_round_code_is_written_out_block_by_block():
+    import torch
+
+    from act2comm.apps.rounds import round_code_scheme
+    from act2comm.coder.spec import CodeSpec
+    from act2comm.coder.system import block_labels
+    from act2comm.schemes.map_decoder import all_messages
+
+    mdp, spec = make_env("lucky_wheel"), CodeSpec.create(6, 3, "1/2")
+    scheme, found = round_code_scheme(mdp, spec, 1.5, restarts=1)
+    book, labels = scheme.codebook.long(), block_labels(all_messages(6), spec)
+    rounds = book.reshape(64, mdp.n_states, spec.rounds, spec.steps_per_round)
+    first = rounds[:, :, 0]  # round 0's rules: they follow the first block alone
+    same = labels[:, 0] == labels[0, 0]
+    assert torch.equal(first[same], first[:1].expand(int(same.sum()), -1, -1))
+    assert not torch.equal(first, first[:1].expand(64, -1, -1))
+    assert found["exact_reward"] >= 1.5

@@ -47,6 +47,19 @@ def test_edge_gains_equal_the_dense_gains(start, form):
     )
 
 
+@pytest.mark.parametrize("dense_rows", [0, 1 << 30])
+def test_both_ways_of_the_round_product_equal_the_dense_chain(dense_rows, monkeypatch):
+    """Edges.round_product as sparse matrix products and as rows pushed a step at a time."""
+    T, _, U, _ = _sparse_case(1)
+    monkeypatch.setattr(support, "DENSE_ROWS", dense_rows)
+    torch.testing.assert_close(
+        support.mean_round_product(U, support.Edges.of(T)),
+        support.mean_round_product(U, T),
+        rtol=1e-9,
+        atol=1e-12,
+    )
+
+
 def test_every_flip_of_the_edge_search_is_one_the_dense_search_would_take():
     """The two forms break exact ties (structurally equal gains) by rounding, so their greedy
     paths may part at a tie; each edge-form flip must be a best flip in the dense form."""

@@ -22,18 +22,7 @@ from act2comm.zoo.study import capacity_report, plot_report
 
 
 def add_arguments(parser) -> None:
-    src = parser.add_mutually_exclusive_group(required=True)
-    src.add_argument("--env", help=f"a registered environment ({', '.join(env_names())}) or gym:ID")
-    src.add_argument("--mdp", help="an MDP file (.npz, .json or .yaml with T, r)")
-    parser.add_argument("--p", type=float, help="the environment's slip probability p")
-    parser.add_argument(
-        "--option",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="a parameter of the environment, repeatable: gymnasium.make's options for gym:ID "
-        "(map_name=8x8, is_slippery=false), n_states=64 for random (values read as YAML)",
-    )
+    add_env_arguments(parser)
     parser.add_argument(
         "--min-reward",
         type=float,
@@ -51,6 +40,22 @@ def add_arguments(parser) -> None:
     parser.add_argument("--solver", choices=SOLVERS, default="cvxpy")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--plot", metavar="FILE.png", help="draw C(V) (a 50-point curve if no V)")
+
+
+def add_env_arguments(parser) -> None:
+    """--env or --mdp, with --p and --option: the MDP of :func:`load_env`."""
+    src = parser.add_mutually_exclusive_group(required=True)
+    src.add_argument("--env", help=f"a registered environment ({', '.join(env_names())}) or gym:ID")
+    src.add_argument("--mdp", help="an MDP file (.npz, .json or .yaml with T, r)")
+    parser.add_argument("--p", type=float, help="the environment's slip probability p")
+    parser.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a parameter of the environment, repeatable: gymnasium.make's options for gym:ID "
+        "(map_name=8x8, is_slippery=false), n_states=64 for random (values read as YAML)",
+    )
 
 
 def load_env(args) -> TabularMDP:

@@ -28,6 +28,7 @@ from act2comm.coder import bound
 SPARSE_FRACTION = 1 / 4  # edges / S^2 at or below which the edge form is used (act2comm bench
 # search: 2.9x faster than Full at 256 x 5 with 4 successors a row, 7.6% of S^2; at 8, 15%,
 # the two were within the machine's noise; at 28% Full was 1.7x faster)
+DENSE_ROWS = 1 << 17  # S x E up to which Edges.round_product carries dense rows
 PAPER_STATES = 32  # MDPs of at most this many states keep coder/bound.py's own dense search
 
 
@@ -104,10 +105,20 @@ class Edges:
         return self.to_src(self.T_x * self.at_dst(x)[..., None, :])
 
     def round_product(self, P: torch.Tensor) -> torch.Tensor:
-        """mean_v prod_t P_v(t) from P (A, V, n, edges): (A, S, S). Each P_v(t) is a sparse
-        matrix (scipy.sparse: products of few edges stay sparse), dense only at the end."""
-        P, S, edges = P.numpy(), self.n_states, (self.src.numpy(), self.dst.numpy())
+        """mean_v prod_t P_v(t) from P (A, V, n, edges): (A, S, S). Up to ``DENSE_ROWS``
+        numbers S x E, every start's row is pushed along the steps at once (one batched push
+        a step: values x steps x S x E work); above it each P_v(t) is a sparse matrix
+        (scipy.sparse: products of few edges stay sparse, and S x S rows would not), dense
+        only at the end. The sparse loop makes values x steps products, each some 0.5 ms of
+        Python and scipy, which dominated a search at mu = 6 on 27 states."""
         A, V, n, _ = P.shape
+        S = self.n_states
+        if S * len(self.src) <= DENSE_ROWS:
+            rows = torch.eye(S, dtype=P.dtype).expand(A, V, S, S)
+            for t in range(n):
+                rows = self.push(rows, P[:, :, t, None])
+            return rows.mean(1)
+        P, edges = P.numpy(), (self.src.numpy(), self.dst.numpy())
         M = np.zeros((A, S, S))
         for a, v in np.ndindex(A, V):
             product = sparse.csr_matrix((P[a, v, 0], edges), shape=(S, S))

@@ -20,23 +20,15 @@ from act2comm.schemes.map_decoder import MAP_DECODERS, CodebookDecoder, check_en
 LONG_MESSAGES = "scheme=posterior_matching form=intervals sends and decodes any k"
 
 
-class RandomCode:
-    """A codebook U_m in X^{S x n} for every message m, shared by sender and receiver."""
+class Codebook:
+    """A codebook U_m in X^{S x n} for every message m (2^k, S, n), shared by sender and
+    receiver and decoded by exact MAP; ``target``: the policy pi it aims at (its MSEs)."""
 
     decoders = MAP_DECODERS
 
-    def __init__(self, mdp: TabularMDP, spec: CodeSpec, policy: np.ndarray, seed: int):
-        check_enumerable(spec.k, instead=LONG_MESSAGES)  # before drawing 2^k codewords
+    def __init__(self, mdp: TabularMDP, spec: CodeSpec, codebook: torch.Tensor, target, seed: int):
         self.mdp, self.spec, self.channel = mdp, spec, EASChannel(mdp)
-        self.target = np.asarray(policy, dtype=float)
-        gen = torch.Generator().manual_seed(seed)
-        M, S, n = 2**spec.k, mdp.n_states, spec.n
-        pi = torch.tensor(self.target, dtype=torch.float64)
-        dtype = torch.from_numpy(np.empty(0, action_dtype(mdp.n_actions))).dtype
-        codebook = torch.empty(M, S, n, dtype=dtype)
-        for s in range(S):  # a state's row at a time: the same draws as all rows at once
-            draws = torch.multinomial(pi[s : s + 1], M * n, replacement=True, generator=gen)
-            codebook[:, s] = draws.reshape(M, n)
+        self.target = np.asarray(target, dtype=float)
         self.decoder = CodebookDecoder(mdp, codebook, spec.k, seed)
         self.codebook, self.weights = codebook, bit_weights(spec.k)
 
@@ -54,3 +46,19 @@ class RandomCode:
 
     def decode(self, states: torch.Tensor, rules=MAP_DECODERS) -> dict[str, torch.Tensor]:
         return self.decoder.decode(states, rules)
+
+
+class RandomCode(Codebook):
+    """The codebook drawn i.i.d. per (m, s, t) from the target policy pi."""
+
+    def __init__(self, mdp: TabularMDP, spec: CodeSpec, policy: np.ndarray, seed: int):
+        check_enumerable(spec.k, instead=LONG_MESSAGES)  # before drawing 2^k codewords
+        gen = torch.Generator().manual_seed(seed)
+        M, S, n = 2**spec.k, mdp.n_states, spec.n
+        pi = torch.tensor(np.asarray(policy, dtype=float), dtype=torch.float64)
+        dtype = torch.from_numpy(np.empty(0, action_dtype(mdp.n_actions))).dtype
+        codebook = torch.empty(M, S, n, dtype=dtype)
+        for s in range(S):  # a state's row at a time: the same draws as all rows at once
+            draws = torch.multinomial(pi[s : s + 1], M * n, replacement=True, generator=gen)
+            codebook[:, s] = draws.reshape(M, n)
+        super().__init__(mdp, spec, codebook, policy, seed)

@@ -1,0 +1,86 @@
+"""``act2comm rounds``: the recipe's searched round code itself at several block sizes mu,
+decoded by exact block MAP over all 2^k codewords: what a longer round is worth before any
+network is fitted to it (docs/tradeoff.md). The search runs on T's support at any size (the
+edge form of coder/support.py, which training keeps for MDPs above 32 states)."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from act2comm.apps.capacity import add_env_arguments, load_env
+from act2comm.channel import action_dtype
+from act2comm.coder.spec import CodeSpec
+from act2comm.coder.support import Edges
+from act2comm.coder.target import target_policy
+from act2comm.coder.warm_start import code_value, codewords, searched_round_code
+from act2comm.config import REWARD_SLACK
+from act2comm.evaluation.evaluate import evaluate
+from act2comm.schemes.map_decoder import all_messages, check_enumerable
+from act2comm.schemes.random_code import Codebook
+
+
+def add_arguments(parser) -> None:
+    add_env_arguments(parser)
+    parser.add_argument("--min-reward", type=float, required=True, metavar="V", help="level V")
+    parser.add_argument("--rate", default="1/3", help="R = k / n (a fraction or a decimal)")
+    parser.add_argument("--k", type=int, default=12, help="message bits")
+    parser.add_argument("--mu", type=int, nargs="+", default=[3, 6], help="bits a round")
+    parser.add_argument("--restarts", type=int, default=2, help="searches per mu")
+    parser.add_argument("--messages", type=int, default=20480)
+    parser.add_argument("--seed", type=int, default=7, help="the evaluation's seed")
+    parser.add_argument("--output", default="results/rounds/rounds.json")
+
+
+def round_code_scheme(mdp, spec: CodeSpec, level: float, restarts: int) -> tuple[Codebook, dict]:
+    """The recipe's search (coder/warm_start.py: 8 draws from pi*_V, greedy flips, the best of
+    ``restarts``, aimed REWARD_SLACK / 2 above V as a run aims it) on T's edges, its round
+    code written out as the codebook of all 2^k messages, and what the search found."""
+    pi = target_policy(mdp, "capacity", level)
+    T, r = Edges.of(torch.tensor(mdp.T)), torch.tensor(mdp.r)
+    start = time.perf_counter()
+    code = searched_round_code(
+        spec,
+        torch.tensor(pi),
+        T,
+        r,
+        level + REWARD_SLACK / 2,
+        8,
+        3000,
+        restarts,
+        mdp.initial_state,
+        seed=0,
+    )  # (l, S_start, V, S, n_round): one round code, the same for every start
+    seconds = time.perf_counter() - start
+    J, reward = code_value(code[0, 0], T, r, mdp.initial_state)
+    messages = all_messages(spec.k)
+    starts = torch.zeros(len(messages), spec.rounds, dtype=torch.long)
+    dtype = torch.from_numpy(np.empty(0, action_dtype(mdp.n_actions))).dtype
+    book = codewords(messages, starts, code, spec).to(dtype)  # (2^k, S, n)
+    return Codebook(mdp, spec, book, pi, 0), {"J": J, "exact_reward": reward, "search_s": seconds}
+
+
+def run(args) -> int:
+    check_enumerable(args.k)
+    mdp, rows = load_env(args), []
+    for mu in args.mu:
+        spec = CodeSpec.create(args.k, mu, args.rate)
+        scheme, found = round_code_scheme(mdp, spec, args.min_reward, args.restarts)
+        report = evaluate(scheme, args.messages, 1024, args.seed, "continuous", ("ml",))
+        rows.append({"mu": mu, "steps_per_round": spec.steps_per_round, **found, **report})
+        lo, hi = report["ber_ci95"]
+        print(
+            f"mu = {mu} ({spec.steps_per_round} steps a round): search {found['search_s']:.0f} s, "
+            f"J = {found['J']:.3g}, block MAP BER {report['ber']:.3g} [{lo:.2g}, {hi:.2g}] "
+            f"on {args.messages} messages at reward {report['reward']:.4g}"
+        )
+    out = Path(args.output)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    point = {"mdp": mdp.name, "V": args.min_reward, "rate": args.rate, "k": args.k}
+    out.write_text(json.dumps({**point, "rows": rows}, indent=1, default=str) + "\n")
+    print(f"wrote {out}")
+    return 0
