@@ -12,6 +12,7 @@ is refused). Booleans are read as OmegaConf reads them (true/false, yes/no, on/o
 from __future__ import annotations
 
 import copy
+import difflib
 import math
 import os
 from dataclasses import FrozenInstanceError, dataclass, field, fields, is_dataclass
@@ -20,6 +21,7 @@ from pathlib import Path
 from typing import Any, get_type_hints
 
 from hydra.core.config_store import ConfigStore
+from hydra.errors import MissingConfigException
 from omegaconf import OmegaConf
 from omegaconf.errors import ConfigKeyError, OmegaConfBaseException, ValidationError
 
@@ -29,6 +31,23 @@ CONF_DIR = Path(__file__).resolve().parent / "conf"  # Hydra's configs, shipped 
 # ${pid:} in the run folders' names (conf/train.yaml): two runs started in the same second
 # get folders of their own; cached, so every job of a sweep resolves the parent's value
 OmegaConf.register_new_resolver("pid", os.getpid, replace=True, use_cache=True)
+
+
+def group_options(group: str) -> list[str]:
+    """The options of the config group ``group`` (``env``, ``experiment/paper``): its files,
+    and the typed configs registered in it (``trainer=cpu``)."""
+    files = {path.stem for path in (CONF_DIR / group).glob("*.yaml")}
+    stored = ConfigStore.instance().repo.get(group, {})  # {name.yaml: node}; {} if none
+    return sorted(files | {name.removesuffix(".yaml") for name in stored})
+
+
+def _help_groups(*groups: str) -> str:
+    """The ``--help`` lines of the groups an app uses (conf/train.yaml, conf/evaluate.yaml):
+    Hydra's own list shows every group of the folder, which the two apps share."""
+    return "\n".join(f"{group}: {', '.join(group_options(group))}" for group in groups)
+
+
+OmegaConf.register_new_resolver("help_groups", _help_groups, replace=True)
 REWARD_SLACK = 0.02  # a reward level V counts as met by a reward >= V - this (zoo, best.ckpt)
 
 MODES = ("continuous", "reset")
@@ -471,6 +490,8 @@ def explain(error: OmegaConfBaseException, schema=TrainConfig) -> str:
 def composition_error(error: Exception, schema) -> str:
     """What Hydra refused, in one line: the setting and the value for a typed one, else the
     first lines of Hydra's and OmegaConf's messages."""
+    if isinstance(error, MissingConfigException) and error.options:
+        return unknown_option(error.missing_cfg_file or "", list(error.options))
     cause = error if isinstance(error, OmegaConfBaseException) else error.__cause__
     if isinstance(cause, OmegaConfBaseException) and schema is not None:
         return explain(cause, schema)
@@ -478,6 +499,15 @@ def composition_error(error: Exception, schema) -> str:
     if cause is not None and str(cause).strip():
         lines.append(str(cause).strip().splitlines()[0])
     return " ".join(lines)
+
+
+def unknown_option(missing: str, options: list[str]) -> str:
+    """An unknown option of a config group (``env=lucky_weel``: Hydra's missing file
+    ``env/lucky_weel``), with the closest choice and every choice."""
+    group, _, name = missing.rpartition("/")
+    close = difflib.get_close_matches(name, options, n=1)
+    hint = f" (did you mean {group}={close[0]}?)" if close else ""
+    return f"{group}={name} is not a choice{hint}; the choices of {group}: {', '.join(options)}"
 
 
 def validate(config: dict, schema=TrainConfig):

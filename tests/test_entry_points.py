@@ -5,11 +5,12 @@ import json
 import numpy as np
 import pytest
 import torch
+import yaml
 
 from act2comm.errors import ConfigError
 from act2comm.mdp import MDPError
 from act2comm.training.run import build, compose_config
-from tests.helpers.runs import run_apps, run_python
+from tests.helpers.runs import ROOT, run_apps, run_python
 
 run = run_python
 
@@ -106,6 +107,125 @@ def test_train_py_reports_config_errors_in_one_line(tmp_path):
     )
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == [
-        "error: code.k = 13 is not a multiple of code.mu = 3"
+        "error: code.k = 13 is not a multiple of code.mu = 3 (code.mu can be 1, 13)"
     ]
     assert nope.returncode != 0 and "Traceback" not in nope.stderr
+
+
+def _folders(root):
+    return {p for p in root.rglob("*") if p.is_dir()} if root.exists() else set()
+
+
+def test_a_refused_run_leaves_no_folder_and_a_named_one_stays(tmp_path):
+    """A run refused before it began removes the run folder Hydra made for it (and its
+    empty date folder); a folder named on the command line that existed is left alone."""
+    outputs = ROOT / "outputs"
+    before = _folders(outputs)
+    kept = tmp_path / "mine"
+    kept.mkdir()
+    default, named, evaluation = run_apps(
+        ["train.py", "code.rate=4/5"],
+        ["train.py", "code.rate=4/5", f"hydra.run.dir={kept}"],
+        ["evaluate.py", "ckpt_path=/no/such.ckpt"],
+    )
+    assert [r.returncode for r in (default, named, evaluation)] == [2, 2, 2]
+    assert "the nearest rates with whole rounds at code.mu = 3 are 1 (3 steps) or 3/4" in (
+        default.stderr
+    )
+    assert _folders(outputs) <= before
+    assert kept.is_dir()
+
+
+def test_the_run_folder_keeps_the_console_and_a_visible_config(tmp_path):
+    """train.log holds what the console showed (the rate against C(V), the expected time,
+    the summary with its thread count); config.yaml is the resolved config."""
+    (run,) = run_apps(
+        [
+            "train.py",
+            "iterations=8",
+            "val_every=8",
+            "trainer.threads=1",
+            f"hydra.run.dir={tmp_path / 'run'}",
+        ]
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    log = (tmp_path / "run" / "train.log").read_text()
+    for line in ("rate: R = 1/3 against C(V)", "expected wall time:", "done: iterations = 8"):
+        assert line in log
+    assert "on 1 thread;" in log and "\r" not in log and "\x1b[" not in log
+    config = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())
+    assert config["iterations"] == 8 and config["env"]["name"] == "lucky_wheel"
+
+
+def test_a_rate_above_capacity_warns_with_the_ratio(tmp_path):
+    (run,) = run_apps(
+        [
+            "train.py",
+            "env=catch_ball",
+            "env.p=0.2",
+            "code.rate=3/4",
+            "code.min_reward=0.8",
+            "code.target=capacity",
+            "iterations=1",
+            "val_every=1",
+            "trainer.threads=1",
+            f"hydra.run.dir={tmp_path}/r",
+        ]
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    warned = [line for line in run.stderr.splitlines() if line.startswith("warning: R = 3/4")]
+    assert len(warned) == 1 and "C(V) = 0.6226" in warned[0] and "1.205" in warned[0]
+
+
+def test_unknown_choices_name_the_valid_ones():
+    env, experiment, trainer = run_apps(
+        ["train.py", "env=lucky_weel"],
+        ["train.py", "+experiment=tradeof"],
+        ["evaluate.py", "env=catchball"],
+    )
+    assert env.stderr.strip().splitlines() == [
+        "error: env=lucky_weel is not a choice (did you mean env=lucky_wheel?); the choices of "
+        "env: catch_ball, erratic_robot, file, gym, lucky_wheel, random"
+    ]
+    assert "did you mean experiment=tradeoff?" in experiment.stderr
+    assert "the choices of experiment: ball_p0, ball_p02" in experiment.stderr
+    assert "did you mean env=catch_ball?" in trainer.stderr
+    assert all(r.returncode == 2 for r in (env, experiment, trainer))
+
+
+def test_help_lists_only_the_groups_the_app_uses():
+    train, evaluate = run_python("train.py", "--help"), run_python("evaluate.py", "--help")
+
+    def groups(text):
+        listed = text.split("== Config ==")[0].splitlines()
+        return {line.split(":")[0] for line in listed if ": " in line}
+
+    assert groups(train.stdout) == {"env", "experiment", "experiment/paper", "trainer"}
+    assert groups(evaluate.stdout) == {"env", "baselines"}
+    assert "trainer: cpu, ddp, gpu" in train.stdout
+
+
+def test_a_closed_pipe_ends_quietly():
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "act2comm.cli",
+            "capacity",
+            "--env",
+            "lucky_wheel",
+            "--curve",
+            "400",
+            "--json",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    proc.stdout.read(1)
+    proc.stdout.close()  # as `| head -c 1` does
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 0 and "Traceback" not in err and "BrokenPipe" not in err

@@ -31,6 +31,13 @@ class ArgumentParser(argparse.ArgumentParser):
         raise Act2CommError(message)
 
 
+def quiet_broken_pipe():
+    """``| head``: the reader has what it wanted, so the rest goes nowhere and the exit is 0
+    (Python's documented way: stdout pointed at devnull, so its flush at exit cannot fail)."""
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    sys.exit(0)
+
+
 def exit_on_error(fn=None, *, keep_memory: bool = True):
     """Run ``fn`` (with freed memory kept, :mod:`act2comm.runtime.allocator`, unless
     ``keep_memory`` is false: the caller decides); an Act2CommError (bad MDP, config or
@@ -49,10 +56,14 @@ def exit_on_error(fn=None, *, keep_memory: bool = True):
         # a deprecation inside Lightning's use of torch's pytree, not ours to fix
         warnings.filterwarnings("ignore", message=".*LeafSpec.*")
         try:
-            return fn(*args, **kwargs)
+            result = fn(*args, **kwargs)
+            sys.stdout.flush()  # a closed pipe shows here, not at the interpreter's exit
+            return result
         except Act2CommError as e:
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
+        except BrokenPipeError:
+            quiet_broken_pipe()
 
     return wrapper
 
@@ -73,6 +84,8 @@ def hydra_exit_codes(schema=None):
             raise
         print(f"error: {composition_error(e, schema)}", file=sys.stderr)
         sys.exit(2)
+    except BrokenPipeError:  # Hydra's --help into | head
+        quiet_broken_pipe()
     except SystemExit as e:
         if e.code == 1 and not _task_started:
             sys.exit(2)

@@ -3,6 +3,7 @@
 (Hydra, conf/evaluate.yaml)."""
 
 import json
+import sys
 from dataclasses import dataclass
 
 import hydra
@@ -18,6 +19,7 @@ from act2comm.evaluation.runs import BASELINES, run_baseline, run_checkpoint
 from act2comm.runtime.allocator import keep_freed_memory
 from act2comm.runtime.files import prepare_output, write_atomic
 from act2comm.runtime.process import threads_for
+from act2comm.runtime.run_folder import note_existing_run_dirs, run_folder
 
 
 @dataclass(frozen=True)
@@ -117,17 +119,19 @@ def main(cfg: DictConfig) -> None:
     # sizes every batch, fragmented that heap (posterior matching at k = 128, batch 4096:
     # 0.73 GB peak after one batch, 0.99 GB after 25), so glibc's own thresholds serve them
     keep_freed_memory(job.scheme not in BASELINES)
-    out = prepare_output(job.output or f"{HydraConfig.get().runtime.output_dir}/evaluation.json")
-    # (before any work: an unwritable output is found now)
-    torch.set_num_threads(threads_for(job.threads))
-    report = evaluate_job(job, HydraConfig.get().overrides.task)
-    print(format_table(report))
-    write_atomic(out, json.dumps(report, indent=1) + "\n")
-    print(f"wrote {out}")
+    with run_folder(config, "evaluate") as folder:
+        out = prepare_output(job.output or f"{folder}/evaluation.json")
+        # (before any work: an unwritable output is found now)
+        torch.set_num_threads(threads_for(job.threads))
+        report = evaluate_job(job, HydraConfig.get().overrides.task)
+        print(format_table(report))
+        write_atomic(out, json.dumps(report, indent=1) + "\n")
+        print(f"wrote {out}")
 
 
 def run() -> None:
     """The console script ``act2comm-evaluate`` and ``python evaluate.py``."""
+    note_existing_run_dirs(sys.argv[1:])
     with hydra_exit_codes(EvaluateConfig):
         main()
 

@@ -4,6 +4,8 @@ read back alone."""
 
 from __future__ import annotations
 
+import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,6 +23,7 @@ from act2comm.config import CodeConfig, NetConfig
 from act2comm.envs import env_from_config
 from act2comm.errors import ConfigError
 from act2comm.mdp import TabularMDP
+from act2comm.theory.capacity import capacity
 
 
 @dataclass(frozen=True)
@@ -41,6 +44,26 @@ def problem_from_config(env: dict, code: CodeConfig, target: np.ndarray | None =
     spec = CodeSpec.create(code.k, code.mu, code.rate)
     pi = target_policy(mdp, code.target, code.min_reward) if target is None else target
     return Problem(mdp, spec, channel, np.asarray(pi, dtype=float))
+
+
+def rate_against_capacity(mdp: TabularMDP, spec: CodeSpec, min_reward: float | None):
+    """R / C(V) at the run's level V (Theorem 2; Theorem 1's C without a level), and the
+    line that says it before a training or an evaluation starts."""
+    C = capacity(mdp, min_reward).capacity_bits
+    at = "with no reward level (Theorem 1)" if min_reward is None else f"at V = {min_reward:g}"
+    ratio = float(spec.rate) / C if C > 0 else math.inf
+    line = f"rate: R = {spec.rate} against C(V) = {C:.4g} bits/step {at}: R / C(V) = {ratio:.3f}"
+    return ratio, line
+
+
+def warn_above_capacity(ratio: float, line: str) -> None:
+    """One ``warning:`` line where R / C(V) > 1: no code makes the errors vanish there."""
+    if ratio > 1:
+        warnings.warn(
+            f"{line.removeprefix('rate: ')} is above 1: no code makes the BER vanish at this "
+            "rate and reward level (lower code.rate or code.min_reward)",
+            stacklevel=2,
+        )
 
 
 def networks(problem: Problem, net: NetConfig, init: str | None = None):

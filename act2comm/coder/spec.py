@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -38,9 +39,18 @@ class CodeSpec:
         if k < 1 or mu < 1:
             raise ConfigError(f"code.k and code.mu must be positive, got k={k}, mu={mu}")
         if k % mu:
-            raise ConfigError(f"code.k = {k} is not a multiple of code.mu = {mu}")
-        if (mu / r).denominator != 1:
-            raise ConfigError(f"mu / R = {mu} / ({r}) = {mu / r} steps per round is not an integer")
+            divisors = ", ".join(str(d) for d in range(1, k + 1) if k % d == 0)
+            raise ConfigError(
+                f"code.k = {k} is not a multiple of code.mu = {mu} (code.mu can be {divisors})"
+            )
+        steps = mu / r
+        if steps.denominator != 1:
+            whole = [n for n in (math.floor(steps), math.ceil(steps)) if n >= mu]
+            nearest = " or ".join(f"{Fraction(mu, n)} ({n} steps)" for n in whole)
+            raise ConfigError(
+                f"mu / R = {mu} / ({r}) = {steps} steps per round is not an integer: the "
+                f"nearest rates with whole rounds at code.mu = {mu} are {nearest}"
+            )
         return cls(k, mu, r)
 
     @property

@@ -7,10 +7,26 @@
 defaults:
   - evaluate_schema
   - env: lucky_wheel
+  - override hydra/job_logging: none  # the console's lines: NAME.log (runtime/run_folder.py)
   - _self_
 
 hydra:
   run:
     dir: outputs/eval/${now:%Y-%m-%d}/${now:%H-%M-%S}-${pid:}
+  help:
+    app_name: evaluate
+    template: |-
+      ${hydra.help.header}
+      == Configuration groups ==
+      Compose your configuration from those groups (group=option)
+
+      ${help_groups:env,baselines}
+
+      == Config ==
+      Override anything in the config (foo.bar=value)
+
+      $CONFIG
+
+      ${hydra.help.footer}
   job:
     chdir: false

@@ -145,7 +145,9 @@ def _interval(value: float, ci: list, fmt: str = ".3e") -> str:
 
 
 def _ratio(value: float | None) -> str:
-    return "n/a (C(V) = 0 at this reward)" if value is None else f"{value:.3f}"
+    if value is None:
+        return "n/a (C(V) = 0 at this reward)"
+    return f"{value:.3f}" + ("  (above 1: above capacity)" if value > 1 else "")
 
 
 def _sampling(report: dict) -> str:

@@ -8,7 +8,7 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-from act2comm.coder.build import problem_from_config
+from act2comm.coder.build import problem_from_config, rate_against_capacity
 from act2comm.config import (
     BEAM_WIDTH,
     REWARD_SLACK,
@@ -77,6 +77,7 @@ def run_checkpoint(
     rules = decoders_for(decoder, scheme.decoders)
     if decoder in MAP_DECODERS:
         check_enumerable(scheme.spec.k, instead=LONG_LEARNED)  # before any message is sent
+    print(rate_against_capacity(scheme.mdp, scheme.spec, config.code.min_reward)[1])
     report = evaluate(scheme, n_messages, batch_size, seed, mode, rules, **sampling)
     digest = hashlib.sha256(Path(ckpt_path).read_bytes()).hexdigest()
     point = provenance(
@@ -146,6 +147,7 @@ def run_baseline(
     ``code``, decoded by block (``ml``) or bitwise (``ml_bitwise``) MAP."""
     scheme = baseline_scheme(scheme_name, env, code, seed, order, form)
     rules = decoders_for(decoder, scheme.decoders)
+    print(rate_against_capacity(scheme.mdp, scheme.spec, code.min_reward)[1])
     report = evaluate(scheme, n_messages, batch_size, seed, mode, rules, **sampling)
     config = {"env": env, "code": as_dict(code)}
     point = provenance(

@@ -24,7 +24,7 @@ from lightning.pytorch.utilities import rank_zero_info, rank_zero_only
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from act2comm.coder.build import problem_from_config
+from act2comm.coder.build import problem_from_config, rate_against_capacity, warn_above_capacity
 from act2comm.config import (
     CONF_DIR,
     TrainConfig,
@@ -33,6 +33,7 @@ from act2comm.config import (
 )
 from act2comm.errors import ConfigError
 from act2comm.runtime.process import quiet_lightning, threads_for
+from act2comm.runtime.run_folder import RECORDS
 from act2comm.training.callbacks import (
     BestCheckpoint,
     IterationProgressBar,
@@ -72,6 +73,10 @@ def build(
     """The module and the data of a validated config (a ConfigError before any training)."""
     L.seed_everything(config.seed, verbose=False)
     problem = problem_from_config(config.env, config.code)  # the target pi: solved once
+    ratio, line = rate_against_capacity(problem.mdp, problem.spec, config.code.min_reward)
+    rank_zero_info(line)
+    if rank_zero_only.rank == 0:
+        warn_above_capacity(ratio, line)
     parts = check_memory(problem, config)
     rank_zero_info(
         f"memory: about {gib(sum(parts.values()))} at most ({describe(parts)}), beyond the "
@@ -168,13 +173,13 @@ def validate_unlogged(trainer: L.Trainer, module, datamodule) -> None:
 
 
 def check_run_folder(out: Path, resuming: bool) -> None:
-    """A fresh run starts only in a folder that holds no run (Hydra's own ``.hydra`` and log
-    aside): it would overwrite that run's ``last.ckpt`` and keep its ``best.ckpt``. Only the
-    first process checks: under DDP the others start in the folder the first one has begun
-    to fill (its logs, ``train_ddp_process_1.log``)."""
+    """A fresh run starts only in a folder that holds no run (its records aside: ``.hydra``,
+    ``config.yaml``, ``train.log``): it would overwrite that run's ``last.ckpt`` and keep its
+    ``best.ckpt``. Only the first process checks: under DDP the others start in the folder
+    the first one has begun to fill."""
     if resuming or not out.is_dir() or rank_zero_only.rank > 0:
         return
-    held = [p.name for p in out.iterdir() if p.name not in (".hydra", "train.log")]
+    held = [p.name for p in out.iterdir() if p.name not in (*RECORDS, "train.log")]
     if held:
         raise ConfigError(
             f"the run folder {out} already holds a run ({', '.join(sorted(held))}): resume it "

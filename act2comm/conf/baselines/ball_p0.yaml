@@ -3,7 +3,6 @@
 # (make baselines runs all four settings). Random code and posterior matching at
 # R = 1/2 ... 1/5 and four reward levels V, bitwise MAP, into results/baselines/catch_ball_p0/N/.
 defaults:
-  - override /hydra/job_logging: none  # no log file beside the JSONs
   - override /env: catch_ball
 
 env:
