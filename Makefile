@@ -24,11 +24,12 @@ $(STAMP): pyproject.toml
 
 # The main job: the capacity study C(V) of every environment of the paper (written to
 # outputs/capacity/*.png and *.json), then Act2Comm on the Lucky Wheel at R = 1/3 (a few
-# minutes on 2 cores; its run folder is under outputs/). The work tree stays as it was:
+# minutes on 2 cores; its run folder is under outputs/), on 2 threads wherever it runs: the
+# numbers depend on the thread count (docs/training.md). The work tree stays as it was:
 # `make capacity` rewrites the committed study in results/capacity/.
 train: $(STAMP)
 	$(ACT2COMM) study --out outputs/capacity
-	$(PY) train.py +experiment=wheel
+	$(PY) train.py +experiment=wheel trainer.threads=2
 
 capacity: $(STAMP)
 	$(ACT2COMM) study --out results/capacity

@@ -32,6 +32,7 @@ COMMANDS = {  # name: (module with add_arguments and run, what it does)
     "sweep": ("act2comm.apps.sweep", "evaluate every run of a Hydra sweep, draw its trade-off"),
     "bench": ("act2comm.apps.bench", "the benchmarks: capacity, decode, forms, train, target"),
     "erasure": ("act2comm.apps.erasure", "the best block code of a wheel round (2 minutes)"),
+    "compare": ("act2comm.apps.compare", "learned, posterior matching, random code at one point"),
     "rounds": ("act2comm.apps.rounds", "the searched round code at several mu, exact block MAP"),
 }
 HYDRA_APPS = ("train", "evaluate")  # their arguments are Hydra's

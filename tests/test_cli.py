@@ -259,3 +259,58 @@ def test_the_round_code_is_written_out_block_by_block():
     assert torch.equal(first[same], first[:1].expand(int(same.sum()), -1, -1))
     assert not torch.equal(first, first[:1].expand(64, -1, -1))
     assert found["exact_reward"] >= 1.5
+
+
+def test_compare_runs_every_scheme_on_the_same_messages(capsys, tmp_path):
+    """act2comm compare at a given point: posterior matching and the random code, one table
+    with intervals and message counts, one JSON, one figure; both send the same messages."""
+    out = tmp_path / "cmp.json"
+    argv = ["compare", "--env", "lucky_wheel", "--rate", "1/3", "--min-reward", "1.5"]
+    code, printed, err = run(
+        capsys,
+        *argv,
+        "--k",
+        "6",
+        "--messages",
+        "512",
+        "--batch-size",
+        "256",
+        "--output",
+        str(out),
+    )
+    assert code == 0, err
+    doc = json.loads(out.read_text())
+    assert [r["scheme"] for r in doc["rows"]] == ["posterior_matching", "random_code"]
+    assert all(r["n_messages"] == 512 and len(r["ber_ci95"]) == 2 for r in doc["rows"])
+    assert "the same 512 messages (seed 1) for every scheme" in printed
+    assert (tmp_path / "cmp.png").stat().st_size > 0
+    code, _, err = run(capsys, "compare", "--env", "lucky_wheel")
+    assert code == 2 and err.startswith("error: compare needs --ckpt PATH, or --env")
+
+
+def test_a_message_seed_sends_the_same_bits_whatever_the_channel_draws():
+    import torch
+
+    from act2comm.coder.spec import CodeSpec
+    from act2comm.evaluation.evaluate import SchemeSource
+    from act2comm.schemes.random_code import RandomCode
+
+    mdp, spec = make_env("lucky_wheel"), CodeSpec.create(6, 3, "1/3")
+    pi = np.full((mdp.n_states, mdp.n_actions), 0.5)
+    sent = []
+    for channel_seed in (0, 1):
+        scheme = RandomCode(mdp, spec, pi, seed=channel_seed)
+        gen, bits = torch.Generator().manual_seed(channel_seed), torch.Generator().manual_seed(3)
+        source = SchemeSource(scheme, ("ml",), 32, "continuous", gen, bits)
+        source.warm_up()
+        sent.append(torch.cat([source().bits for _ in range(3)]))
+    assert torch.equal(sent[0], sent[1])
+
+
+def test_plots_of_a_run_folder_draw_its_validation_curves(capsys, tmp_path):
+    from tests.helpers.runs import tiny_checkpoint
+
+    run_dir = tiny_checkpoint(tmp_path / "run").parent.parent
+    code, printed, err = run(capsys, "plots", str(run_dir))
+    assert code == 0, err
+    assert (run_dir / "curves.png").stat().st_size > 0 and "curves.png" in printed

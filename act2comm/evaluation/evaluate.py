@@ -34,14 +34,17 @@ class SchemeSource:
     (drawn from ``gen``) and decodes them with every rule in ``decoders``. Continuous
     operation: each slot starts where its last message ended; ``mode="reset"``: in s_0."""
 
-    def __init__(self, scheme: Scheme, decoders, slots: int, mode: str, gen: torch.Generator):
+    def __init__(
+        self, scheme: Scheme, decoders, slots: int, mode: str, gen: torch.Generator, bits_gen=None
+    ):
         self.scheme, self.decoders, self.mode, self.gen = scheme, tuple(decoders), mode, gen
+        self.bits_gen = gen if bits_gen is None else bits_gen  # the messages' own, where given
         self.initial = torch.full((slots,), scheme.mdp.initial_state, dtype=torch.long)
         self.slots = self.initial
 
     def _bits(self) -> torch.Tensor:
         shape = (self.initial.shape[0], self.scheme.spec.k)
-        return torch.randint(0, 2, shape, generator=self.gen, device="cpu")
+        return torch.randint(0, 2, shape, generator=self.bits_gen, device="cpu")
 
     def warm_up(self) -> None:
         sent = self.scheme.transmit(self._bits(), self.slots, self.gen)
@@ -69,6 +72,7 @@ def evaluate(
     max_messages: int | None = None,
     target_unit: str = "bit",
     progress: bool | None = None,
+    message_seed: int | None = None,
 ) -> dict:
     """Send messages with a scheme and decode each batch with every rule in ``decoders``
     (the first one heads the report).
@@ -81,6 +85,9 @@ def evaluate(
     to whole batches; with ``target_errors`` messages go until that many bit errors (or
     message errors, ``target_unit="block"``) of the first decoder or ``max_messages``
     (sionna's ``sim_ber`` rule). ``progress``: a bar (None: when stderr is a terminal).
+    ``message_seed``: the message bits from a generator of their own, so that schemes with
+    the same burn-in send the same messages (``act2comm compare``); by default they come
+    from ``seed``'s generator, which the channel draws from too.
 
     A scheme has ``spec``, ``mdp``, ``channel``, ``target`` (pi), ``decoders`` (the rules it
     offers), ``transmit(bits, slots, gen) -> Transmission`` and ``decode(states, rules) ->
@@ -102,7 +109,8 @@ def evaluate(
     reward = Reward(scheme.channel.rewards, batches.slots)
     codewords, played = CodewordFrequencies(scheme.target), PlayedFrequencies(scheme.target)
     gen = torch.Generator().manual_seed(seed)
-    source = SchemeSource(scheme, decoders, batches.slots, mode, gen)
+    bits_gen = None if message_seed is None else torch.Generator().manual_seed(message_seed)
+    source = SchemeSource(scheme, decoders, batches.slots, mode, gen, bits_gen)
     ran = loop.run(
         source,
         [*errors, gain, reward, codewords, played],

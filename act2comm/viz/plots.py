@@ -281,3 +281,55 @@ def plot_by_env(reports: list[dict], out_dir: str | Path) -> list[Path]:
             group, env_from_config(group[0]["config"]["env"]), out_dir, None if k == 12 else k
         )
     ]
+
+
+def run_scalars(tb_dir: Path, tags: Sequence[str]) -> dict[str, list[tuple[int, float]]]:
+    """Each tag's (iteration, value) points from a run's TensorBoard event files (a resumed
+    run's later files override the steps they repeat)."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    found: dict[str, dict[int, float]] = {tag: {} for tag in tags}
+    for events in sorted(Path(tb_dir).rglob("events.out.tfevents.*")):
+        acc = EventAccumulator(str(events))
+        acc.Reload()
+        for tag in set(tags) & set(acc.Tags()["scalars"]):
+            found[tag].update({e.step: e.value for e in acc.Scalars(tag)})
+    return {tag: sorted(points.items()) for tag, points in found.items()}
+
+
+def plot_run(run_dir: str | Path, env_name: str, level: float | None, rate: float) -> Path:
+    """A run's validation BER and reward against iterations (from its event files), with its
+    reward level V (and V - REWARD_SLACK, where ``best.ckpt`` counts it met) and the paper's
+    BER at the point where it has one: ``RUN/curves.png``."""
+    run_dir = Path(run_dir)
+    curves = run_scalars(run_dir / "tb", ("val/ber", "val/reward"))
+    fig, (ber_ax, reward_ax) = plt.subplots(1, 2, figsize=(10, 3.6))
+    if curves["val/ber"]:
+        steps, ber = zip(*curves["val/ber"], strict=True)
+        ber_ax.plot(steps, [max(b, BER_FLOOR) for b in ber], "o-", ms=3, label="validation BER")
+    paper = [
+        b
+        for env, v, r, b in PAPER_POINTS
+        if env == env_name and v == level and abs(r - rate) < 1e-9
+    ]
+    if paper:
+        ber_ax.axhline(max(paper[0], BER_FLOOR), color="k", ls="--", label="the paper")
+    ber_ax.set_yscale("log")
+    ber_ax.set_ylabel("BER")
+    if curves["val/reward"]:
+        steps, reward = zip(*curves["val/reward"], strict=True)
+        reward_ax.plot(steps, reward, "o-", ms=3, color="C1", label="validation reward")
+    if level is not None:
+        reward_ax.axhline(level, color="k", ls="--", label=f"V = {level:g}")
+        reward_ax.axhline(level - REWARD_SLACK, color="k", ls=":", label="V - 0.02 (met)")
+    reward_ax.set_ylabel("reward per step")
+    for ax in (ber_ax, reward_ax):
+        ax.set_xlabel("iteration")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"{run_dir.name}: {env_name}, R = {rate:.3g}", fontsize=10)
+    fig.tight_layout()
+    path = run_dir / "curves.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -325,7 +325,8 @@ def write(zoo: Path, out: Path, rows: dict[str, dict]) -> Path:
     items = entries(zoo, rows, pm)
     figures = out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
-    reports = [r for e in items for r in (e["neural"], e["random"]) if r]
+    cited = [e for e in items if not e["spec"].get("superseded_by")]  # what the zoo cites
+    reports = [r for e in cited for r in (e["neural"], e["random"]) if r]
     for r in reports:  # the figures label each act2comm point by its kind
         if r["scheme"] == "act2comm":
             r["kind"] = kind(upgrade(r["config"]))

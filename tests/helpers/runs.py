@@ -119,8 +119,8 @@ def tiny_checkpoint(out_dir: Path, *overrides: str) -> Path:
 @contextlib.contextmanager
 def console_messages():
     """The log messages of INFO and above during the block, as the list the block gets: what
-    the app's console shows of the log (Hydra's job logging prints every INFO record),
-    Lightning's rank-zero lines among them once the app's filter has dropped its noise."""
+    the app's console shows of the log (Lightning's own handler prints its INFO records),
+    its rank-zero lines once the app's filter has dropped their noise."""
     messages: list[str] = []
     seen: set[int] = set()
 
