@@ -285,7 +285,7 @@ def test_compare_runs_every_scheme_on_the_same_messages(capsys, tmp_path):
     assert "the same 512 messages (seed 1) for every scheme" in printed
     assert (tmp_path / "cmp.png").stat().st_size > 0
     code, _, err = run(capsys, "compare", "--env", "lucky_wheel")
-    assert code == 2 and err.startswith("error: compare needs --ckpt PATH, or --env")
+    assert code == 2 and err.startswith("error: compare needs --ckpt PATH, or --env (or --mdp)")
 
 
 def test_a_message_seed_sends_the_same_bits_whatever_the_channel_draws():

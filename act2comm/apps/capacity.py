@@ -15,7 +15,7 @@ import json
 
 import yaml
 
-from act2comm.envs import env_names, make_env
+from act2comm.envs import env_from_config, env_names
 from act2comm.mdp import MDPError, TabularMDP
 from act2comm.theory import SOLVERS, capacity_curve
 from act2comm.zoo.study import capacity_report, plot_report
@@ -42,9 +42,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--plot", metavar="FILE.png", help="draw C(V) (a 50-point curve if no V)")
 
 
-def add_env_arguments(parser) -> None:
+def add_env_arguments(parser, required: bool = True) -> None:
     """--env or --mdp, with --p and --option: the MDP of :func:`load_env`."""
-    src = parser.add_mutually_exclusive_group(required=True)
+    src = parser.add_mutually_exclusive_group(required=required)
     src.add_argument("--env", help=f"a registered environment ({', '.join(env_names())}) or gym:ID")
     src.add_argument("--mdp", help="an MDP file (.npz, .json or .yaml with T, r)")
     parser.add_argument("--p", type=float, help="the environment's slip probability p")
@@ -58,15 +58,20 @@ def add_env_arguments(parser) -> None:
     )
 
 
-def load_env(args) -> TabularMDP:
+def env_config(args) -> dict:
+    """The MDP that --env or --mdp, --p and --option name, as a ``conf/env`` config."""
     if args.mdp is not None:
         if args.p is not None or args.option:
             raise MDPError("--p and --option apply to --env, not to --mdp")
-        return make_env("file", path=args.mdp)
+        return {"name": "file", "path": args.mdp}
     if args.env == "file":
         raise MDPError("use --mdp FILE for an MDP file")
     options = dict(_option(text) for text in args.option)
-    return make_env(args.env, **options, **({} if args.p is None else {"p": args.p}))
+    return {"name": args.env, **options, **({} if args.p is None else {"p": args.p})}
+
+
+def load_env(args) -> TabularMDP:
+    return env_from_config(env_config(args))
 
 
 def _option(text: str) -> tuple[str, object]:

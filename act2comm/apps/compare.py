@@ -12,7 +12,7 @@ from pathlib import Path
 
 import torch
 
-from act2comm.apps.capacity import _option
+from act2comm.apps.capacity import add_env_arguments, env_config
 from act2comm.config import CodeConfig
 from act2comm.errors import ConfigError
 from act2comm.evaluation.runs import run_baseline, run_checkpoint
@@ -30,15 +30,7 @@ def add_arguments(parser) -> None:
         metavar="PATH",
         help="a trained checkpoint (repeatable)",
     )
-    parser.add_argument("--env", help="without --ckpt: a registered environment")
-    parser.add_argument("--p", type=float, help="the environment's slip probability p")
-    parser.add_argument(
-        "--option",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="a parameter of the environment, repeatable",
-    )
+    add_env_arguments(parser, required=False)  # without --ckpt: the MDP
     parser.add_argument("--rate", help="without --ckpt: R = k / n")
     parser.add_argument("--min-reward", type=float, metavar="V", help="without --ckpt: V")
     parser.add_argument("--k", type=int, default=12, help="without --ckpt: message bits")
@@ -55,10 +47,11 @@ def the_point(args) -> tuple[dict, CodeConfig]:
     """The env and code every scheme runs at: the checkpoints' (which must agree), or the
     arguments'."""
     if not args.ckpt:
-        if args.env is None or args.rate is None or args.min_reward is None:
-            raise ConfigError("compare needs --ckpt PATH, or --env, --rate and --min-reward")
-        env = {"name": args.env, **dict(_option(o) for o in args.option)}
-        env.update({} if args.p is None else {"p": args.p})
+        if (args.env or args.mdp) is None or args.rate is None or args.min_reward is None:
+            raise ConfigError(
+                "compare needs --ckpt PATH, or --env (or --mdp), --rate and --min-reward"
+            )
+        env = env_config(args)
         code = CodeConfig(k=args.k, rate=args.rate, target="capacity", min_reward=args.min_reward)
         return env, code
     points = []
