@@ -314,3 +314,12 @@ def test_plots_of_a_run_folder_draw_its_validation_curves(capsys, tmp_path):
     code, printed, err = run(capsys, "plots", str(run_dir))
     assert code == 0, err
     assert (run_dir / "curves.png").stat().st_size > 0 and "curves.png" in printed
+
+
+def test_the_papers_point_is_found_by_the_mdps_own_name():
+    from act2comm.viz.plots import paper_ber
+
+    assert paper_ber(make_env("lucky_wheel").name, 1.5, 1 / 3) == 4.5e-2
+    assert paper_ber(make_env("catch_ball", p=0.2).name, 0.8, 1 / 4) == 1.5e-2
+    assert paper_ber(make_env("catch_ball", p=0.0).name, 0.8, 1 / 4) is None
+    assert paper_ber(make_env("lucky_wheel").name, None, 1 / 3) is None

@@ -15,11 +15,13 @@ import torch
 from act2comm.apps.capacity import add_env_arguments, env_config
 from act2comm.config import CodeConfig
 from act2comm.errors import ConfigError
+from act2comm.evaluation.report import format_interval
 from act2comm.evaluation.runs import run_baseline, run_checkpoint
 from act2comm.runtime.files import prepare_output, write_atomic
 from act2comm.schemes.map_decoder import MAX_K
 from act2comm.schemes.posterior_matching import MAX_K as TABLE_MAX_K
 from act2comm.schemes.stored import read_checkpoint, stored_config
+from act2comm.viz.plots import paper_ber, plot_compare
 
 
 def add_arguments(parser) -> None:
@@ -114,13 +116,9 @@ def run(args) -> int:
     }
     print(table(point, rows))
     write_atomic(out, json.dumps({**point, "rows": rows}, indent=1) + "\n")
-    draw(point, rows, figure)
+    plot_compare(point, rows, figure)
     print(f"wrote {out} and {figure}")
     return 0
-
-
-def _interval(value, ci, fmt=".2e") -> str:
-    return f"{value:{fmt}} [{ci[0]:{fmt}}, {ci[1]:{fmt}}]"
 
 
 def table(point: dict, rows: list[dict]) -> str:
@@ -136,42 +134,14 @@ def table(point: dict, rows: list[dict]) -> str:
         f"{sent}, 95% intervals"
     )
     width = max(len(r["label"]) for r in rows)
-    lines = [head, f"{'scheme':<{width}}  {'BER':<30} {'BLER':<30} {'reward':<26} messages"]
+    lines = [head, f"{'scheme':<{width}}  {'BER':<32} {'BLER':<32} {'reward':<27} messages"]
     for r in rows:
         lines.append(
-            f"{r['label']:<{width}}  {_interval(r['ber'], r['ber_ci95']):<30} "
-            f"{_interval(r['bler'], r['bler_ci95']):<30} "
-            f"{_interval(r['reward'], r['reward_ci95'], '.4f'):<26} {r['n_messages']}"
+            f"{r['label']:<{width}}  {format_interval(r['ber'], r['ber_ci95'], '.2e'):<32} "
+            f"{format_interval(r['bler'], r['bler_ci95'], '.2e'):<32} "
+            f"{format_interval(r['reward'], r['reward_ci95'], '.4f'):<27} {r['n_messages']}"
         )
     return "\n".join(lines)
-
-
-def draw(point: dict, rows: list[dict], path: Path) -> None:
-    """Each scheme's BER with its interval (log scale; an upper end where none erred)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(1.6 + 1.4 * len(rows), 3.2))
-    floor = min([r["ber_ci95"][1] for r in rows] + [1.0]) / 10
-    for i, r in enumerate(rows):
-        lo, hi = r["ber_ci95"]
-        y = max(r["ber"], floor)
-        ax.errorbar(i, y, yerr=[[y - max(lo, floor)], [hi - y]], fmt="o", capsize=4)
-        ax.annotate(f"{r['ber']:.2g}", (i, y), textcoords="offset points", xytext=(6, 0))
-    ax.set_yscale("log")
-    ax.set_xticks(range(len(rows)), [r["label"] for r in rows], rotation=15, fontsize=8)
-    ax.set_ylabel("BER (95% interval)")
-    ax.set_title(
-        f"{point['env']}, V = {point['min_reward']:g}, R = {point['rate']}, "
-        f"{point['messages']} messages",
-        fontsize=9,
-    )
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 NAMES = {
@@ -190,8 +160,6 @@ def markdown(folder: Path) -> str:
     """The README's headline table from the compare JSONs in ``folder``: per point the
     paper's BER and each scheme's with its 95% interval, the message count in the header
     where every row has the same (else in the cell)."""
-    from act2comm.viz.plots import PAPER_POINTS
-
     docs = [json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))]
     if not docs:
         raise ConfigError(f"--table: no compare JSON in {folder}")
@@ -204,16 +172,10 @@ def markdown(folder: Path) -> str:
         base, _, p = d["env"].partition("(")
         slip = p.rstrip(")").replace("=", " = ")
         label = NAMES.get(base, base) + (f" {slip}" if base == "catch_ball" else "")
-        paper = [
-            b
-            for env, v, r, b in PAPER_POINTS
-            if d["env"].startswith(env)
-            and v == d["min_reward"]
-            and abs(r - float(Fraction(d["rate"]))) < 1e-9
-        ]
+        paper = paper_ber(d["env"], d["min_reward"], float(Fraction(d["rate"])))
         cells = [
             f"{label}, V = {d['min_reward']:g}, R = {d['rate']}",
-            _sci(paper[0], 1) if paper else "—",
+            "—" if paper is None else _sci(paper, 1),
         ]
         for scheme in COLUMNS.values():
             row = next((r for r in d["rows"] if r["scheme"] == scheme), None)

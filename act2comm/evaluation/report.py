@@ -140,7 +140,8 @@ def _version(package: str) -> str | None:
 # --- the table ---------------------------------------------------------------------------
 
 
-def _interval(value: float, ci: list, fmt: str = ".3e") -> str:
+def format_interval(value: float, ci: list, fmt: str = ".3e") -> str:
+    """A value and its 95% interval: ``1.234e-03  [1.1e-03, 1.4e-03]`` in ``fmt``."""
     return f"{value:{fmt}}  [{ci[0]:{fmt}}, {ci[1]:{fmt}}]"
 
 
@@ -168,16 +169,16 @@ def format_table(report: dict) -> str:
     ]
     for rule, r in report["decoders"].items():  # the requested decoder first
         rows += [
-            (f"BER ({rule})", _interval(r["ber"], r["ber_ci95"])),
-            (f"BLER ({rule})", _interval(r["bler"], r["bler_ci95"])),
+            (f"BER ({rule})", format_interval(r["ber"], r["ber_ci95"])),
+            (f"BLER ({rule})", format_interval(r["bler"], r["bler_ci95"])),
         ]
     for name, gain in report["map_gain"].items():
         if not name.endswith("_ci95"):
             rows.append(
-                (name.replace("_", " "), _interval(gain, report["map_gain"][name + "_ci95"]))
+                (name.replace("_", " "), format_interval(gain, report["map_gain"][name + "_ci95"]))
             )
     rows += [
-        ("reward", _interval(report["reward"], report["reward_ci95"], ".4f")),
+        ("reward", format_interval(report["reward"], report["reward_ci95"], ".4f")),
         ("C(V) at that reward", f"{report['capacity_bits_at_reward']:.4f} bits/step"),
         ("R / C(V)", _ratio(report["rate_over_capacity"])),
         ("policy MSE (f_U vs pi)", f"{report['policy_mse']:.4g}"),

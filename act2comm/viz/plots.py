@@ -103,6 +103,15 @@ def point(report: dict) -> dict | None:
     }
 
 
+def paper_ber(env_name: str, level: float | None, rate: float) -> float | None:
+    """The paper's BER at this MDP (its name, e.g. ``catch_ball(p=0.2)``), reward level and
+    rate, from its trade-off table, or None where it has none."""
+    for env, v, r, ber in PAPER_POINTS:
+        if env_name.startswith(env) and level == v and abs(rate - r) < 1e-9:
+            return ber
+    return None
+
+
 def rate_color(rate: float) -> str:
     return next((c for r, c in RATES.items() if abs(r - rate) < 1e-9), "C7")
 
@@ -307,13 +316,9 @@ def plot_run(run_dir: str | Path, env_name: str, level: float | None, rate: floa
     if curves["val/ber"]:
         steps, ber = zip(*curves["val/ber"], strict=True)
         ber_ax.plot(steps, [max(b, BER_FLOOR) for b in ber], "o-", ms=3, label="validation BER")
-    paper = [
-        b
-        for env, v, r, b in PAPER_POINTS
-        if env == env_name and v == level and abs(r - rate) < 1e-9
-    ]
-    if paper:
-        ber_ax.axhline(max(paper[0], BER_FLOOR), color="k", ls="--", label="the paper")
+    paper = paper_ber(env_name, level, rate)
+    if paper is not None:
+        ber_ax.axhline(max(paper, BER_FLOOR), color="k", ls="--", label="the paper")
     ber_ax.set_yscale("log")
     ber_ax.set_ylabel("BER")
     if curves["val/reward"]:
@@ -333,3 +338,27 @@ def plot_run(run_dir: str | Path, env_name: str, level: float | None, rate: floa
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_compare(point: dict, rows: list[dict], path: Path) -> None:
+    """``act2comm compare``'s figure: each scheme's BER with its 95% interval (log scale;
+    where none erred, the point sits a decade below the lowest upper end)."""
+    fig, ax = plt.subplots(figsize=(1.6 + 1.4 * len(rows), 3.2))
+    floor = min([r["ber_ci95"][1] for r in rows] + [1.0]) / 10
+    for i, r in enumerate(rows):
+        lo, hi = r["ber_ci95"]
+        y = max(r["ber"], floor)
+        ax.errorbar(i, y, yerr=[[y - max(lo, floor)], [hi - y]], fmt="o", capsize=4)
+        ax.annotate(f"{r['ber']:.2g}", (i, y), textcoords="offset points", xytext=(6, 0))
+    ax.set_yscale("log")
+    ax.set_xticks(range(len(rows)), [r["label"] for r in rows], rotation=15, fontsize=8)
+    ax.set_ylabel("BER (95% interval)")
+    ax.set_title(
+        f"{point['env']}, V = {point['min_reward']:g}, R = {point['rate']}, "
+        f"{point['messages']} messages",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -232,13 +232,10 @@ def spread(items: list[dict]) -> str:
 
 def _paper_ber(report: dict) -> str:
     """The paper's BER at this env, reward level and rate (its trade-off table), if it has one."""
-    from act2comm.viz.plots import PAPER_POINTS
+    from act2comm.viz.plots import paper_ber
 
-    level = report.get("min_reward")
-    for env, v, rate, ber in PAPER_POINTS:
-        if report["env"].startswith(env) and level == v and abs(report["rate"] - rate) < 1e-9:
-            return f"{ber:g}"
-    return "—"
+    ber = paper_ber(report["env"], report.get("min_reward"), report["rate"])
+    return "—" if ber is None else f"{ber:g}"
 
 
 def pm_table(pm: dict[tuple, dict]) -> str:
