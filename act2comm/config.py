@@ -52,7 +52,7 @@ REWARD_SLACK = 0.02  # a reward level V counts as met by a reward >= V - this (z
 
 MODES = ("continuous", "reset")
 STATE_REPRS = ("index", "onehot", "vector")
-DECODER_INPUTS = ("transitions", "states", "pairs", "start_pairs")
+DECODER_INPUTS = ("transitions", "states", "pairs", "start_pairs", "chain_pairs")
 ENCODER_ATTENTIONS = ("prefix", "causal")
 ENCODER_LOSSES = ("critic", "bound", "search")
 SCHEMES = ("act2comm", "random_code", "posterior_matching")
@@ -144,6 +144,8 @@ class NetConfig(_Checked):
     # (s_t, s_{t+1}) | states (the paper's literal input) | pairs: a learned vector per (step
     # of the round, s_t, s_{t+1}), summed over the round (ours; the form of a round's
     # log-likelihood) | start_pairs: keyed by the round's start state too (for init.by_start)
+    # | chain_pairs: a score per (block before, block) and exact inference on the chain of
+    # blocks in place of the transformer (for init.chain)
     state_repr: str = setting("onehot", choices=STATE_REPRS)  # how states (and actions) enter
     # the networks: onehot | index (the paper's literal scalar indices) | vector ([board, ball])
 
@@ -233,6 +235,8 @@ class InitConfig(_Checked):
     # draws; the lowest bound that meets the level is fitted
     by_start: bool = False  # search: then search that code further as one round code per
     # start state s_tau, which the encoder sees in its feedback (needs net.start_feedback)
+    chain: bool = False  # search: then search a chained code from it, round tau's rules keyed
+    # by block tau - 1 too, which the encoder sees (coder/chained.py; not with by_start)
     lr: float | None = setting(None, above=0.0)  # the fit's learning rate (null: lr_encoder)
 
 
@@ -283,6 +287,10 @@ class ModelConfig(_Checked):
             raise ConfigError(
                 "model.init.by_start=true needs model.init.search > 0 and "
                 "model.net.start_feedback=true (the encoder must see every round's start state)"
+            )
+        if self.init.chain and (self.init.by_start or not self.init.search):
+            raise ConfigError(
+                "model.init.chain=true needs model.init.search > 0 and model.init.by_start=false"
             )
 
 
@@ -566,6 +574,7 @@ FLAT_MODEL_KEYS = {  # version 1's model.KEY: today's model.GROUP.NAME
     "init_search": "init.search",
     "init_restarts": "init.restarts",
     "init_by_start": "init.by_start",
+    "init_chain": "init.chain",
     "init_lr": "init.lr",
     "encoder_iterations": "tail.encoder_iterations",
     "tail_optimizer": "tail.optimizer",

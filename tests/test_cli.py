@@ -242,23 +242,29 @@ def test_rounds_plays_the_searched_code_and_earns_its_exact_reward(capsys, tmp_p
         assert 0 <= row["ber_ci95"][0] <= row["ber"] <= row["ber_ci95"][1] < 0.5
 
 
-def test_the_round_code_is_written_out_block_by_block():
+def test_the_round_and_chained_codes_are_written_out_block_by_block():
     import torch
 
-    from act2comm.apps.rounds import round_code_scheme
+    from act2comm.apps.rounds import round_code_schemes
     from act2comm.coder.spec import CodeSpec
     from act2comm.coder.system import block_labels
     from act2comm.schemes.map_decoder import all_messages
 
     mdp, spec = make_env("lucky_wheel"), CodeSpec.create(6, 3, "1/2")
-    scheme, found = round_code_scheme(mdp, spec, 1.5, restarts=1)
-    book, labels = scheme.codebook.long(), block_labels(all_messages(6), spec)
-    rounds = book.reshape(64, mdp.n_states, spec.rounds, spec.steps_per_round)
-    first = rounds[:, :, 0]  # round 0's rules: they follow the first block alone
-    same = labels[:, 0] == labels[0, 0]
-    assert torch.equal(first[same], first[:1].expand(int(same.sum()), -1, -1))
-    assert not torch.equal(first, first[:1].expand(64, -1, -1))
-    assert found["exact_reward"] >= 1.5
+    (plain, found), (chained, chain_found) = round_code_schemes(mdp, spec, 1.5, 1, chain=True)
+    labels = block_labels(all_messages(6), spec)
+    for scheme in (plain, chained):
+        book = scheme.codebook.long()
+        rounds = book.reshape(64, mdp.n_states, spec.rounds, spec.steps_per_round)
+        first = rounds[:, :, 0]  # round 0's rules: they follow the first block alone
+        same = labels[:, 0] == labels[0, 0]
+        assert torch.equal(first[same], first[:1].expand(int(same.sum()), -1, -1))
+        assert not torch.equal(first, first[:1].expand(64, -1, -1))
+    second = chained.codebook.long().reshape(64, mdp.n_states, 2, -1)[:, :, 1]
+    keyed = labels[:, 1] == labels[0, 1]  # the second round: keyed by the first block too
+    assert found["exact_reward"] >= 1.5 and chain_found["exact_reward"] >= 1.5
+    assert chain_found["J"] <= found["J"]
+    assert torch.equal(second[keyed & same], second[:1].expand(int((keyed & same).sum()), -1, -1))
 
 
 def test_compare_runs_every_scheme_on_the_same_messages(capsys, tmp_path):

@@ -53,3 +53,14 @@ def test_a_run_says_what_the_process_holds_beside_its_parts():
 
     assert "torch" in sys.modules
     assert memory.resident_bytes() > 100 * 2**20
+
+
+def test_a_chained_search_is_counted_on_the_support_and_named_when_largest(tmp_path, monkeypatch):
+    settings = {"model": {"init": {"code": "random_code", "search": 10, "chain": True}}}
+    parts = {k: memory.run_bytes(*_run(tmp_path, k, **settings)) for k in (2, None)}
+    assert 5 * parts[2]["chained code search"] < parts[None]["chained code search"]
+    problem, config = _run(tmp_path, None, **settings)
+    monkeypatch.setattr(memory, "run_bytes", lambda p, c: {"batch": 1, "chained code search": 9})
+    monkeypatch.setattr(memory, "available_memory", lambda gpu=False: 5)
+    with pytest.raises(ConfigError, match="chained code search is largest, lower code.mu"):
+        memory.check_memory(problem, config)

@@ -1,7 +1,8 @@
-"""``act2comm rounds``: the recipe's searched round code itself at several block sizes mu,
-decoded by exact block MAP over all 2^k codewords: what a longer round is worth before any
-network is fitted to it (docs/tradeoff.md). The search runs on T's support at any size (the
-edge form of coder/support.py, which training keeps for MDPs above 32 states)."""
+"""``act2comm rounds``: the recipe's searched round code itself at several block sizes mu, and
+with ``--chain`` the chained code searched from it (coder/chained.py), decoded by exact block
+MAP over all 2^k codewords: what a longer round, or rounds keyed by the block before, are worth
+before any network is fitted to them (docs/tradeoff.md). The search runs on T's support at any
+size (the edge form of coder/support.py, which training keeps for MDPs above 32 states)."""
 
 from __future__ import annotations
 
@@ -14,11 +15,11 @@ import torch
 
 from act2comm.apps.capacity import add_env_arguments, load_env
 from act2comm.channel import action_dtype
+from act2comm.coder.chained import chain_value, searched_chained_code
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.support import Edges
-from act2comm.coder.target import target_policy
+from act2comm.coder.target import aimed_level, target_policy
 from act2comm.coder.warm_start import code_value, codewords, searched_round_code
-from act2comm.config import REWARD_SLACK
 from act2comm.evaluation.evaluate import evaluate
 from act2comm.schemes.map_decoder import all_messages, check_enumerable
 from act2comm.schemes.random_code import Codebook
@@ -31,37 +32,44 @@ def add_arguments(parser) -> None:
     parser.add_argument("--k", type=int, default=12, help="message bits")
     parser.add_argument("--mu", type=int, nargs="+", default=[3, 6], help="bits a round")
     parser.add_argument("--restarts", type=int, default=2, help="searches per mu")
+    parser.add_argument(
+        "--chain", action="store_true", help="also the chained code searched from each round code"
+    )
     parser.add_argument("--messages", type=int, default=20480)
     parser.add_argument("--seed", type=int, default=7, help="the evaluation's seed")
     parser.add_argument("--output", default="results/rounds/rounds.json")
 
 
-def round_code_scheme(mdp, spec: CodeSpec, level: float, restarts: int) -> tuple[Codebook, dict]:
+def round_code_schemes(
+    mdp, spec: CodeSpec, level: float, restarts: int, chain: bool = False
+) -> list[tuple[Codebook, dict]]:
     """The recipe's search (coder/warm_start.py: 8 draws from pi*_V, greedy flips, the best of
-    ``restarts``, aimed REWARD_SLACK / 2 above V as a run aims it) on T's edges, its round
-    code written out as the codebook of all 2^k messages, and what the search found."""
+    ``restarts``, aimed at :func:`aimed_level` as a run aims it) on T's edges; its round code,
+    and with ``chain`` the chained code searched from it (coder/chained.py, as
+    ``model.init.chain`` searches it), each written out as the codebook of all 2^k messages
+    with what its search found."""
     pi = target_policy(mdp, "capacity", level)
-    T, r = Edges.of(torch.tensor(mdp.T)), torch.tensor(mdp.r)
+    T, r, aim = Edges.of(torch.tensor(mdp.T)), torch.tensor(mdp.r), aimed_level(mdp, level)
     start = time.perf_counter()
     code = searched_round_code(
-        spec,
-        torch.tensor(pi),
-        T,
-        r,
-        level + REWARD_SLACK / 2,
-        8,
-        3000,
-        restarts,
-        mdp.initial_state,
-        seed=0,
+        spec, torch.tensor(pi), T, r, aim, 8, 3000, restarts, mdp.initial_state, seed=0
     )  # (l, S_start, V, S, n_round): one round code, the same for every start
-    seconds = time.perf_counter() - start
     J, reward = code_value(code[0, 0], T, r, mdp.initial_state)
+    seconds = time.perf_counter() - start
+    found = [(code, {"chained": False, "J": J, "exact_reward": reward, "search_s": seconds})]
+    if chain:
+        start = time.perf_counter()
+        chained = searched_chained_code(code, mdp, spec, aim, torch.tensor(pi), 8, 3000, seed=0)
+        J, reward = chain_value(chained[0, 0], T, r, mdp.initial_state, spec.rounds)
+        seconds = time.perf_counter() - start  # after the round code's search
+        found.append(
+            (chained, {"chained": True, "J": J, "exact_reward": reward, "search_s": seconds})
+        )
     messages = all_messages(spec.k)
     starts = torch.zeros(len(messages), spec.rounds, dtype=torch.long)
     dtype = torch.from_numpy(np.empty(0, action_dtype(mdp.n_actions))).dtype
-    book = codewords(messages, starts, code, spec).to(dtype)  # (2^k, S, n)
-    return Codebook(mdp, spec, book, pi, 0), {"J": J, "exact_reward": reward, "search_s": seconds}
+    books = [codewords(messages, starts, c, spec).to(dtype) for c, _ in found]  # (2^k, S, n)
+    return [(Codebook(mdp, spec, b, pi, 0), f) for b, (_, f) in zip(books, found, strict=True)]
 
 
 def run(args) -> int:
@@ -69,15 +77,18 @@ def run(args) -> int:
     mdp, rows = load_env(args), []
     for mu in args.mu:
         spec = CodeSpec.create(args.k, mu, args.rate)
-        scheme, found = round_code_scheme(mdp, spec, args.min_reward, args.restarts)
-        report = evaluate(scheme, args.messages, 1024, args.seed, "continuous", ("ml",))
-        rows.append({"mu": mu, "steps_per_round": spec.steps_per_round, **found, **report})
-        lo, hi = report["ber_ci95"]
-        print(
-            f"mu = {mu} ({spec.steps_per_round} steps a round): search {found['search_s']:.0f} s, "
-            f"J = {found['J']:.3g}, block MAP BER {report['ber']:.3g} [{lo:.2g}, {hi:.2g}] "
-            f"on {args.messages} messages at reward {report['reward']:.4g}"
-        )
+        for scheme, found in round_code_schemes(
+            mdp, spec, args.min_reward, args.restarts, args.chain
+        ):
+            report = evaluate(scheme, args.messages, 1024, args.seed, "continuous", ("ml",))
+            rows.append({"mu": mu, "steps_per_round": spec.steps_per_round, **found, **report})
+            lo, hi = report["ber_ci95"]
+            print(
+                f"mu = {mu} ({spec.steps_per_round} steps a round)"
+                f"{', chained' if found['chained'] else ''}: search {found['search_s']:.0f} s, "
+                f"J = {found['J']:.3g}, block MAP BER {report['ber']:.3g} [{lo:.2g}, {hi:.2g}] "
+                f"on {args.messages} messages at reward {report['reward']:.4g}"
+            )
     out = Path(args.output)
     out.parent.mkdir(parents=True, exist_ok=True)
     point = {"mdp": mdp.name, "V": args.min_reward, "rate": args.rate, "k": args.k}

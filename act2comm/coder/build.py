@@ -96,5 +96,7 @@ def networks(problem: Problem, net: NetConfig, init: str | None = None):
     T = torch.tensor(mdp.T, device="cpu")  # the support, also while counting on "meta"
     pairs = pair_keys(T) if net.decoder_input.endswith("pairs") else None
     decoder = Decoder(spec, features, d_r, net.decoder_layers, net.heads, net.decoder_input, pairs)
-    encoder.transformer.fast = decoder.transformer.fast = net.fast_path
+    for layers in (encoder.transformer, decoder.transformer):
+        if layers is not None:  # chain_pairs decodes without one
+            layers.fast = net.fast_path
     return encoder, decoder, Critic(spec, S, net.critic_hidden)

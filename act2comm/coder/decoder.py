@@ -13,8 +13,13 @@ sum_t log T(s_{t+1} | s_t, u_v(s_t, t)), has exactly that form, where the concat
 of s_t and s_{t+1} need the transformer's nonlinear layers to pair them. ``start_pairs``
 (ours) adds the round's start state s_tau to the key, e(t, s_tau, s_t, s_{t+1}): the same form
 for a code whose rules depend on the round's start (``model.init.by_start``); steps x |S|^3
-vectors. On an MDP of more than 32 states whose transitions reach few states (coder/support.py)
-the keys run over the (s, s') pairs some action reaches, not all |S|^2 (Taxi: 3077 of 250000).
+vectors. ``chain_pairs`` (ours, for a chained code, ``model.init.chain``) makes each pair's
+vector a score for every (block before, block) = (a, v), so a round's row is the form of its
+log-likelihood L_tau(a, v), and replaces the transformer by exact inference on the chain of
+blocks (:func:`chain_posteriors`): the posterior of each block given every round, exact when
+the scores are the code's log-likelihoods (a round code is the case L_tau(a, v) = L_tau(v)).
+On an MDP of more than 32 states whose transitions reach few states (coder/support.py) the
+keys run over the (s, s') pairs some action reaches, not all |S|^2 (Taxi: 3077 of 250000).
 """
 
 from __future__ import annotations
@@ -44,6 +49,9 @@ class Decoder(nn.Module):
             raise ConfigError(f"model.net.decoder_input must be one of {DECODER_INPUTS}")
         self.spec, self.features, self.input = spec, features, decoder_input
         steps, S = spec.steps_per_round, features.n_states
+        self.chain = decoder_input == "chain_pairs"
+        if self.chain:  # a row: the round's score of every (block before, block)
+            d = spec.n_symbols**2
         # pairs: the sorted keys s |S| + s' of the transitions that can happen (None: all)
         self.register_buffer("pairs", pairs, persistent=False)
         if decoder_input.endswith("pairs"):  # a linear layer on one-hot keys, as a lookup
@@ -53,6 +61,9 @@ class Decoder(nn.Module):
         else:
             per_step = features.state_dim * (2 if decoder_input == "transitions" else 1)
             self.embed = nn.Linear(steps * per_step, d)
+        if self.chain:  # exact inference in place of the transformer
+            self.transformer = None
+            return
         self.position = PositionalEncoding(d, spec.rounds)
         self.transformer = transformer(d, layers, heads)
         self.head = nn.Linear(d, spec.n_symbols)
@@ -64,7 +75,11 @@ class Decoder(nn.Module):
 
     def forward(self, states: torch.Tensor) -> torch.Tensor:
         """states (N, n + 1), s_0 ... s_n -> logits M_hat (N, l, 2^mu)."""
-        return self.head(self.transformer(self.position(self.round_rows(states))))
+        rows = self.round_rows(states)
+        if self.chain:
+            V = self.spec.n_symbols
+            return chain_posteriors(rows.reshape(*rows.shape[:2], V, V))
+        return self.head(self.transformer(self.position(rows)))
 
     def round_rows(self, states: torch.Tensor) -> torch.Tensor:
         """One embedded row per coding round: states (N, n + 1) -> (N, l, d)."""
@@ -85,3 +100,18 @@ class Decoder(nn.Module):
         if self.input == "transitions":
             x = torch.cat([f(states[:, :-1]), x], -1)
         return self.embed(x.reshape(N, rounds, -1))
+
+
+def chain_posteriors(L: torch.Tensor) -> torch.Tensor:
+    """log P(v_tau | every round) up to a constant per block, from the rounds' scores L (N, l,
+    V_a, V_v) = log P(round tau | v_{tau-1} = a, v_tau = v), the blocks uniform and v_0 = 0
+    (the first round's a): the forward-backward recursion on the chain of blocks,
+    alpha_tau(v) = logsumexp_a alpha_{tau-1}(a) + L_tau(a, v) and
+    beta_tau(v) = logsumexp_b L_{tau+1}(v, b) + beta_{tau+1}(b). (N, l, V)."""
+    alpha = [L[:, 0, 0]]
+    for tau in range(1, L.shape[1]):
+        alpha.append(torch.logsumexp(alpha[-1][..., None] + L[:, tau], dim=1))
+    beta = [torch.zeros_like(alpha[0])]
+    for tau in range(L.shape[1] - 1, 0, -1):
+        beta.insert(0, torch.logsumexp(L[:, tau] + beta[0][:, None, :], dim=2))
+    return torch.stack(alpha, 1) + torch.stack(beta, 1)

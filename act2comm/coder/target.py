@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from act2comm.config import REWARD_SLACK
 from act2comm.errors import Act2CommError, ConfigError
 from act2comm.mdp import MDPError, TabularMDP, load_yaml
 from act2comm.theory import capacity, solve_optimum
@@ -44,3 +45,10 @@ def _read_matrix(path: str):
         raise ConfigError(f"code.target: {e}") from None
     except (OSError, ValueError, UnicodeDecodeError) as e:
         raise ConfigError(f"code.target: cannot read {path} ({type(e).__name__})") from None
+
+
+def aimed_level(mdp, level: float) -> float:
+    """The reward the code search aims at for a level V: V + REWARD_SLACK / 2 (the fit and
+    the flips may lose a little), at most a quarter of the way from V to V* (on FrozenLake 8x8, V* =
+    0.0105, V + 0.01 is out of reach, and a search aimed there only raised the reward)."""
+    return level + min(REWARD_SLACK / 2, (solve_optimum(mdp).value - level) / 4)

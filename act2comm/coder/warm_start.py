@@ -43,7 +43,7 @@ from act2comm.coder.support import (
     reward_gains,
     search_form,
 )
-from act2comm.coder.system import block_labels, message_blocks, transmit
+from act2comm.coder.system import block_labels, message_blocks, previous_blocks, transmit
 from act2comm.mdp import cesaro_limit
 from act2comm.theory.erasure_codes import simplex_generator
 
@@ -251,6 +251,7 @@ def greedy_search(
     initial_state: int,
     patience: int = 50,
     bar=None,
+    gains=None,
 ) -> torch.Tensor:
     """Up to ``flips`` greedy single-entry changes of the code (a round code or a code per
     start state), each the one that lowers J most among those that keep the reward at or
@@ -259,12 +260,17 @@ def greedy_search(
     Stops after ``patience`` flips without a new best (the start distribution moves with the
     code, so the greedy path can cycle); returns the best code met that meets ``floor``, else
     the start. ``bar``: a tqdm bar, advanced a flip at a time (and by the flips left when the
-    search stops)."""
+    search stops). ``gains``: code -> (J, reward, dJ, dR) in place of the round code's
+    (coder/chained.py's chained codes)."""
     X = T.shape[1]
+    if gains is None:
+
+        def gains(code):
+            return _value_and_gains(code, T, r, round_start(code, T, initial_state))
+
     best, best_J, stale = code, float("inf"), 0
     for done in range(flips + 1):
-        w = round_start(code, T, initial_state)
-        J, reward, dJ, dR = _value_and_gains(code, T, r, w)  # changes: code's shape + (X,)
+        J, reward, dJ, dR = gains(code)  # changes: code's shape + (X,)
         if reward >= floor and J < best_J - 1e-12:
             best, best_J, stale = code, J, 0
         elif done > 0:
@@ -294,9 +300,11 @@ def codewords(
 ) -> torch.Tensor:
     """The rules the code (l, S_start, V, S, n) sends for messages (N, k) whose rounds start
     in states ``starts`` (N, l): (N, S, n), round tau's steps holding C[tau, s_tau, value of
-    block tau]."""
+    block tau]; a chained code (l, S_start, V, V, S, n) (coder/chained.py) holds
+    C[tau, s_tau, value of block tau - 1, value of block tau] there."""
     labels = block_labels(bits, spec)  # (N, l)
-    rows = code[torch.arange(spec.rounds), starts, labels]  # (N, l, S, n_round)
+    keys = (previous_blocks(labels), labels) if code.dim() == 6 else (labels,)
+    rows = code[(torch.arange(spec.rounds), starts, *keys)]  # (N, l, S, n_round)
     return rows.permute(0, 2, 1, 3).reshape(bits.shape[0], code.shape[-2], -1)
 
 

@@ -10,7 +10,8 @@ import os
 import torch
 
 from act2comm.coder.build import Problem, networks
-from act2comm.coder.support import search_bytes, search_form
+from act2comm.coder.chained import chain_bytes
+from act2comm.coder.support import Edges, search_bytes, search_form
 from act2comm.config import GPU_ACCELERATORS, TrainConfig
 from act2comm.errors import ConfigError
 
@@ -20,6 +21,7 @@ SETTINGS = {
     "networks": "model.net.d or model.net.decoder_input",
     "search loss": "model.search.messages",
     "code search": "code.mu",
+    "chained code search": "code.mu or model.init.chain",
 }
 
 
@@ -32,7 +34,8 @@ def run_bytes(problem: Problem, config: TrainConfig) -> dict[str, int]:
       slow copy), counted on the meta device;
     * search loss (``model.loss.encoder=bound|search``): one round's pair kernels and flip
       gains for ``model.search.messages`` messages (coder/support.py: search_bytes);
-    * code search (``model.init.search``): one evaluation of the gains."""
+    * code search (``model.init.search``): one evaluation of the gains, and with
+      ``model.init.chain`` one of the chained search's (coder/chained.py: chain_bytes)."""
     spec, mdp, model = problem.spec, problem.mdp, config.model
     S, n, V, n_r = mdp.n_states, spec.n, spec.n_symbols, spec.steps_per_round
     B = max(config.data.batch_size, config.data.val_batch_size)
@@ -48,6 +51,8 @@ def run_bytes(problem: Problem, config: TrainConfig) -> dict[str, int]:
     if model.init.code == "random_code" and model.init.search:
         starts = S if model.init.by_start else 1
         parts["code search"] = search_bytes(starts, V, n_r, T, 8, grad=False)
+    if model.init.code == "random_code" and model.init.chain:
+        parts["chained code search"] = chain_bytes(V, n_r, Edges.of(torch.tensor(mdp.T)))
     return parts
 
 

@@ -29,11 +29,11 @@ from lightning.pytorch.trainer.states import TrainerFn
 from lightning.pytorch.utilities import rank_zero_info
 
 from act2comm.coder.build import Problem, networks
+from act2comm.coder.chained import fitted_reward
 from act2comm.coder.encoder import belief_map
 from act2comm.coder.quantizer import hard_frequencies, quantize
-from act2comm.coder.support import search_form
 from act2comm.coder.system import block_labels, labels_to_bits, message_blocks
-from act2comm.coder.warm_start import code_value, fit_to_code
+from act2comm.coder.warm_start import fit_to_code
 from act2comm.config import CONFIG_VERSION, REWARD_SLACK, ModelConfig, TrainConfig, as_dict
 from act2comm.errors import Act2CommError
 from act2comm.schemes.neural import NeuralScheme
@@ -220,9 +220,7 @@ class Act2CommModule(L.LightningModule):
         )
         if init.search and level is not None:
             with torch.device("cpu"):  # the code's exact reward, on the CPU as its search
-                T, first = search_form(torch.tensor(self.mdp.T)), code[0].cpu()
-                first = first[0] if bool((first == first[:1]).all()) else first  # a round code
-                _, reward = code_value(first, T, torch.tensor(self.mdp.r), self.mdp.initial_state)
+                reward = fitted_reward(code.cpu(), self.mdp, self.spec.rounds)
             self.tail.keep_fitted(reward, level, agreement, self.encoder, self.decoder)
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:

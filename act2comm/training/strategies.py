@@ -29,6 +29,7 @@ import torch.nn.functional as F
 from lightning.pytorch.utilities import rank_zero_info
 from tqdm.auto import tqdm
 
+from act2comm.coder.chained import chain_evaluation_seconds, searched_chained_code
 from act2comm.coder.objective import encoder_objective
 from act2comm.coder.quantizer import (
     hard_frequencies,
@@ -39,6 +40,7 @@ from act2comm.coder.quantizer import (
 )
 from act2comm.coder.support import Edges, search_form
 from act2comm.coder.system import Transmission
+from act2comm.coder.target import aimed_level
 from act2comm.coder.warm_start import (
     evaluation_seconds,
     random_round_code,
@@ -46,7 +48,6 @@ from act2comm.coder.warm_start import (
     simplex_code,
 )
 from act2comm.config import (
-    REWARD_SLACK,
     ControlConfig,
     InitConfig,
     LossConfig,
@@ -289,24 +290,34 @@ def warm_start_code(
     if not init.search:
         return random_round_code(spec, pi, T.float().double(), init.draws, seed)
     if level is not None:  # aim above V: the fit and the flips may lose a little
-        level = level + REWARD_SLACK / 2
+        level = aimed_level(mdp, level)
     T, r = search_form(T), torch.tensor(mdp.r)
     evaluation = evaluation_seconds(spec, T, r, mdp.initial_state)
     steps = init.restarts * init.search
+    most = steps * evaluation
     form = f"{len(T.src)} edges" if isinstance(T, Edges) else f"dense, {mdp.n_states}^2 pairs"
+    chain = ""
+    if init.chain:
+        G = Edges.of(torch.tensor(mdp.T))
+        chained = chain_evaluation_seconds(spec.mu, spec.steps_per_round, G, r, mdp.initial_state)
+        most += 2 * init.search * chained
+        chain = (
+            f", then a chained code from it (2 searches; one evaluation of their gains takes "
+            f"{chained:.2g} s)"
+        )
     rank_zero_info(
         f"model.init.code={init.code}: searching one round code ({init.restarts} searches of "
         f"at most {init.search} flips)"
         + (", then one per start state" if init.by_start else "")
+        + chain
         + f", then fitting the encoder to it ({init.steps} steps). One evaluation of the flip "
-        f"gains takes {evaluation:.2g} s ({form}): at most {steps} of them, "
-        f"{steps * evaluation / 60:.1f} min; a search stops after 50 flips without a better code"
+        f"gains takes {evaluation:.2g} s ({form}): at most {steps} of them; the search takes "
+        f"{most / 60:.1f} min at most, and stops after 50 flips without a better code"
     )
-    bar = tqdm(
-        total=init.restarts * init.search, desc="code search", unit="flip", disable=not progress
-    )
+    searches = init.restarts + 2 * init.chain  # a chained search from two starts
+    bar = tqdm(total=searches * init.search, desc="code search", unit="flip", disable=not progress)
     with bar:
-        return searched_round_code(
+        code = searched_round_code(
             spec,
             pi,
             T,
@@ -319,4 +330,9 @@ def warm_start_code(
             seed=seed,
             by_start=init.by_start,
             bar=bar,
+        )
+        if not init.chain:
+            return code
+        return searched_chained_code(
+            code, mdp, spec, level, pi, init.draws, init.search, seed, bar=bar
         )

@@ -1,0 +1,249 @@
+"""Chained round codes (ours, not in the paper): round tau's rules depend on block tau - 1 as
+well as on block tau, C[v_{tau-1}, v_tau, s, t] (v_0 := 0 before the first block).
+
+A round code (coder/warm_start.py) sends each block of mu bits in its own round of mu / R
+steps, so every block is decoded from one short round. The paper's encoder sees the blocks
+before tau at round tau (Sec. 5 (2a)), so it can also play a code whose round tau depends on
+block tau - 1: then block tau is spread over rounds tau and tau + 1, twice the steps, and the
+receiver decodes it from both (exact MAP: schemes/map_decoder.py over the 2^k codewords).
+The last block keeps its one round: no encoder that sees block tau first at round tau can
+spread it further.
+
+Its union-Bhattacharyya bound, per block (coder/bound.py's J, one row (a, v) of C a value):
+with alpha the forward messages of the pair of rows (a, v), (a, w) over a round from the
+round-start distribution and beta the backward messages of (v, b), (w, b) over the next,
+
+    B(a; v, w; b) = sum_s alpha_{a,v,w}(s) beta_{v,w,b}(s),
+
+the Bhattacharyya coefficient of (a, v, b) against (a, w, b) over the two rounds, and block
+tau < l has J = (1 / V) sum_v sum_{w != v} h(v, w) mean_{a, b} B(a; v, w; b) (a = 0 for the
+first block), the last block the one-round bound. The sums run over T's edges only
+(coder/support.py's :class:`Edges`). The gain of changing one entry is the change of J in that
+entry's square-root kernel sqrt T(s, u, s') at the current round-start distribution, taken to
+first order: exact for one round, and otherwise but for the pairs in which the entry's row
+plays in both rounds (row (x, y) in B(x; v, w; y) with x and y both in {v, w}); within 30% on
+random 12-state MDPs at mu = 2, where such pairs weigh most. Autograd gives the derivative,
+the edges of s the change; the greedy search re-scores the code it moves to exactly.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import torch
+
+from act2comm.coder.bound import bit_fractions
+from act2comm.coder.spec import CodeSpec
+from act2comm.coder.support import Edges, reward_gains, search_form
+from act2comm.coder.target import target_policy
+from act2comm.coder.warm_start import code_value, greedy_search, round_start
+
+
+def chain_start(code: torch.Tensor, G: Edges, initial_state: int) -> torch.Tensor:
+    """The round-start distribution with every row (a, v) of C (V, V, S, n) played uniformly
+    (the first round's a = 0 weighted as the others): (S,) float64."""
+    V = code.shape[0]
+    return round_start(code.reshape(V * V, *code.shape[2:]), G, initial_state)
+
+
+class StartTracker:
+    """:func:`chain_start` along a search: exact at the first code, then, as one flip moves
+    it little, lazy power iterations w <- (w + w M) / 2 of the round chain M from the last
+    code's until they move w by less than ``tol`` in L1 (exact again if ``most`` do not)."""
+
+    def __init__(self, G: Edges, initial_state: int, tol: float = 1e-12, most: int = 2000):
+        self.G, self.initial_state, self.tol, self.most = G, initial_state, tol, most
+        self.w: torch.Tensor | None = None
+
+    def __call__(self, code: torch.Tensor) -> torch.Tensor:
+        if self.w is not None:
+            V, _, S, n = code.shape
+            P = self.G.played(code.reshape(1, V * V, S, n))[0]  # (R, n, E)
+            w = self.w
+            for _ in range(self.most):
+                x = w.expand(V * V, S)
+                for t in range(n):
+                    x = self.G.push(x, P[:, t])
+                new = 0.5 * (w + x.mean(0))
+                if float((new - w).abs().sum()) < self.tol:
+                    self.w = new
+                    return new
+                w = new
+        self.w = chain_start(code, self.G, self.initial_state)
+        return self.w
+
+
+def _pairs(V: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """The value pairs v < w: (P,), (P,)."""
+    return torch.triu_indices(V, V, offset=1)
+
+
+def chain_bound(Q: torch.Tensor, G: Edges, w: torch.Tensor, rounds: int) -> torch.Tensor:
+    """J per block, averaged over the l blocks, from the square-root kernels Q (V, V, n, E) =
+    sqrt P_(a,v)(dst | src, t) on the edges and the round-start distribution w (S,)."""
+    V, _, n, _ = Q.shape
+    pv, pw = _pairs(V)
+    h = bit_fractions(V.bit_length() - 1).to(Q.dtype)[pv, pw]  # (P,)
+    first = Q.index_select(1, pv) * Q.index_select(1, pw)  # (V_a, P, n, E): (a, v), (a, w)
+    alpha = w.to(Q.dtype).expand(V, len(pv), -1)
+    for t in range(n):
+        alpha = G.push(alpha, first[:, :, t])
+    one_round = (2.0 / V) * (alpha.sum(-1) * h).sum(-1)  # (V_a,): the last block's J given a
+    if rounds == 1:
+        return one_round[0]
+    second = Q.index_select(0, pv) * Q.index_select(0, pw)  # (P, V_b, n, E): (v, b), (w, b)
+    beta = torch.ones_like(alpha[0])[:, None].expand(-1, V, -1)
+    for t in range(n - 1, -1, -1):
+        beta = G.pull(second[:, :, t], beta)
+    B = torch.einsum("aps,pbs->apb", alpha, beta)  # B(a; v, w; b)
+    two_rounds = (2.0 / V) * torch.einsum("apb,p->a", B, h) / V  # (V_a,): mean over b
+    return (two_rounds[0] + (rounds - 2) * two_rounds.mean() + one_round.mean()) / rounds
+
+
+def chain_reward(code: torch.Tensor, G: Edges, r: torch.Tensor, w: torch.Tensor, rounds: int):
+    """The reward per step of C (V, V, S, n) played back to back from w, and its change
+    (V, V, S, n, X) when one entry becomes x: the first round plays rows (0, v), the others
+    every row (a, v) alike (coder/support.py's reward_gains on each)."""
+    V = code.shape[0]
+    all_rows, d_all = reward_gains(code.reshape(1, V * V, *code.shape[2:]), G, r, w[None])
+    first, d_first = reward_gains(code[:1], G, r, w[None])
+    reward = (float(first) + (rounds - 1) * float(all_rows)) / rounds
+    dR = (rounds - 1) / rounds * d_all[0].reshape(code.shape + (-1,))
+    dR[0] += d_first[0] / rounds
+    return reward, dR
+
+
+def _kernels(code: torch.Tensor, G: Edges) -> torch.Tensor:
+    """Q (V, V, n, E) = sqrt P_(a,v)(dst | src, t) on the edges for C (V, V, S, n)."""
+    played = code[:, :, G.src].transpose(2, 3)  # (V, V, n, E): u(src, t)
+    return G.T_x.sqrt()[played, torch.arange(len(G.src))]
+
+
+def chain_value_and_gains(
+    code: torch.Tensor, G: Edges, r: torch.Tensor, w: torch.Tensor, rounds: int
+):
+    """(J, reward, dJ, dR) of the chained code C (V, V, S, n) at the round-start distribution
+    w: the changes have C's shape + (X,)."""
+    Q = _kernels(code, G).requires_grad_()
+    J = chain_bound(Q, G, w, rounds)
+    (grad,) = torch.autograd.grad(J, Q)
+    change = G.T_x.sqrt() - Q.detach()[:, :, :, None]  # (V, V, n, X, E)
+    dJ = G.to_src(grad[:, :, :, None] * change)  # (V, V, n, X, S)
+    reward, dR = chain_reward(code, G, r, w, rounds)
+    return float(J.detach()), reward, dJ.permute(0, 1, 4, 2, 3), dR
+
+
+def chain_value(code: torch.Tensor, G: Edges, r: torch.Tensor, initial_state: int, rounds: int):
+    """(J, reward per step) of the chained code played back to back, from the exact
+    round-start distribution (no gains)."""
+    w = chain_start(code, G, initial_state)
+    return float(chain_bound(_kernels(code, G), G, w, rounds)), chain_reward(code, G, r, w, rounds)[
+        0
+    ]
+
+
+def chained_code(
+    round_code: torch.Tensor,
+    policy: torch.Tensor,
+    G: Edges,
+    r: torch.Tensor,
+    floor: float,
+    draws: int,
+    flips: int,
+    initial_state: int,
+    rounds: int,
+    seed: int,
+    bar=None,
+) -> torch.Tensor:
+    """A chained code (V, V, S, n) searched from two starts, the lower J met that meets the
+    reward ``floor`` kept: the round code (V, S, n) copied for every previous value (where J
+    is the round code's: rows (v, b) and (w, b) are equal), and of ``draws`` chained codes with
+    entries ~ policy(.|s) (pi at the aimed level, so that a draw earns it in expectation) the
+    one of lowest J + 10 (shortfall of the reward below ``floor``). From each, up to ``flips``
+    greedy entry changes (coder/warm_start.py's :func:`greedy_search`) on the chained J with
+    the reward kept at ``floor``."""
+    gen = torch.Generator().manual_seed(seed)
+    V, S, n = round_code.shape
+    rows = (
+        policy.to(torch.float64)[None, :, None].expand(V * V, S, n, -1).reshape(S * n * V * V, -1)
+    )
+
+    def key(code):
+        J, reward = chain_value(code, G, r, initial_state, rounds)
+        return (reward < floor, J + 10.0 * max(0.0, floor - reward))
+
+    def search(code):  # a start distribution tracked along this search's own path
+        start = StartTracker(G, initial_state)
+
+        def gains(code):
+            return chain_value_and_gains(code, G, r, start(code), rounds)
+
+        return greedy_search(code, G, r, floor, flips, initial_state, bar=bar, gains=gains)
+
+    drawn = [torch.multinomial(rows, 1, generator=gen).reshape(V, V, S, n) for _ in range(draws)]
+    starts = [round_code[None].expand(V, -1, -1, -1).clone(), min(drawn, key=key)]
+    return min((search(c) for c in starts), key=key)
+
+
+def searched_chained_code(
+    code: torch.Tensor,
+    mdp,
+    spec: CodeSpec,
+    level: float | None,
+    pi: torch.Tensor,
+    draws: int,
+    flips: int,
+    seed: int,
+    bar=None,
+) -> torch.Tensor:
+    """``model.init.chain``: :func:`chained_code` searched from the searched round code
+    (l, S_start, V, S, n) on T's edges, aimed at ``level`` (the draws from pi*_level; from
+    the target pi and no floor for None), for every round and start: (l, S_start, V, V, S, n)."""
+    G, r = Edges.of(torch.tensor(mdp.T)), torch.tensor(mdp.r)
+    aimed = pi if level is None else torch.tensor(target_policy(mdp, "capacity", level))
+    floor = -math.inf if level is None else level
+    chained = chained_code(
+        code[0, 0], aimed, G, r, floor, draws, flips, mdp.initial_state, spec.rounds, seed, bar
+    )
+    return chained[None, None].expand(spec.rounds, mdp.n_states, -1, -1, -1, -1).clone()
+
+
+def fitted_reward(code: torch.Tensor, mdp, rounds: int) -> float:
+    """The exact long-run reward of a searched code as the encoder was fitted to it (l,
+    S_start, ...): a chained code's (l, S_start, V, V, S, n), a round code's (the same rules
+    from every start) or a code per start state's."""
+    r = torch.tensor(mdp.r)
+    if code.dim() == 6:
+        G = Edges.of(torch.tensor(mdp.T))
+        return chain_value(code[0, 0], G, r, mdp.initial_state, rounds)[1]
+    first = code[0]
+    first = first[0] if bool((first == first[:1]).all()) else first  # a round code
+    return code_value(first, search_form(torch.tensor(mdp.T)), r, mdp.initial_state)[1]
+
+
+def chain_bytes(V: int, n: int, G: Edges) -> int:
+    """About the peak bytes of one evaluation of :func:`chain_value_and_gains` (float64): the
+    kernels Q, the two rounds' pair kernels, each step's products on the edges that autograd
+    keeps and their gradients, the forward and backward messages and the gains before their
+    sum over each state's edges. An estimate for the refusal before a run
+    (training/memory.py): 955 MiB at a random (256, 5) MDP with 4954 edges and mu = 3, 9 steps
+    a round, where one evaluation took 965 MiB above what the process held."""
+    S, X, E = G.shape[0], G.shape[1], len(G.src)
+    P = V * (V - 1) // 2
+    numbers = (
+        2 * V * V * n * E + 9 * V * P * n * E + 2 * (n + 1) * V * P * S + 2 * V * V * n * X * E
+    )
+    return 8 * numbers
+
+
+def chain_evaluation_seconds(
+    mu: int, n: int, G: Edges, r: torch.Tensor, initial_state: int
+) -> float:
+    """The wall time of one evaluation of the chained search's gains (the round-start
+    distribution, J and the reward with their changes) on a uniformly drawn chained code."""
+    gen, V = torch.Generator().manual_seed(0), 2**mu
+    code = torch.randint(0, G.shape[1], (V, V, G.shape[0], n), generator=gen)
+    start = time.perf_counter()
+    chain_value_and_gains(code, G, r, chain_start(code, G, initial_state), rounds=2)
+    return time.perf_counter() - start
