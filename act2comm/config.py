@@ -137,6 +137,9 @@ class NetConfig(_Checked):
     start_feedback: bool = False  # true: the first round's feedback C^(1) holds the state the
     # message starts in, where the paper's is 0 (ours), so every round's rules may depend on
     # the round's start state (needs feedback)
+    previous_block: bool = False  # true: each message row also carries the block before it,
+    # the last block's in the first row (ours; the key of a tail-biting chained code,
+    # init.chain; a Markov encoder with prefix attention, run on whole messages)
     encoder_attention: str = setting("prefix", choices=ENCODER_ATTENTIONS)  # prefix: round
     # tau's rules from the encoder run on rows 1..tau (the paper) | causal: one pass, each row
     # attending to the rows before it (ours; rounds times cheaper for long messages)
@@ -159,6 +162,11 @@ class NetConfig(_Checked):
                 )
         if self.start_feedback and not self.feedback:
             raise ConfigError("model.net.start_feedback=true needs model.net.feedback=true")
+        if self.previous_block and (self.feedback or self.encoder_attention != "prefix"):
+            raise ConfigError(
+                "model.net.previous_block=true needs model.net.feedback=false and "
+                "model.net.encoder_attention=prefix (its rules depend on the whole message)"
+            )
 
 
 @dataclass
@@ -235,8 +243,11 @@ class InitConfig(_Checked):
     # draws; the lowest bound that meets the level is fitted
     by_start: bool = False  # search: then search that code further as one round code per
     # start state s_tau, which the encoder sees in its feedback (needs net.start_feedback)
-    chain: bool = False  # search: then search a chained code from it, round tau's rules keyed
-    # by block tau - 1 too, which the encoder sees (coder/chained.py; not with by_start)
+    chain: bool = False  # search: then search a tail-biting chained code from it, round tau's
+    # rules keyed by block tau - 1 too, the first round's by the last block (coder/chained.py;
+    # needs net.previous_block, not with by_start)
+    decoder: bool = False  # chain: the chain decoder's scores start at the searched code's
+    # log-likelihoods (exact MAP for an encoder that plays the code), then train
     lr: float | None = setting(None, above=0.0)  # the fit's learning rate (null: lr_encoder)
 
 
@@ -291,6 +302,22 @@ class ModelConfig(_Checked):
         if self.init.chain and (self.init.by_start or not self.init.search):
             raise ConfigError(
                 "model.init.chain=true needs model.init.search > 0 and model.init.by_start=false"
+            )
+        if self.init.decoder and not (self.init.chain and self.net.decoder_input == "chain_pairs"):
+            raise ConfigError(
+                "model.init.decoder=true needs model.init.chain=true and "
+                "model.net.decoder_input=chain_pairs (it sets the chain decoder's scores)"
+            )
+        if self.init.chain != self.net.previous_block:
+            raise ConfigError(
+                "model.init.chain=true and model.net.previous_block=true go together (the "
+                "encoder must see the last block at round 1 to play a tail-biting chained code)"
+            )
+        if self.net.previous_block and self.tail.encoder_iterations != 0:
+            raise ConfigError(
+                "model.net.previous_block=true needs model.tail.encoder_iterations=0 (its "
+                "encoder is fitted to the chained code and kept: no encoder step varies a block "
+                "of it)"
             )
 
 
@@ -404,6 +431,10 @@ class TrainConfig(_Checked):
 
     def check(self) -> None:
         _check_env(self.env)
+        if self.model.init.chain and self.code.k // self.code.mu < 2:
+            raise ConfigError(
+                "model.init.chain=true needs two rounds or more (code.k / code.mu >= 2)"
+            )
 
 
 @dataclass
@@ -575,6 +606,7 @@ FLAT_MODEL_KEYS = {  # version 1's model.KEY: today's model.GROUP.NAME
     "init_restarts": "init.restarts",
     "init_by_start": "init.by_start",
     "init_chain": "init.chain",
+    "init_decoder": "init.decoder",
     "init_lr": "init.lr",
     "encoder_iterations": "tail.encoder_iterations",
     "tail_optimizer": "tail.optimizer",

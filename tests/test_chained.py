@@ -32,8 +32,9 @@ def _kernel(T, rule_v, rule_w):
     return (T[torch.arange(S), rule_v] * T[torch.arange(S), rule_w]).sqrt()
 
 
-def _dense_bound(code, T, w, rounds):
-    """J of the chained code from dense (S, S) kernel products, block by block."""
+def _dense_bound(code, T, w):
+    """J of the chained code from dense (S, S) kernel products: every block with every previous
+    and every next block (tail-biting)."""
     V, _, _, n = code.shape
     h = bit_fractions(V.bit_length() - 1).to(T.dtype)
 
@@ -42,56 +43,47 @@ def _dense_bound(code, T, w, rounds):
             x = x @ _kernel(T, row_v[:, t], row_w[:, t])
         return x
 
-    total = 0.0
-    for block in range(rounds):
-        prevs = [0] if block == 0 else range(V)
-        nexts = [None] if block == rounds - 1 else range(V)
-        J = 0.0
-        for a in prevs:
-            for b in nexts:
-                for v in range(V):
-                    for u in range(V):
-                        if u == v:
-                            continue
-                        x = across(w.clone(), code[a, v], code[a, u])
-                        if b is not None:
-                            x = across(x, code[v, b], code[u, b])
+    J = 0.0
+    for a in range(V):
+        for b in range(V):
+            for v in range(V):
+                for u in range(V):
+                    if u != v:
+                        x = across(
+                            across(w.clone(), code[a, v], code[a, u]), code[v, b], code[u, b]
+                        )
                         J += h[v, u] * x.sum() / V
-        total += J / (len(prevs) * len(nexts))
-    return float(total) / rounds
+    return float(J) / V**2
 
 
-@pytest.mark.parametrize("rounds", [1, 2, 4])
-def test_the_chained_bound_is_the_two_round_bhattacharyya_sum_of_every_block(rounds):
+def test_the_chained_bound_is_the_two_round_bhattacharyya_sum_of_every_block():
     mdp, T, G, r, code = _case()
     w = chain_start(code, G, 0)
-    J = chain_value_and_gains(code, G, r, w, rounds)[0]
-    assert J == pytest.approx(_dense_bound(code, T, w, rounds), rel=1e-10)
+    J = chain_value_and_gains(code, G, r, w)[0]
+    assert J == pytest.approx(_dense_bound(code, T, w), rel=1e-10)
 
 
 def test_a_round_code_copied_for_every_previous_block_keeps_its_bound_and_reward():
     mdp, T, G, r, code = _case()
     round_code = code[0]
     copies = round_code[None].expand(4, -1, -1, -1).clone()
-    assert chain_value(copies, G, r, 0, 4) == pytest.approx(code_value(round_code, G, r, 0))
+    assert chain_value(copies, G, r, 0) == pytest.approx(code_value(round_code, G, r, 0))
 
 
-@pytest.mark.parametrize("rounds", [1, 4])
-def test_the_chained_gains_are_the_changes_of_bound_and_reward(rounds):
-    """Exact for one round; with two a row plays in both rounds of one pair (a = x, b = y for
-    row (x, y)), where the gain is first order."""
+def test_the_chained_gains_are_the_changes_of_bound_and_reward():
+    """First order in the bound: a row plays in both rounds of one pair (a = x, b = y for row
+    (x, y)); exact in the reward, linear in the rules at a fixed start distribution."""
     mdp, T, G, r, code = _case()
     w = chain_start(code, G, 0)
-    J, reward, dJ, dR = chain_value_and_gains(code, G, r, w, rounds)
+    J, reward, dJ, dR = chain_value_and_gains(code, G, r, w)
     gen = torch.Generator().manual_seed(1)
     for _ in range(40):
         where = tuple(int(torch.randint(0, m, (1,), generator=gen)) for m in code.shape)
         x = (int(code[where]) + 1) % T.shape[1]
         moved = code.clone()
         moved[where] = x
-        J2, reward2, _, _ = chain_value_and_gains(moved, G, r, w, rounds)
-        rel = 1e-9 if rounds == 1 else 0.3
-        assert dJ[where + (x,)] == pytest.approx(J2 - J, rel=rel, abs=1e-12)
+        J2, reward2, _, _ = chain_value_and_gains(moved, G, r, w)
+        assert dJ[where + (x,)] == pytest.approx(J2 - J, rel=0.3, abs=1e-12)
         assert dR[where + (x,)] == pytest.approx(reward2 - reward, abs=1e-12)  # linear in w
 
 
@@ -111,19 +103,19 @@ def test_the_chained_search_meets_its_level_below_the_round_codes_bound():
     level = float(code_value(torch.zeros(4, 12, 4, dtype=torch.long), G, r, 0)[1]) - 0.05
     round_code = searched_round_code(spec, pi, G, r, level, 4, 200, 1, 0, seed=0)[0, 0]
     J0, reward0 = code_value(round_code, G, r, 0)
-    chained = chained_code(round_code, pi, G, r, level, 4, 200, 0, spec.rounds, seed=0)
-    J, reward = chain_value(chained, G, r, 0, spec.rounds)
+    chained = chained_code(round_code, pi, G, r, level, 4, 200, 0, seed=0)
+    J, reward = chain_value(chained, G, r, 0)
     assert reward >= level and J < J0
 
 
-def test_a_chained_codes_codewords_key_each_round_by_the_block_before():
+def test_a_chained_codes_codewords_key_each_round_by_the_block_before_the_first_by_the_last():
     spec = CodeSpec.create(6, 2, "1/2")  # 3 rounds of 4 steps
     gen = torch.Generator().manual_seed(0)
     code = torch.randint(0, 3, (4, 4, 5, 4), generator=gen)  # (V_prev, V, S, n)
     full = code[None, None].expand(spec.rounds, 5, -1, -1, -1, -1)
     bits = torch.tensor([[1, 0, 0, 1, 1, 1]])  # blocks 2, 1, 3
     U = codewords(bits, torch.zeros(1, 3, dtype=torch.long), full, spec)[0]
-    assert torch.equal(U[:, 0:4], code[0, 2])
+    assert torch.equal(U[:, 0:4], code[3, 2])
     assert torch.equal(U[:, 4:8], code[2, 1])
     assert torch.equal(U[:, 8:12], code[1, 3])
 
@@ -161,7 +153,7 @@ def test_the_chain_decoder_gives_every_blocks_exact_posterior():
     got = torch.log_softmax(chain_posteriors(L), -1)
     want = torch.full((2, 3, 4), -torch.inf, dtype=torch.float64)
     for seq in itertools.product(range(4), repeat=3):
-        prev = (0,) + seq[:-1]
+        prev = seq[-1:] + seq[:-1]  # tail-biting
         score = sum(L[:, tau, prev[tau], seq[tau]] for tau in range(3))
         for tau, v in enumerate(seq):
             want[:, tau, v] = torch.logaddexp(want[:, tau, v], score)
@@ -185,3 +177,121 @@ def test_the_chain_decoder_trains_without_a_transformer():
     assert logits.shape == (5, 2, 8)
     logits.sum().backward()
     assert decoder.embed.weight.grad.abs().sum() > 0
+
+
+def _chain_networks(**net):
+    from act2comm.coder.build import networks, problem_from_config
+    from act2comm.config import validate
+
+    net = {"feedback": False, "previous_block": True, "d": 64, **net}
+    config = validate(
+        {
+            "code": {"k": 6, "mu": 2, "rate": "1/2"},
+            "model": {
+                "net": net,
+                "init": {"chain": True, "search": 20},
+                "tail": {"encoder_iterations": 0},
+            },
+        }
+    )
+    problem = problem_from_config({"name": "lucky_wheel"}, config.code)
+    return problem, networks(problem, config.model.net)
+
+
+def test_a_previous_block_encoder_sees_the_last_block_at_round_one_and_only_whole_messages():
+    torch.manual_seed(0)
+    problem, (encoder, _, _) = _chain_networks()
+    message = 2.0 * torch.randint(0, 2, (5, 3, 2)).float() - 1.0
+    other = message.clone()
+    other[:, 2] = -other[:, 2]  # another last block
+    z, z_other = (encoder.beliefs(m, None, [0, 1, 2]) for m in (message, other))
+    assert not torch.allclose(z[:, 0], z_other[:, 0])  # round 1 follows the last block
+    with pytest.raises(ValueError, match="whole messages"):
+        encoder.beliefs(message[:, :2], None, [1])
+
+
+def test_the_encoder_fitted_to_a_chained_code_plays_it():
+    from act2comm.coder.warm_start import fit_to_code
+
+    torch.manual_seed(0)
+    problem, (encoder, _, _) = _chain_networks()
+    mdp, spec = problem.mdp, problem.spec
+    gen = torch.Generator().manual_seed(0)
+    code = torch.randint(
+        0, mdp.n_actions, (4, 4, mdp.n_states, spec.steps_per_round), generator=gen
+    )
+    full = code[None, None].expand(spec.rounds, mdp.n_states, -1, -1, -1, -1)
+    opt = torch.optim.Adam(encoder.parameters())
+    agreement = fit_to_code(encoder, problem.channel, full, 300, 64, 0, opt, 1e-2)
+    assert agreement > 0.99
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        ({"model": {"init": {"chain": True, "search": 5}}}, "go together"),
+        ({"model": {"net": {"previous_block": True}}}, "feedback=false"),
+        (
+            {
+                "model": {
+                    "net": {"previous_block": True, "feedback": False},
+                    "init": {"chain": True, "search": 5},
+                }
+            },
+            "encoder_iterations=0",
+        ),
+        (
+            {
+                "code": {"k": 3, "mu": 3},
+                "model": {
+                    "net": {"previous_block": True, "feedback": False},
+                    "init": {"chain": True, "search": 5},
+                    "tail": {"encoder_iterations": 0},
+                },
+            },
+            "two rounds",
+        ),
+    ],
+)
+def test_a_chained_code_refuses_what_cannot_play_it(overrides, message):
+    from act2comm.config import ConfigError, TrainConfig, validate
+
+    with pytest.raises(ConfigError, match=message):
+        validate({"env": {"name": "lucky_wheel"}, **overrides}, TrainConfig)
+
+
+def test_a_chain_decoder_scored_from_the_code_gives_its_exact_block_posteriors():
+    from act2comm.coder.system import block_labels
+    from act2comm.schemes.map_decoder import all_messages
+
+    problem, (_, decoder, _) = _chain_networks(decoder_input="chain_pairs")
+    mdp, spec = problem.mdp, problem.spec
+    gen = torch.Generator().manual_seed(0)
+    code = torch.randint(
+        0, mdp.n_actions, (4, 4, mdp.n_states, spec.steps_per_round), generator=gen
+    )
+    T = torch.tensor(mdp.T)
+    decoder.score_code(code, T)
+    bits = all_messages(spec.k)
+    full = code[None, None].expand(spec.rounds, mdp.n_states, -1, -1, -1, -1)
+    book = codewords(bits, torch.zeros(64, spec.rounds, dtype=torch.long), full, spec)
+    s0 = torch.zeros(8, dtype=torch.long)
+    states, _ = problem.channel.rollout(s0, book[torch.arange(8) * 7], gen)
+    steps = torch.arange(states.shape[1] - 1)
+    ll = torch.stack(  # log P(states | message m) for all 64 messages: (8, 64)
+        [
+            T[states[:, :-1], book[m][states[:, :-1], steps], states[:, 1:]].log().sum(1)
+            for m in range(64)
+        ],
+        1,
+    )
+    labels = block_labels(bits, spec)  # (64, l)
+    want = torch.stack(
+        [
+            torch.stack([torch.logsumexp(ll[:, labels[:, tau] == v], 1) for v in range(4)], 1)
+            for tau in range(spec.rounds)
+        ],
+        1,
+    )
+    got = decoder(states).double()
+    torch.testing.assert_close(got.softmax(-1), want.softmax(-1), atol=1e-6, rtol=0)

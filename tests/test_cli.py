@@ -243,6 +243,8 @@ def test_rounds_plays_the_searched_code_and_earns_its_exact_reward(capsys, tmp_p
 
 
 def test_the_round_and_chained_codes_are_written_out_block_by_block():
+    """The round code's round tau follows block tau alone; the chained code's follows blocks
+    tau - 1 and tau, the first round the last block and the first (tail-biting)."""
     import torch
 
     from act2comm.apps.rounds import round_code_schemes
@@ -250,21 +252,23 @@ def test_the_round_and_chained_codes_are_written_out_block_by_block():
     from act2comm.coder.system import block_labels
     from act2comm.schemes.map_decoder import all_messages
 
-    mdp, spec = make_env("lucky_wheel"), CodeSpec.create(6, 3, "1/2")
+    mdp, spec = make_env("lucky_wheel"), CodeSpec.create(6, 2, "1/2")  # 3 rounds of 4 steps
     (plain, found), (chained, chain_found) = round_code_schemes(mdp, spec, 1.5, 1, chain=True)
     labels = block_labels(all_messages(6), spec)
-    for scheme in (plain, chained):
-        book = scheme.codebook.long()
-        rounds = book.reshape(64, mdp.n_states, spec.rounds, spec.steps_per_round)
-        first = rounds[:, :, 0]  # round 0's rules: they follow the first block alone
-        same = labels[:, 0] == labels[0, 0]
-        assert torch.equal(first[same], first[:1].expand(int(same.sum()), -1, -1))
-        assert not torch.equal(first, first[:1].expand(64, -1, -1))
-    second = chained.codebook.long().reshape(64, mdp.n_states, 2, -1)[:, :, 1]
-    keyed = labels[:, 1] == labels[0, 1]  # the second round: keyed by the first block too
+
+    def follows(scheme, tau, *blocks):  # round tau's rules are one function of these blocks
+        rules = scheme.codebook.long().reshape(64, mdp.n_states, spec.rounds, -1)[:, :, tau]
+        key = sum(labels[:, b] * 4**i for i, b in enumerate(blocks))
+        return all(
+            torch.equal(rules[key == v], rules[key == v][:1].expand(int((key == v).sum()), -1, -1))
+            for v in key.unique()
+        )
+
+    assert follows(plain, 0, 0) and follows(plain, 2, 2)
+    assert follows(chained, 0, 2, 0) and follows(chained, 1, 0, 1) and follows(chained, 2, 1, 2)
+    assert not follows(chained, 0, 0)  # the first round sees the last block
     assert found["exact_reward"] >= 1.5 and chain_found["exact_reward"] >= 1.5
     assert chain_found["J"] <= found["J"]
-    assert torch.equal(second[keyed & same], second[:1].expand(int((keyed & same).sum()), -1, -1))
 
 
 def test_compare_runs_every_scheme_on_the_same_messages(capsys, tmp_path):

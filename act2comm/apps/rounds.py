@@ -20,6 +20,7 @@ from act2comm.coder.spec import CodeSpec
 from act2comm.coder.support import Edges
 from act2comm.coder.target import aimed_level, target_policy
 from act2comm.coder.warm_start import code_value, codewords, searched_round_code
+from act2comm.config import ConfigError
 from act2comm.evaluation.evaluate import evaluate
 from act2comm.schemes.map_decoder import all_messages, check_enumerable
 from act2comm.schemes.random_code import Codebook
@@ -60,7 +61,7 @@ def round_code_schemes(
     if chain:
         start = time.perf_counter()
         chained = searched_chained_code(code, mdp, spec, aim, torch.tensor(pi), 8, 3000, seed=0)
-        J, reward = chain_value(chained[0, 0], T, r, mdp.initial_state, spec.rounds)
+        J, reward = chain_value(chained[0, 0], T, r, mdp.initial_state)
         seconds = time.perf_counter() - start  # after the round code's search
         found.append(
             (chained, {"chained": True, "J": J, "exact_reward": reward, "search_s": seconds})
@@ -74,6 +75,8 @@ def round_code_schemes(
 
 def run(args) -> int:
     check_enumerable(args.k)
+    if args.chain and any(args.k // mu < 2 for mu in args.mu):
+        raise ConfigError("--chain needs two rounds or more: k / mu >= 2 for every --mu")
     mdp, rows = load_env(args), []
     for mu in args.mu:
         spec = CodeSpec.create(args.k, mu, args.rate)

@@ -86,6 +86,7 @@ def networks(problem: Problem, net: NetConfig, init: str | None = None):
         feedback=net.feedback,
         start_feedback=net.start_feedback,
         attention=net.encoder_attention,
+        previous_block=net.previous_block,
     )
     d_r = net.decoder_d or max(net.d, 2 ** (spec.mu + 1))  # a row carries 2^mu values' scores
     if d_r % net.heads:  # only a derived width gets here: the schema checks the ones set

@@ -1,13 +1,16 @@
-"""Chained round codes (ours, not in the paper): round tau's rules depend on block tau - 1 as
-well as on block tau, C[v_{tau-1}, v_tau, s, t] (v_0 := 0 before the first block).
+"""Tail-biting chained round codes (ours, not in the paper): round tau's rules depend on
+block tau - 1 as well as on block tau, C[v_{tau-1}, v_tau, s, t], and the first round's on the
+last block, v_0 := v_l.
 
 A round code (coder/warm_start.py) sends each block of mu bits in its own round of mu / R
-steps, so every block is decoded from one short round. The paper's encoder sees the blocks
-before tau at round tau (Sec. 5 (2a)), so it can also play a code whose round tau depends on
-block tau - 1: then block tau is spread over rounds tau and tau + 1, twice the steps, and the
-receiver decodes it from both (exact MAP: schemes/map_decoder.py over the 2^k codewords).
-The last block keeps its one round: no encoder that sees block tau first at round tau can
-spread it further.
+steps, so every block is decoded from one short round. A chained code spreads block tau over
+rounds tau and tau + 1, twice the steps, and the receiver decodes it from both (exact MAP:
+schemes/map_decoder.py over the 2^k codewords; the chain decoder, coder/decoder.py). Keyed by
+v_0 := 0 instead, the last block would keep its one round, and its errors were most of the
+code's: exact block MAP 1.1e-3 against 1.7e-4 tail-biting at Catch the Ball p = 0.2, V = 0.8,
+R = 1/4, 1.0e-3 against 2.4e-5 at a random (64, 5) MDP (docs/tradeoff.md). The paper's encoder
+sees only the blocks up to tau at round tau (Sec. 5 (2a)); this code needs the last block at
+round 1, so its encoder sees the whole message (coder/encoder.py's ``previous_block``).
 
 Its union-Bhattacharyya bound, per block (coder/bound.py's J, one row (a, v) of C a value):
 with alpha the forward messages of the pair of rows (a, v), (a, w) over a round from the
@@ -15,15 +18,16 @@ round-start distribution and beta the backward messages of (v, b), (w, b) over t
 
     B(a; v, w; b) = sum_s alpha_{a,v,w}(s) beta_{v,w,b}(s),
 
-the Bhattacharyya coefficient of (a, v, b) against (a, w, b) over the two rounds, and block
-tau < l has J = (1 / V) sum_v sum_{w != v} h(v, w) mean_{a, b} B(a; v, w; b) (a = 0 for the
-first block), the last block the one-round bound. The sums run over T's edges only
+the Bhattacharyya coefficient of (a, v, b) against (a, w, b) over the two rounds, and every
+block has J = (1 / V) sum_v sum_{w != v} h(v, w) mean_{a, b} B(a; v, w; b). For the last block
+the two rounds are l and 1, which do not follow each other; B is taken as if they did (the
+search's objective, not an exact bound there). The sums run over T's edges only
 (coder/support.py's :class:`Edges`). The gain of changing one entry is the change of J in that
 entry's square-root kernel sqrt T(s, u, s') at the current round-start distribution, taken to
-first order: exact for one round, and otherwise but for the pairs in which the entry's row
-plays in both rounds (row (x, y) in B(x; v, w; y) with x and y both in {v, w}); within 30% on
-random 12-state MDPs at mu = 2, where such pairs weigh most. Autograd gives the derivative,
-the edges of s the change; the greedy search re-scores the code it moves to exactly.
+first order: exact but for the pairs in which the entry's row plays in both rounds (row
+(x, y) in B(x; v, w; y) with x and y both in {v, w}); within 30% on random 12-state MDPs at
+mu = 2, where such pairs weigh most. Autograd gives the derivative, the edges of s the change;
+the greedy search re-scores the code it moves to exactly.
 """
 
 from __future__ import annotations
@@ -41,8 +45,8 @@ from act2comm.coder.warm_start import code_value, greedy_search, round_start
 
 
 def chain_start(code: torch.Tensor, G: Edges, initial_state: int) -> torch.Tensor:
-    """The round-start distribution with every row (a, v) of C (V, V, S, n) played uniformly
-    (the first round's a = 0 weighted as the others): (S,) float64."""
+    """The round-start distribution with every row (a, v) of C (V, V, S, n) played uniformly:
+    (S,) float64."""
     V = code.shape[0]
     return round_start(code.reshape(V * V, *code.shape[2:]), G, initial_state)
 
@@ -79,9 +83,10 @@ def _pairs(V: int) -> tuple[torch.Tensor, torch.Tensor]:
     return torch.triu_indices(V, V, offset=1)
 
 
-def chain_bound(Q: torch.Tensor, G: Edges, w: torch.Tensor, rounds: int) -> torch.Tensor:
-    """J per block, averaged over the l blocks, from the square-root kernels Q (V, V, n, E) =
-    sqrt P_(a,v)(dst | src, t) on the edges and the round-start distribution w (S,)."""
+def chain_bound(Q: torch.Tensor, G: Edges, w: torch.Tensor) -> torch.Tensor:
+    """J per block from the square-root kernels Q (V, V, n, E) = sqrt P_(a,v)(dst | src, t) on
+    the edges and the round-start distribution w (S,): every block is alike (tail-biting), so
+    J = (1 / V) sum_{v != w} h(v, w) mean_{a, b} B(a; v, w; b)."""
     V, _, n, _ = Q.shape
     pv, pw = _pairs(V)
     h = bit_fractions(V.bit_length() - 1).to(Q.dtype)[pv, pw]  # (P,)
@@ -89,29 +94,20 @@ def chain_bound(Q: torch.Tensor, G: Edges, w: torch.Tensor, rounds: int) -> torc
     alpha = w.to(Q.dtype).expand(V, len(pv), -1)
     for t in range(n):
         alpha = G.push(alpha, first[:, :, t])
-    one_round = (2.0 / V) * (alpha.sum(-1) * h).sum(-1)  # (V_a,): the last block's J given a
-    if rounds == 1:
-        return one_round[0]
     second = Q.index_select(0, pv) * Q.index_select(0, pw)  # (P, V_b, n, E): (v, b), (w, b)
     beta = torch.ones_like(alpha[0])[:, None].expand(-1, V, -1)
     for t in range(n - 1, -1, -1):
         beta = G.pull(second[:, :, t], beta)
     B = torch.einsum("aps,pbs->apb", alpha, beta)  # B(a; v, w; b)
-    two_rounds = (2.0 / V) * torch.einsum("apb,p->a", B, h) / V  # (V_a,): mean over b
-    return (two_rounds[0] + (rounds - 2) * two_rounds.mean() + one_round.mean()) / rounds
+    return (2.0 / V) * torch.einsum("apb,p->", B, h) / V**2  # the mean over a and b
 
 
-def chain_reward(code: torch.Tensor, G: Edges, r: torch.Tensor, w: torch.Tensor, rounds: int):
-    """The reward per step of C (V, V, S, n) played back to back from w, and its change
-    (V, V, S, n, X) when one entry becomes x: the first round plays rows (0, v), the others
-    every row (a, v) alike (coder/support.py's reward_gains on each)."""
-    V = code.shape[0]
-    all_rows, d_all = reward_gains(code.reshape(1, V * V, *code.shape[2:]), G, r, w[None])
-    first, d_first = reward_gains(code[:1], G, r, w[None])
-    reward = (float(first) + (rounds - 1) * float(all_rows)) / rounds
-    dR = (rounds - 1) / rounds * d_all[0].reshape(code.shape + (-1,))
-    dR[0] += d_first[0] / rounds
-    return reward, dR
+def chain_reward(code: torch.Tensor, G: Edges, r: torch.Tensor, w: torch.Tensor):
+    """The reward per step of C (V, V, S, n) played back to back from w, every row (a, v)
+    alike (tail-biting), and its change (V, V, S, n, X) when one entry becomes x
+    (coder/support.py's reward_gains)."""
+    reward, dR = reward_gains(code.reshape(1, -1, *code.shape[2:]), G, r, w[None])
+    return float(reward), dR[0].reshape(code.shape + (-1,))
 
 
 def _kernels(code: torch.Tensor, G: Edges) -> torch.Tensor:
@@ -120,27 +116,23 @@ def _kernels(code: torch.Tensor, G: Edges) -> torch.Tensor:
     return G.T_x.sqrt()[played, torch.arange(len(G.src))]
 
 
-def chain_value_and_gains(
-    code: torch.Tensor, G: Edges, r: torch.Tensor, w: torch.Tensor, rounds: int
-):
+def chain_value_and_gains(code: torch.Tensor, G: Edges, r: torch.Tensor, w: torch.Tensor):
     """(J, reward, dJ, dR) of the chained code C (V, V, S, n) at the round-start distribution
     w: the changes have C's shape + (X,)."""
     Q = _kernels(code, G).requires_grad_()
-    J = chain_bound(Q, G, w, rounds)
+    J = chain_bound(Q, G, w)
     (grad,) = torch.autograd.grad(J, Q)
     change = G.T_x.sqrt() - Q.detach()[:, :, :, None]  # (V, V, n, X, E)
     dJ = G.to_src(grad[:, :, :, None] * change)  # (V, V, n, X, S)
-    reward, dR = chain_reward(code, G, r, w, rounds)
+    reward, dR = chain_reward(code, G, r, w)
     return float(J.detach()), reward, dJ.permute(0, 1, 4, 2, 3), dR
 
 
-def chain_value(code: torch.Tensor, G: Edges, r: torch.Tensor, initial_state: int, rounds: int):
+def chain_value(code: torch.Tensor, G: Edges, r: torch.Tensor, initial_state: int):
     """(J, reward per step) of the chained code played back to back, from the exact
     round-start distribution (no gains)."""
     w = chain_start(code, G, initial_state)
-    return float(chain_bound(_kernels(code, G), G, w, rounds)), chain_reward(code, G, r, w, rounds)[
-        0
-    ]
+    return float(chain_bound(_kernels(code, G), G, w)), chain_reward(code, G, r, w)[0]
 
 
 def chained_code(
@@ -152,7 +144,6 @@ def chained_code(
     draws: int,
     flips: int,
     initial_state: int,
-    rounds: int,
     seed: int,
     bar=None,
 ) -> torch.Tensor:
@@ -170,14 +161,14 @@ def chained_code(
     )
 
     def key(code):
-        J, reward = chain_value(code, G, r, initial_state, rounds)
+        J, reward = chain_value(code, G, r, initial_state)
         return (reward < floor, J + 10.0 * max(0.0, floor - reward))
 
     def search(code):  # a start distribution tracked along this search's own path
         start = StartTracker(G, initial_state)
 
         def gains(code):
-            return chain_value_and_gains(code, G, r, start(code), rounds)
+            return chain_value_and_gains(code, G, r, start(code))
 
         return greedy_search(code, G, r, floor, flips, initial_state, bar=bar, gains=gains)
 
@@ -204,19 +195,19 @@ def searched_chained_code(
     aimed = pi if level is None else torch.tensor(target_policy(mdp, "capacity", level))
     floor = -math.inf if level is None else level
     chained = chained_code(
-        code[0, 0], aimed, G, r, floor, draws, flips, mdp.initial_state, spec.rounds, seed, bar
+        code[0, 0], aimed, G, r, floor, draws, flips, mdp.initial_state, seed, bar
     )
     return chained[None, None].expand(spec.rounds, mdp.n_states, -1, -1, -1, -1).clone()
 
 
-def fitted_reward(code: torch.Tensor, mdp, rounds: int) -> float:
+def fitted_reward(code: torch.Tensor, mdp) -> float:
     """The exact long-run reward of a searched code as the encoder was fitted to it (l,
     S_start, ...): a chained code's (l, S_start, V, V, S, n), a round code's (the same rules
     from every start) or a code per start state's."""
     r = torch.tensor(mdp.r)
     if code.dim() == 6:
         G = Edges.of(torch.tensor(mdp.T))
-        return chain_value(code[0, 0], G, r, mdp.initial_state, rounds)[1]
+        return chain_value(code[0, 0], G, r, mdp.initial_state)[1]
     first = code[0]
     first = first[0] if bool((first == first[:1]).all()) else first  # a round code
     return code_value(first, search_form(torch.tensor(mdp.T)), r, mdp.initial_state)[1]
@@ -245,5 +236,5 @@ def chain_evaluation_seconds(
     gen, V = torch.Generator().manual_seed(0), 2**mu
     code = torch.randint(0, G.shape[1], (V, V, G.shape[0], n), generator=gen)
     start = time.perf_counter()
-    chain_value_and_gains(code, G, r, chain_start(code, G, initial_state), rounds=2)
+    chain_value_and_gains(code, G, r, chain_start(code, G, initial_state))
     return time.perf_counter() - start

@@ -81,6 +81,22 @@ class Decoder(nn.Module):
             return chain_posteriors(rows.reshape(*rows.shape[:2], V, V))
         return self.head(self.transformer(self.position(rows)))
 
+    @torch.no_grad()
+    def score_code(self, code: torch.Tensor, T: torch.Tensor, floor: float = -30.0) -> None:
+        """chain_pairs: every score e(t, s, s')[(a, v)] set to log T(s' | s, C[a, v, s, t]) of
+        the chained code C (V, V, S, n) (ours, ``model.init.decoder``), at least ``floor``
+        where T is 0: a round's row is then its log-likelihood L_tau(a, v), and the decoder
+        the code's exact MAP when the encoder plays C."""
+        S, steps = self.features.n_states, self.spec.steps_per_round
+        keys = torch.arange(S * S) if self.pairs is None else self.pairs.cpu()
+        src, dst = keys // S, keys % S
+        log_T = T.log().clamp_min(floor)
+        for t in range(steps):
+            x = code[:, :, src, t]  # (V, V, P): the action each (a, v) plays at s, step t
+            scores = log_T[src, x, dst].flatten(0, 1).T  # (P, V * V), (a, v) a-major
+            rows = slice(t * self.n_pairs, (t + 1) * self.n_pairs)
+            self.embed.weight[rows] = scores.to(self.embed.weight)
+
     def round_rows(self, states: torch.Tensor) -> torch.Tensor:
         """One embedded row per coding round: states (N, n + 1) -> (N, l, d)."""
         N, rounds, steps = states.shape[0], self.spec.rounds, self.spec.steps_per_round
@@ -104,14 +120,18 @@ class Decoder(nn.Module):
 
 def chain_posteriors(L: torch.Tensor) -> torch.Tensor:
     """log P(v_tau | every round) up to a constant per block, from the rounds' scores L (N, l,
-    V_a, V_v) = log P(round tau | v_{tau-1} = a, v_tau = v), the blocks uniform and v_0 = 0
-    (the first round's a): the forward-backward recursion on the chain of blocks,
-    alpha_tau(v) = logsumexp_a alpha_{tau-1}(a) + L_tau(a, v) and
-    beta_tau(v) = logsumexp_b L_{tau+1}(v, b) + beta_{tau+1}(b). (N, l, V)."""
-    alpha = [L[:, 0, 0]]
+    V_a, V_v) = log P(round tau | v_{tau-1} = a, v_tau = v), the blocks uniform and v_0 = v_l
+    (tail-biting: the first round's a is the last block): the forward-backward recursion on the
+    cycle of blocks, one chain for each value c of v_l, alpha_1(c, v) = L_1(c, v),
+    alpha_tau(c, v) = logsumexp_a alpha_{tau-1}(c, a) + L_tau(a, v), beta_l(c, v) = 0 where
+    v = c (-inf elsewhere), beta_tau(c, v) = logsumexp_b L_{tau+1}(v, b) + beta_{tau+1}(c, b),
+    and log P(v_tau = v) = logsumexp_c alpha_tau(c, v) + beta_tau(c, v). (N, l, V)."""
+    V = L.shape[-1]
+    alpha = [L[:, 0]]  # (N, V_c, V)
     for tau in range(1, L.shape[1]):
-        alpha.append(torch.logsumexp(alpha[-1][..., None] + L[:, tau], dim=1))
-    beta = [torch.zeros_like(alpha[0])]
+        alpha.append(torch.logsumexp(alpha[-1][..., None] + L[:, tau, None], dim=2))
+    eye = torch.eye(V, dtype=torch.bool, device=L.device)
+    beta = [torch.zeros_like(alpha[0]).masked_fill(~eye, -torch.inf)]
     for tau in range(L.shape[1] - 1, 0, -1):
-        beta.insert(0, torch.logsumexp(L[:, tau] + beta[0][:, None, :], dim=2))
-    return torch.stack(alpha, 1) + torch.stack(beta, 1)
+        beta.insert(0, torch.logsumexp(L[:, tau, None] + beta[0][:, :, None, :], dim=3))
+    return torch.logsumexp(torch.stack(alpha, 1) + torch.stack(beta, 1), dim=2)

@@ -7,6 +7,10 @@ slot, as if a round had ended there); an MLP embeds each, the two are concatenat
 position-encoded and passed through L_t transformer layers; the last row gives z^(tau) in
 R^{|S| mu / R}.
 
+``previous_block`` (ours, ``model.net.previous_block``, for the tail-biting chained codes of
+coder/chained.py): row tau's message part is [2b_tau - 1; 2b_{tau-1} - 1] with b_l before b_1,
+so round 1 already sees the last block; the encoder is then run on whole messages only.
+
 ``attention="prefix"`` (the paper) runs the transformer on rows 1..tau for each tau, so a
 message of l rounds costs l (l + 1) / 2 rows. ``attention="causal"`` (ours,
 ``model.net.encoder_attention``) lets each row attend to itself and the rows before it only: row
@@ -37,13 +41,14 @@ class Encoder(nn.Module):
         feedback: bool = True,
         start_feedback: bool = False,
         attention: str = "prefix",
+        previous_block: bool = False,
     ):
         super().__init__()
         self.spec, self.n_states, self.feedback = spec, n_states, feedback
         self.causal = attention == "causal"
-        self.start_feedback = start_feedback
+        self.start_feedback, self.previous_block = start_feedback, previous_block
         self.features = features
-        self.message_mlp = mlp(spec.mu, d)
+        self.message_mlp = mlp(spec.mu * (2 if previous_block else 1), d)
         width = d
         # one round's feedback rows c_t = [s_t, x_t, s_{t+1}], flattened
         self.feedback_width = spec.steps_per_round * (2 * features.state_dim + features.action_dim)
@@ -79,6 +84,10 @@ class Encoder(nn.Module):
     def rows(self, message: torch.Tensor, feedback: torch.Tensor | None) -> torch.Tensor:
         """The embedded rows before the positional encoding: message (N, L, mu) in +-1 and
         feedback (N, L, steps * per_step) -> (N, L, d)."""
+        if self.previous_block:  # [b_tau; b_{tau-1}], b_l before b_1: needs every block
+            if message.shape[1] != self.spec.rounds:
+                raise ValueError("an encoder with previous_block runs on whole messages only")
+            message = torch.cat([message, message.roll(1, dims=1)], dim=-1)
         h = self.message_mlp(message)
         if self.feedback:
             h = torch.cat([h, self.feedback_mlp(feedback)], dim=-1)

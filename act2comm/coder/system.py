@@ -26,9 +26,9 @@ def block_labels(bits: torch.Tensor, spec: CodeSpec) -> torch.Tensor:
 
 
 def previous_blocks(labels: torch.Tensor) -> torch.Tensor:
-    """The value of the block before each block, 0 before the first: (N, l) -> (N, l) (the key
-    of a chained code, coder/chained.py)."""
-    return torch.cat([torch.zeros_like(labels[:, :1]), labels[:, :-1]], dim=1)
+    """The value of the block before each block, the last block's before the first (tail-biting):
+    (N, l) -> (N, l) (the key of a chained code, coder/chained.py)."""
+    return labels.roll(1, dims=1)
 
 
 def labels_to_bits(labels: torch.Tensor, spec: CodeSpec) -> torch.Tensor:

@@ -89,8 +89,10 @@ class NeuralScheme:
         (k,) and the states and actions so far (the plug-in transmitter): (S, steps)."""
         enc, steps, device = self.encoder, self.spec.steps_per_round, self.device
         tau = len(actions) // steps
-        message = message_blocks(bits[None], self.spec)[:, : tau + 1].to(device)
-        feedback = torch.zeros(1, tau + 1, enc.feedback_width, device=device)
+        message = message_blocks(bits[None], self.spec).to(device)
+        if enc.feedback:  # the blocks so far (a Markov encoder is run on the whole message,
+            message = message[:, : tau + 1]  # rows after tau masked)
+        feedback = torch.zeros(1, message.shape[1], enc.feedback_width, device=device)
         feedback[:, 0] = enc.first_feedback(torch.tensor(states[:1], device=device))  # C^(1)
         if enc.feedback:
             for j in range(1, tau + 1):  # row j: round j - 1's (s_t, x_t, s_{t+1})

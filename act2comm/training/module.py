@@ -218,9 +218,11 @@ class Act2CommModule(L.LightningModule):
         rank_zero_info(
             f"model.init.code={init.code}: {agreement:.4%} of the codeword entries agree"
         )
+        if init.decoder:  # the chain decoder starts as the code's exact MAP
+            self.decoder.score_code(code[0, 0].cpu(), torch.tensor(self.mdp.T))
         if init.search and level is not None:
             with torch.device("cpu"):  # the code's exact reward, on the CPU as its search
-                reward = fitted_reward(code.cpu(), self.mdp, self.spec.rounds)
+                reward = fitted_reward(code.cpu(), self.mdp)
             self.tail.keep_fitted(reward, level, agreement, self.encoder, self.decoder)
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:

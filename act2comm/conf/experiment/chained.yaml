@@ -14,9 +14,12 @@ model:
   init:
     chain: true
     by_start: false
+    decoder: true  # the chain decoder starts as the searched code's exact MAP
   net:
     d: 128
     start_feedback: false
+    feedback: false  # a chained code depends on the message alone
+    previous_block: true  # round 1 sees the last block (tail-biting)
     decoder_input: chain_pairs
   optim:
     lr_decoder: 0.02  # the chain decoder's scores at 3e-3 were still far from the code's
