@@ -580,6 +580,7 @@ FLAT_MODEL_KEYS = {  # version 1's model.KEY: today's model.GROUP.NAME
     "fast_path": "net.fast_path",
     "feedback": "net.feedback",
     "start_feedback": "net.start_feedback",
+    "previous_block": "net.previous_block",
     "encoder_attention": "net.encoder_attention",
     "decoder_input": "net.decoder_input",
     "state_repr": "net.state_repr",

@@ -298,6 +298,28 @@ def test_compare_runs_every_scheme_on_the_same_messages(capsys, tmp_path):
     assert code == 2 and err.startswith("error: compare needs --ckpt PATH, or --env (or --mdp)")
 
 
+def test_the_compare_table_puts_only_learned_checkpoints_in_the_learned_column(tmp_path):
+    from act2comm.apps.compare import markdown
+
+    def row(scheme, ber, **extra):
+        return {
+            "scheme": scheme,
+            "ber": ber,
+            "ber_ci95": [0.0, 2 * ber],
+            "n_messages": 100,
+            **extra,
+        }
+
+    point = {"env": "catch_ball(p=0.2)", "k": 12, "rate": "1/4", "min_reward": 0.8}
+    for name, made in (("a", "learned"), ("b", "fixed_code")):
+        rows = [row("act2comm", 0.004 if made == "learned" else 0.0002, kind=made)]
+        rows.append(row("posterior_matching", 3e-5))
+        (tmp_path / f"{name}.json").write_text(json.dumps({**point, "rows": rows}))
+    table = markdown(tmp_path).splitlines()[2:]
+    assert len(table) == 2 and "4.00e-3" in table[0] + table[1]
+    assert "2.00e-4" not in "".join(table)  # the fixed code is in no column
+
+
 def test_a_message_seed_sends_the_same_bits_whatever_the_channel_draws():
     import torch
 

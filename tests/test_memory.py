@@ -56,7 +56,13 @@ def test_a_run_says_what_the_process_holds_beside_its_parts():
 
 
 def test_a_chained_search_is_counted_on_the_support_and_named_when_largest(tmp_path, monkeypatch):
-    settings = {"model": {"init": {"code": "random_code", "search": 10, "chain": True}}}
+    settings = {
+        "model": {
+            "init": {"code": "random_code", "search": 10, "chain": True},
+            "net": {"previous_block": True, "feedback": False},
+            "tail": {"encoder_iterations": 0},
+        }
+    }
     parts = {k: memory.run_bytes(*_run(tmp_path, k, **settings)) for k in (2, None)}
     assert 5 * parts[2]["chained code search"] < parts[None]["chained code search"]
     problem, config = _run(tmp_path, None, **settings)

@@ -22,6 +22,7 @@ from act2comm.schemes.map_decoder import MAX_K
 from act2comm.schemes.posterior_matching import MAX_K as TABLE_MAX_K
 from act2comm.schemes.stored import read_checkpoint, stored_config
 from act2comm.viz.plots import paper_ber, plot_compare
+from act2comm.zoo.results import kind
 
 
 def add_arguments(parser) -> None:
@@ -99,7 +100,9 @@ def run(args) -> int:
     rows = []
     for path in args.ckpt:
         report = run_checkpoint(path, decoder="neural", **common)
-        rows.append({"scheme": "learned", "label": f"learned ({Path(path).parent.name})", **report})
+        made = kind(stored_config(read_checkpoint(path)))  # learned, fixed_code or paper_critic
+        label = f"{made} ({Path(path).parent.name})"
+        rows.append({"label": label, **report, "kind": made})
     if code.k <= TABLE_MAX_K:
         report = run_baseline("posterior_matching", env, code, decoder="ml", **common)
         rows.append({"scheme": "posterior_matching", "label": "posterior matching", **report})
@@ -177,11 +180,19 @@ def markdown(folder: Path) -> str:
             f"{label}, V = {d['min_reward']:g}, R = {d['rate']}",
             "—" if paper is None else _sci(paper, 1),
         ]
-        for scheme in COLUMNS.values():
-            row = next((r for r in d["rows"] if r["scheme"] == scheme), None)
+        for scheme in COLUMNS.values():  # the learned column: learned rows only
+            row = next((r for r in d["rows"] if _column(r) == scheme), None)
             cells.append("—" if row is None else _cell(row, each))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def _column(row: dict) -> str | None:
+    """The column a compare row goes in: its scheme, a checkpoint's only where it is of kind
+    ``learned`` (kinds never share a column)."""
+    if row["scheme"] == "act2comm" and row.get("kind", "learned") != "learned":
+        return None
+    return row["scheme"]
 
 
 def _cell(row: dict, counted: str) -> str:

@@ -12,16 +12,20 @@ R = 1/4, 1.0e-3 against 2.4e-5 at a random (64, 5) MDP (docs/tradeoff.md). The p
 sees only the blocks up to tau at round tau (Sec. 5 (2a)); this code needs the last block at
 round 1, so its encoder sees the whole message (coder/encoder.py's ``previous_block``).
 
-Its union-Bhattacharyya bound, per block (coder/bound.py's J, one row (a, v) of C a value):
-with alpha the forward messages of the pair of rows (a, v), (a, w) over a round from the
-round-start distribution and beta the backward messages of (v, b), (w, b) over the next,
+Its search objective is the union-Bhattacharyya bound per block (coder/bound.py's J, one row
+(a, v) of C a value): with alpha the forward messages of the pair of rows (a, v), (a, w) over
+a round from the round-start distribution and beta the backward messages of (v, b), (w, b)
+over the next,
 
     B(a; v, w; b) = sum_s alpha_{a,v,w}(s) beta_{v,w,b}(s),
 
 the Bhattacharyya coefficient of (a, v, b) against (a, w, b) over the two rounds, and every
 block has J = (1 / V) sum_v sum_{w != v} h(v, w) mean_{a, b} B(a; v, w; b). For the last block
 the two rounds are l and 1, which do not follow each other; B is taken as if they did (the
-search's objective, not an exact bound there). The sums run over T's edges only
+search's objective, not an exact bound there). J is no bound on the chained code's BER: it
+counts the messages that differ from the sent one in one block only, and a chained code also
+errs in runs of neighbouring blocks (at the Lucky Wheel, V = 1.5, R = 1/3: J = 0.0017 where
+exact block MAP has BER 2.3e-2). The sums run over T's edges only
 (coder/support.py's :class:`Edges`). The gain of changing one entry is the change of J in that
 entry's square-root kernel sqrt T(s, u, s') at the current round-start distribution, taken to
 first order: exact but for the pairs in which the entry's row plays in both rounds (row

@@ -110,10 +110,13 @@ def fitted_to(config: TrainConfig) -> str | None:
     ``random_code`` (drawn from the target policy), ``searched_code`` (drawn, then
     searched on its union bound and long-run reward: ``model.init.search`` > 0) or
     ``searched_start_code`` (that search, then one code per start state:
-    ``model.init.by_start``)."""
+    ``model.init.by_start``) or ``searched_chained_code`` (that search, then a tail-biting
+    chained code: ``model.init.chain``)."""
     init = config.model.init
     if init.code != "random_code" or not init.search:
         return init.code
+    if init.chain:
+        return "searched_chained_code"
     return "searched_start_code" if init.by_start else "searched_code"
 
 
