@@ -277,6 +277,18 @@ def many_actions(env, if_many, otherwise):
     return if_many if mdp is not None and mdp.n_actions > MANY_ACTIONS else otherwise
 
 
+MANY_STATES = 128  # above this, the chained experiment's blocks are 2 bits
+
+
+def many_states(env, if_many, otherwise):
+    """``${many_states:${env},A,B}``: A where the run's MDP has more than ``MANY_STATES``
+    states, else B (the chained experiment's block size: one evaluation of the chained
+    search's gains took 0.55 s at 64 states and mu = 3, 4 s at 256, and 0.06 s at 256 and
+    mu = 2, where the search ended in 27 s)."""
+    mdp = _config_mdp(env)
+    return if_many if mdp is not None and mdp.n_states > MANY_STATES else otherwise
+
+
 def _config_mdp(env) -> TabularMDP | None:
     """The MDP of a run's ``env`` config for the resolvers above; None for a bad env
     (building the run's problem says what is wrong with it)."""
@@ -288,3 +300,4 @@ def _config_mdp(env) -> TabularMDP | None:
 
 OmegaConf.register_new_resolver("small_mdp", small_mdp, replace=True)
 OmegaConf.register_new_resolver("many_actions", many_actions, replace=True)
+OmegaConf.register_new_resolver("many_states", many_states, replace=True)

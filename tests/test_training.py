@@ -908,6 +908,16 @@ def test_the_tradeoff_recipe_fits_twice_as_long_above_ten_actions(env, steps):
     assert again.model.init.steps == 7
 
 
+@pytest.mark.parametrize("states, mu", [(128, 3), (129, 2)])
+def test_the_chained_experiment_takes_two_bit_blocks_above_128_states(states, mu):
+    """${many_states:...}: mu = 2 above 128 states, 3 up to it; tail-biting and its encoder."""
+    env = ("env=random", f"env.n_states={states}", "env.n_actions=2", "env.n_next=2")
+    config = compose_config("+experiment=chained", *env, "code.rate=1/4")
+    assert config.code.mu == mu
+    assert config.model.init.chain and config.model.net.previous_block
+    assert not config.model.net.feedback and config.model.tail.encoder_iterations == 0
+
+
 def test_a_stop_signal_before_any_save_lets_one_iteration_finish_and_be_saved(tmp_path):
     """A signal before the first iteration (or after the last save) must not end the run
     with a resume command naming a checkpoint that is missing or older than the stop."""

@@ -12,7 +12,7 @@
 defaults:
   - tradeoff
 code:
-  mu: 3
+  mu: ${many_states:${env},2,3}  # 2 bits a block above 128 states (the chained search's cost)
 model:
   init:
     chain: true
