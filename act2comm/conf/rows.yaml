@@ -278,6 +278,12 @@ rows:
     paper: 1.5e-2
     budget: []
     random_code_messages: 5000
+  chained_ball_p02_v08_r15:
+    what: Catch the Ball p = 0.2, V = 0.8, R = 1/5, the recipe with a tail-biting chained code
+    train: [+experiment=chained, env=catch_ball, env.p=0.2, code.rate=1/5, code.min_reward=0.8]
+    paper: null
+    budget: []
+    random_code_messages: 5000
   recipe_robot_v045_r15:
     what: Erratic Robot p = 0.2, V = 0.45, R = 1/5, the trade-off recipe
     train: [+experiment=tradeoff, env=erratic_robot, code.rate=1/5, code.min_reward=0.45]
