@@ -311,9 +311,15 @@ def test_the_compare_table_puts_only_learned_checkpoints_in_the_learned_column(t
         }
 
     point = {"env": "catch_ball(p=0.2)", "k": 12, "rate": "1/4", "min_reward": 0.8}
+    configs = {  # the kind is read from the run's config (zoo/results.py's kind)
+        "learned": {"model": {"loss": {"encoder": "search"}}},
+        "fixed_code": {
+            "model": {"init": {"code": "random_code"}, "tail": {"encoder_iterations": 0}}
+        },
+    }
     for name, made in (("a", "learned"), ("b", "fixed_code")):
-        rows = [row("act2comm", 0.004 if made == "learned" else 0.0002, kind=made)]
-        rows.append(row("posterior_matching", 3e-5))
+        rows = [row("act2comm", 0.004 if made == "learned" else 0.0002, config=configs[made])]
+        rows.append(row("posterior_matching", 3e-5, config={}))
         (tmp_path / f"{name}.json").write_text(json.dumps({**point, "rows": rows}))
     table = markdown(tmp_path).splitlines()[2:]
     assert len(table) == 2 and "4.00e-3" in table[0] + table[1]

@@ -13,7 +13,7 @@ from pathlib import Path
 import torch
 
 from act2comm.apps.capacity import add_env_arguments, env_config
-from act2comm.config import CodeConfig
+from act2comm.config import CodeConfig, upgrade
 from act2comm.errors import ConfigError
 from act2comm.evaluation.report import format_interval
 from act2comm.evaluation.runs import run_baseline, run_checkpoint
@@ -100,9 +100,8 @@ def run(args) -> int:
     rows = []
     for path in args.ckpt:
         report = run_checkpoint(path, decoder="neural", **common)
-        made = kind(stored_config(read_checkpoint(path)))  # learned, fixed_code or paper_critic
-        label = f"{made} ({Path(path).parent.name})"
-        rows.append({"label": label, **report, "kind": made})
+        made = kind(upgrade(report["config"]))  # learned, fixed_code or paper_critic
+        rows.append({"label": f"{made} ({Path(path).parent.name})", **report, "kind": made})
     if code.k <= TABLE_MAX_K:
         report = run_baseline("posterior_matching", env, code, decoder="ml", **common)
         rows.append({"scheme": "posterior_matching", "label": "posterior matching", **report})
@@ -188,9 +187,9 @@ def markdown(folder: Path) -> str:
 
 
 def _column(row: dict) -> str | None:
-    """The column a compare row goes in: its scheme, a checkpoint's only where it is of kind
-    ``learned`` (kinds never share a column)."""
-    if row["scheme"] == "act2comm" and row.get("kind", "learned") != "learned":
+    """The column a compare row goes in: its scheme, a checkpoint's only where its config is
+    of kind ``learned`` (kinds never share a column)."""
+    if row["scheme"] == "act2comm" and kind(upgrade(row["config"])) != "learned":
         return None
     return row["scheme"]
 

@@ -45,7 +45,7 @@ from act2comm.coder.bound import bit_fractions
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.support import Edges, reward_gains, search_form
 from act2comm.coder.target import target_policy
-from act2comm.coder.warm_start import code_value, greedy_search, round_start
+from act2comm.coder.warm_start import code_value, greedy_search, policy_rows, round_start
 
 
 def chain_start(code: torch.Tensor, G: Edges, initial_state: int) -> torch.Tensor:
@@ -160,9 +160,7 @@ def chained_code(
     the reward kept at ``floor``."""
     gen = torch.Generator().manual_seed(seed)
     V, S, n = round_code.shape
-    rows = (
-        policy.to(torch.float64)[None, :, None].expand(V * V, S, n, -1).reshape(S * n * V * V, -1)
-    )
+    rows = policy_rows(policy, V * V, n)
 
     def key(code):
         J, reward = chain_value(code, G, r, initial_state)
@@ -201,7 +199,8 @@ def searched_chained_code(
     chained = chained_code(
         code[0, 0], aimed, G, r, floor, draws, flips, mdp.initial_state, seed, bar
     )
-    return chained[None, None].expand(spec.rounds, mdp.n_states, -1, -1, -1, -1).clone()
+    return chained[None, None].expand(spec.rounds, mdp.n_states, -1, -1, -1, -1)  # a view: one
+    # copy, where a clone would hold l |S| of them (604 MB at 256 states and mu = 2)
 
 
 def fitted_reward(code: torch.Tensor, mdp) -> float:

@@ -29,6 +29,13 @@ from act2comm.coder.layers import PositionalEncoding, StateFeatures, mlp, transf
 from act2comm.coder.spec import CodeSpec
 
 
+def previous_blocks(blocks: torch.Tensor) -> torch.Tensor:
+    """The block before each block, the last block before the first (tail-biting): (N, l, ...)
+    -> (N, l, ...), for block values (N, l) or +-1 rows (N, l, mu) (the key of a chained code,
+    coder/chained.py, and the second half of a ``previous_block`` encoder's message rows)."""
+    return blocks.roll(1, dims=1)
+
+
 class Encoder(nn.Module):
     def __init__(
         self,
@@ -87,7 +94,7 @@ class Encoder(nn.Module):
         if self.previous_block:  # [b_tau; b_{tau-1}], b_l before b_1: needs every block
             if message.shape[1] != self.spec.rounds:
                 raise ValueError("an encoder with previous_block runs on whole messages only")
-            message = torch.cat([message, message.roll(1, dims=1)], dim=-1)
+            message = torch.cat([message, previous_blocks(message)], dim=-1)
         h = self.message_mlp(message)
         if self.feedback:
             h = torch.cat([h, self.feedback_mlp(feedback)], dim=-1)

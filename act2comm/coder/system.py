@@ -25,12 +25,6 @@ def block_labels(bits: torch.Tensor, spec: CodeSpec) -> torch.Tensor:
     return (bits.reshape(-1, spec.rounds, spec.mu) * bit_weights(spec.mu, bits.device)).sum(-1)
 
 
-def previous_blocks(labels: torch.Tensor) -> torch.Tensor:
-    """The value of the block before each block, the last block's before the first (tail-biting):
-    (N, l) -> (N, l) (the key of a chained code, coder/chained.py)."""
-    return labels.roll(1, dims=1)
-
-
 def labels_to_bits(labels: torch.Tensor, spec: CodeSpec) -> torch.Tensor:
     """Inverse of :func:`block_labels`: (N, l) -> bits (N, k)."""
     return ((labels[..., None] // bit_weights(spec.mu, labels.device)) % 2).reshape(

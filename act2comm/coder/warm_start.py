@@ -32,7 +32,7 @@ from tqdm.auto import tqdm
 from act2comm.bits import all_values
 from act2comm.channel import EASChannel
 from act2comm.coder.bound import bit_fractions
-from act2comm.coder.encoder import Encoder, belief_map
+from act2comm.coder.encoder import Encoder, belief_map, previous_blocks
 from act2comm.coder.quantizer import quantize
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.support import (
@@ -43,7 +43,7 @@ from act2comm.coder.support import (
     reward_gains,
     search_form,
 )
-from act2comm.coder.system import block_labels, message_blocks, previous_blocks, transmit
+from act2comm.coder.system import block_labels, message_blocks, transmit
 from act2comm.mdp import cesaro_limit
 from act2comm.theory.erasure_codes import simplex_generator
 
@@ -68,6 +68,13 @@ def simplex_code(spec: CodeSpec, n_states: int) -> torch.Tensor:
     return every_round(words[:, None].expand(-1, n_states, -1), spec.rounds)
 
 
+def policy_rows(policy: torch.Tensor, rows: int, n: int) -> torch.Tensor:
+    """policy(.|s) (S, X) for every entry (row, s, t) of a code of ``rows`` rows and n steps,
+    in that order: (rows * S * n, X) float64, for drawing codes with torch.multinomial."""
+    S, X = policy.shape
+    return policy.to(torch.float64)[None, :, None].expand(rows, S, n, X).reshape(-1, X)
+
+
 def random_round_code(
     spec: CodeSpec, policy: torch.Tensor, T: torch.Tensor, draws: int, seed: int
 ) -> torch.Tensor:
@@ -75,9 +82,9 @@ def random_round_code(
     have the lowest union bound J, averaged over every start state: (l, S, 2^mu, S, mu / R),
     the same rules from every start."""
     gen, T = torch.Generator().manual_seed(seed), search_form(T)
-    (S, X), V, n = policy.shape, spec.n_symbols, spec.steps_per_round
+    S, V, n = policy.shape[0], spec.n_symbols, spec.steps_per_round
     h, starts = bit_fractions(spec.mu).to(T.dtype), torch.arange(S)
-    rows = policy.to(torch.float64)[None, :, None].expand(V, S, n, X).reshape(-1, X)
+    rows = policy_rows(policy, V, n)
     best, best_J = None, float("inf")
     for _ in range(draws):
         picks = torch.multinomial(rows, spec.rounds, replacement=True, generator=gen)
@@ -230,8 +237,8 @@ def search_from_draws(
     10 (shortfall of the long-run reward below ``floor``), then searched by
     :func:`greedy_search`."""
     gen = torch.Generator().manual_seed(seed)
-    (S, X), V, n = policy.shape, spec.n_symbols, spec.steps_per_round
-    rows = policy.to(torch.float64)[None, :, None].expand(V, S, n, X).reshape(-1, X)
+    S, V, n = policy.shape[0], spec.n_symbols, spec.steps_per_round
+    rows = policy_rows(policy, V, n)
 
     def key(code):
         J, reward = code_value(code, T, r, initial_state)
