@@ -140,6 +140,9 @@ class NetConfig(_Checked):
     previous_block: bool = False  # true: each message row also carries the block before it,
     # the last block's in the first row (ours; the key of a tail-biting chained code,
     # init.chain; a Markov encoder with prefix attention, run on whole messages)
+    chain_memory: int = setting(1, 1)  # the blocks before each round that a chained code
+    # keys the round on (init.chain), previous_block rows carry and chain_pairs scores:
+    # 1: block tau - 1 | 2: blocks tau - 2 and tau - 1 (V^(m+1) keys a round)
     encoder_attention: str = setting("prefix", choices=ENCODER_ATTENTIONS)  # prefix: round
     # tau's rules from the encoder run on rows 1..tau (the paper) | causal: one pass, each row
     # attending to the rows before it (ours; rounds times cheaper for long messages)
@@ -249,6 +252,8 @@ class InitConfig(_Checked):
     decoder: bool = False  # chain: the chain decoder's scores start at the searched code's
     # log-likelihoods (exact MAP for an encoder that plays the code), then train
     lr: float | None = setting(None, above=0.0)  # the fit's learning rate (null: lr_encoder)
+    aim: float | None = setting(None, 0.0)  # search: the reward above code.min_reward it aims
+    # at (null: min(0.01, (V* - V) / 4), coder/target.py's aimed_level; 0: V itself)
 
 
 @dataclass
@@ -431,9 +436,11 @@ class TrainConfig(_Checked):
 
     def check(self) -> None:
         _check_env(self.env)
-        if self.model.init.chain and self.code.k // self.code.mu < 2:
+        rounds, memory = self.code.k // self.code.mu, self.model.net.chain_memory
+        if self.model.init.chain and rounds < memory + 1:
             raise ConfigError(
-                "model.init.chain=true needs two rounds or more (code.k / code.mu >= 2)"
+                f"model.init.chain=true needs more rounds than model.net.chain_memory = "
+                f"{memory} (code.k / code.mu >= {memory + 1})"
             )
 
 
@@ -581,6 +588,7 @@ FLAT_MODEL_KEYS = {  # version 1's model.KEY: today's model.GROUP.NAME
     "feedback": "net.feedback",
     "start_feedback": "net.start_feedback",
     "previous_block": "net.previous_block",
+    "chain_memory": "net.chain_memory",
     "encoder_attention": "net.encoder_attention",
     "decoder_input": "net.decoder_input",
     "state_repr": "net.state_repr",
@@ -609,6 +617,7 @@ FLAT_MODEL_KEYS = {  # version 1's model.KEY: today's model.GROUP.NAME
     "init_chain": "init.chain",
     "init_decoder": "init.decoder",
     "init_lr": "init.lr",
+    "init_aim": "init.aim",
     "encoder_iterations": "tail.encoder_iterations",
     "tail_optimizer": "tail.optimizer",
     "tail_from": "tail.start",

@@ -249,7 +249,18 @@ def test_the_encoder_fitted_to_a_chained_code_plays_it():
                     "tail": {"encoder_iterations": 0},
                 },
             },
-            "two rounds",
+            "code.k / code.mu >= 2",
+        ),
+        (
+            {
+                "code": {"k": 6, "mu": 3},
+                "model": {
+                    "net": {"previous_block": True, "feedback": False, "chain_memory": 2},
+                    "init": {"chain": True, "search": 5},
+                    "tail": {"encoder_iterations": 0},
+                },
+            },
+            "code.k / code.mu >= 3",
         ),
     ],
 )
@@ -260,20 +271,20 @@ def test_a_chained_code_refuses_what_cannot_play_it(overrides, message):
         validate({"env": {"name": "lucky_wheel"}, **overrides}, TrainConfig)
 
 
-def test_a_chain_decoder_scored_from_the_code_gives_its_exact_block_posteriors():
+@pytest.mark.parametrize("memory", [1, 2])
+def test_a_chain_decoder_scored_from_the_code_gives_its_exact_block_posteriors(memory):
     from act2comm.coder.system import block_labels
     from act2comm.schemes.map_decoder import all_messages
 
-    problem, (_, decoder, _) = _chain_networks(decoder_input="chain_pairs")
+    problem, (_, decoder, _) = _chain_networks(decoder_input="chain_pairs", chain_memory=memory)
     mdp, spec = problem.mdp, problem.spec
     gen = torch.Generator().manual_seed(0)
-    code = torch.randint(
-        0, mdp.n_actions, (4, 4, mdp.n_states, spec.steps_per_round), generator=gen
-    )
+    shape = (4,) * (memory + 1) + (mdp.n_states, spec.steps_per_round)
+    code = torch.randint(0, mdp.n_actions, shape, generator=gen)
     T = torch.tensor(mdp.T)
     decoder.score_code(code, T)
     bits = all_messages(spec.k)
-    full = code[None, None].expand(spec.rounds, mdp.n_states, -1, -1, -1, -1)
+    full = code[None, None].expand(spec.rounds, mdp.n_states, *code.shape)
     book = codewords(bits, torch.zeros(64, spec.rounds, dtype=torch.long), full, spec)
     s0 = torch.zeros(8, dtype=torch.long)
     states, _ = problem.channel.rollout(s0, book[torch.arange(8) * 7], gen)
@@ -295,3 +306,80 @@ def test_a_chain_decoder_scored_from_the_code_gives_its_exact_block_posteriors()
     )
     got = decoder(states).double()
     torch.testing.assert_close(got.softmax(-1), want.softmax(-1), atol=1e-6, rtol=0)
+
+
+def test_the_bound_of_a_code_keyed_by_two_blocks_before_is_its_three_round_sum():
+    """Every block with the two before it and the two after it, over the three rounds it keys."""
+    import itertools
+
+    mdp, T, G, r, _ = _case(S=8, n=2)
+    gen = torch.Generator().manual_seed(3)
+    V, n = 4, 2
+    code = torch.randint(0, 3, (V, V, V, 8, n), generator=gen)
+    w = chain_start(code, G, 0)
+    h = bit_fractions(2).to(T.dtype)
+    J = 0.0
+    for v, u in itertools.permutations(range(V), 2):
+        for a1, a2, b1, b2 in itertools.product(range(V), repeat=4):
+            x = w.clone()
+            for keys in ((a1, a2, None), (a2, None, b1), (None, b1, b2)):
+                row_v = code[tuple(v if k is None else k for k in keys)]
+                row_u = code[tuple(u if k is None else k for k in keys)]
+                for t in range(n):
+                    x = x @ _kernel(T, row_v[:, t], row_u[:, t])
+            J += float(h[v, u] * x.sum()) / V**4
+    assert chain_value(code, G, r, 0)[0] == pytest.approx(J / V, rel=1e-10)
+
+
+def test_a_search_keyed_by_two_blocks_before_starts_from_the_one_below_and_meets_its_level():
+    mdp = make_env("random", n_states=12, n_actions=3, n_next=3, seed=2)
+    T, r = torch.tensor(mdp.T), torch.tensor(mdp.r)
+    G, spec = Edges.of(T), CodeSpec.create(8, 2, "1/2")
+    pi = torch.full((12, 3), 1 / 3, dtype=torch.float64)
+    level = float(code_value(torch.zeros(4, 12, 4, dtype=torch.long), G, r, 0)[1]) - 0.05
+    round_code = searched_round_code(spec, pi, G, r, level, 4, 100, 1, 0, seed=0)[0, 0]
+    one = chained_code(round_code, pi, G, r, level, 4, 100, 0, seed=0)
+    two = chained_code(one, pi, G, r, level, 4, 100, 0, seed=0)
+    assert two.shape == (4, 4, 4, 12, 4)
+    copies = one[None].expand(4, -1, -1, -1, -1)
+    assert chain_value(copies, G, r, 0) == pytest.approx(chain_value(one, G, r, 0))
+    J, reward = chain_value(two, G, r, 0)
+    assert reward >= level and J <= chain_value(one, G, r, 0)[0]
+
+
+def test_codewords_and_posteriors_keyed_by_two_blocks_before_count_round_the_cycle():
+    import itertools
+
+    from act2comm.coder.decoder import chain_posteriors
+
+    spec = CodeSpec.create(6, 2, "1/2")  # 3 rounds of 4 steps
+    gen = torch.Generator().manual_seed(0)
+    code = torch.randint(0, 3, (4, 4, 4, 5, 4), generator=gen)  # (v_-2, v_-1, v, S, n)
+    full = code[None, None].expand(spec.rounds, 5, *code.shape)
+    bits = torch.tensor([[1, 0, 0, 1, 1, 1]])  # blocks 2, 1, 3
+    U = codewords(bits, torch.zeros(1, 3, dtype=torch.long), full, spec)[0]
+    assert torch.equal(U[:, 0:4], code[1, 3, 2])
+    assert torch.equal(U[:, 4:8], code[3, 2, 1])
+    assert torch.equal(U[:, 8:12], code[2, 1, 3])
+    L = torch.randn(2, 4, 4, 2, generator=gen, dtype=torch.float64)  # V = 2, l = 4: (N, l, V^2, V)
+    L.requires_grad_()
+    got = torch.log_softmax(chain_posteriors(L), -1)
+    got[:, :, 0].sum().backward()  # trainable: no NaN from the cycle's impossible starts
+    assert torch.isfinite(L.grad).all() and L.grad.abs().sum() > 0
+    got, L = got.detach(), L.detach()
+    want = torch.full((2, 4, 2), -torch.inf, dtype=torch.float64)
+    for seq in itertools.product(range(2), repeat=4):
+        score = sum(L[:, t, 2 * seq[t - 2] + seq[t - 1], seq[t]] for t in range(4))
+        for t, v in enumerate(seq):
+            want[:, t, v] = torch.logaddexp(want[:, t, v], score)
+    torch.testing.assert_close(got, torch.log_softmax(want, -1))
+
+
+def test_an_encoder_keyed_by_two_blocks_before_sees_the_second_last_at_round_one():
+    torch.manual_seed(0)
+    problem, (encoder, _, _) = _chain_networks(chain_memory=2)
+    message = 2.0 * torch.randint(0, 2, (5, 3, 2)).float() - 1.0
+    other = message.clone()
+    other[:, 1] = -other[:, 1]  # another block 2: two before round 1, round the cycle
+    z, z_other = (encoder.beliefs(m, None, [0]) for m in (message, other))
+    assert not torch.allclose(z, z_other)

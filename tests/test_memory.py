@@ -2,6 +2,7 @@
 (training/memory.py)."""
 
 import pytest
+import torch
 
 from act2comm.coder.build import problem_from_config
 from act2comm.config import validate
@@ -65,6 +66,12 @@ def test_a_chained_search_is_counted_on_the_support_and_named_when_largest(tmp_p
     }
     parts = {k: memory.run_bytes(*_run(tmp_path, k, **settings)) for k in (2, None)}
     assert 5 * parts[2]["chained code search"] < parts[None]["chained code search"]
+    from act2comm.coder.chained import chain_bytes
+    from act2comm.coder.support import Edges
+
+    G = Edges.of(torch.tensor(_run(tmp_path, 2)[0].mdp.T))
+    one, two = (chain_bytes(8, 9, G, m) for m in (1, 2))  # V times the keys, a round more
+    assert 8 * one < two < 12 * one
     problem, config = _run(tmp_path, None, **settings)
     monkeypatch.setattr(memory, "run_bytes", lambda p, c: {"batch": 1, "chained code search": 9})
     monkeypatch.setattr(memory, "available_memory", lambda gpu=False: 5)

@@ -34,7 +34,21 @@ def add_arguments(parser) -> None:
     parser.add_argument("--mu", type=int, nargs="+", default=[3, 6], help="bits a round")
     parser.add_argument("--restarts", type=int, default=2, help="searches per mu")
     parser.add_argument(
-        "--chain", action="store_true", help="also the chained code searched from each round code"
+        "--chain",
+        type=int,
+        nargs="?",
+        const=1,
+        default=0,
+        metavar="M",
+        help="also the chained codes keyed by 1 .. M blocks before (M = 1 without a value), "
+        "each searched from the one below, from each round code",
+    )
+    parser.add_argument(
+        "--aim",
+        type=float,
+        default=None,
+        metavar="A",
+        help="the search aims at V + A (default: model.init.aim's rule, min(0.01, (V* - V) / 4))",
     )
     parser.add_argument("--messages", type=int, default=20480)
     parser.add_argument("--seed", type=int, default=7, help="the evaluation's seed")
@@ -42,15 +56,15 @@ def add_arguments(parser) -> None:
 
 
 def round_code_schemes(
-    mdp, spec: CodeSpec, level: float, restarts: int, chain: bool = False
+    mdp, spec: CodeSpec, level: float, restarts: int, chain: int = 0, aim: float | None = None
 ) -> list[tuple[Codebook, dict]]:
     """The recipe's search (coder/warm_start.py: 8 draws from pi*_V, greedy flips, the best of
-    ``restarts``, aimed at :func:`aimed_level` as a run aims it) on T's edges; its round code,
-    and with ``chain`` the chained code searched from it (coder/chained.py, as
-    ``model.init.chain`` searches it), each written out as the codebook of all 2^k messages
-    with what its search found."""
+    ``restarts``, aimed at :func:`aimed_level` as a run aims it, or at V + ``aim``) on T's
+    edges; its round code, and the chained codes keyed by 1 .. ``chain`` blocks before, each
+    searched from the one below (coder/chained.py, as ``model.init.chain`` searches them),
+    each written out as the codebook of all 2^k messages with what its search found."""
     pi = target_policy(mdp, "capacity", level)
-    T, r, aim = Edges.of(torch.tensor(mdp.T)), torch.tensor(mdp.r), aimed_level(mdp, level)
+    T, r, aim = Edges.of(torch.tensor(mdp.T)), torch.tensor(mdp.r), aimed_level(mdp, level, aim)
     start = time.perf_counter()
     code = searched_round_code(
         spec, torch.tensor(pi), T, r, aim, 8, 3000, restarts, mdp.initial_state, seed=0
@@ -58,13 +72,22 @@ def round_code_schemes(
     J, reward = code_value(code[0, 0], T, r, mdp.initial_state)
     seconds = time.perf_counter() - start
     found = [(code, {"chained": False, "J": J, "exact_reward": reward, "search_s": seconds})]
-    if chain:
+    for memory in range(1, chain + 1):
         start = time.perf_counter()
-        chained = searched_chained_code(code, mdp, spec, aim, torch.tensor(pi), 8, 3000, seed=0)
-        J, reward = chain_value(chained[0, 0], T, r, mdp.initial_state)
-        seconds = time.perf_counter() - start  # after the round code's search
+        code = searched_chained_code(code, mdp, spec, aim, torch.tensor(pi), 8, 3000, 0, 1)
+        J, reward = chain_value(code[0, 0], T, r, mdp.initial_state)
+        seconds = time.perf_counter() - start  # after the shorter code's search
         found.append(
-            (chained, {"chained": True, "J": J, "exact_reward": reward, "search_s": seconds})
+            (
+                code,
+                {
+                    "chained": True,
+                    "memory": memory,
+                    "J": J,
+                    "exact_reward": reward,
+                    "search_s": seconds,
+                },
+            )
         )
     messages = all_messages(spec.k)
     starts = torch.zeros(len(messages), spec.rounds, dtype=torch.long)
@@ -75,26 +98,34 @@ def round_code_schemes(
 
 def run(args) -> int:
     check_enumerable(args.k)
-    if args.chain and any(args.k // mu < 2 for mu in args.mu):
-        raise ConfigError("--chain needs two rounds or more: k / mu >= 2 for every --mu")
+    if args.chain < 0:
+        raise ConfigError(f"--chain must be at least 0, got {args.chain}")
+    if args.aim is not None and args.aim < 0:
+        raise ConfigError(f"--aim must be at least 0, got {args.aim}")
+    if args.chain and any(args.k // mu < args.chain + 1 for mu in args.mu):
+        raise ConfigError(
+            f"--chain {args.chain} needs more rounds than blocks before: k / mu >= "
+            f"{args.chain + 1} for every --mu"
+        )
     mdp, rows = load_env(args), []
     for mu in args.mu:
         spec = CodeSpec.create(args.k, mu, args.rate)
         for scheme, found in round_code_schemes(
-            mdp, spec, args.min_reward, args.restarts, args.chain
+            mdp, spec, args.min_reward, args.restarts, args.chain, args.aim
         ):
             report = evaluate(scheme, args.messages, 1024, args.seed, "continuous", ("ml",))
             rows.append({"mu": mu, "steps_per_round": spec.steps_per_round, **found, **report})
             lo, hi = report["ber_ci95"]
             print(
                 f"mu = {mu} ({spec.steps_per_round} steps a round)"
-                f"{', chained' if found['chained'] else ''}: search {found['search_s']:.0f} s, "
+                + (f", chained (memory {found['memory']})" if found["chained"] else "")
+                + f": search {found['search_s']:.0f} s, "
                 f"J = {found['J']:.3g}, block MAP BER {report['ber']:.3g} [{lo:.2g}, {hi:.2g}] "
                 f"on {args.messages} messages at reward {report['reward']:.4g}"
             )
     out = Path(args.output)
     out.parent.mkdir(parents=True, exist_ok=True)
-    point = {"mdp": mdp.name, "V": args.min_reward, "rate": args.rate, "k": args.k}
+    point = {"mdp": mdp.name, "V": args.min_reward, "rate": args.rate, "k": args.k, "aim": args.aim}
     out.write_text(json.dumps({**point, "rows": rows}, indent=1, default=str) + "\n")
     print(f"wrote {out}")
     return 0

@@ -86,7 +86,7 @@ def networks(problem: Problem, net: NetConfig, init: str | None = None):
         feedback=net.feedback,
         start_feedback=net.start_feedback,
         attention=net.encoder_attention,
-        previous_block=net.previous_block,
+        memory=net.chain_memory if net.previous_block else 0,
     )
     d_r = net.decoder_d or max(net.d, 2 ** (spec.mu + 1))  # a row carries 2^mu values' scores
     if d_r % net.heads:  # only a derived width gets here: the schema checks the ones set
@@ -96,7 +96,16 @@ def networks(problem: Problem, net: NetConfig, init: str | None = None):
         )
     T = torch.tensor(mdp.T, device="cpu")  # the support, also while counting on "meta"
     pairs = pair_keys(T) if net.decoder_input.endswith("pairs") else None
-    decoder = Decoder(spec, features, d_r, net.decoder_layers, net.heads, net.decoder_input, pairs)
+    decoder = Decoder(
+        spec,
+        features,
+        d_r,
+        net.decoder_layers,
+        net.heads,
+        net.decoder_input,
+        pairs,
+        net.chain_memory,
+    )
     for layers in (encoder.transformer, decoder.transformer):
         if layers is not None:  # chain_pairs decodes without one
             layers.fast = net.fast_path

@@ -49,10 +49,9 @@ from act2comm.coder.warm_start import code_value, greedy_search, policy_rows, ro
 
 
 def chain_start(code: torch.Tensor, G: Edges, initial_state: int) -> torch.Tensor:
-    """The round-start distribution with every row (a, v) of C (V, V, S, n) played uniformly:
-    (S,) float64."""
-    V = code.shape[0]
-    return round_start(code.reshape(V * V, *code.shape[2:]), G, initial_state)
+    """The round-start distribution with every row (a, v) of C (V, ..., V, S, n) played
+    uniformly: (S,) float64."""
+    return round_start(code.reshape(-1, *code.shape[-2:]), G, initial_state)
 
 
 class StartTracker:
@@ -66,12 +65,12 @@ class StartTracker:
 
     def __call__(self, code: torch.Tensor) -> torch.Tensor:
         if self.w is not None:
-            V, _, S, n = code.shape
-            P = self.G.played(code.reshape(1, V * V, S, n))[0]  # (R, n, E)
+            rows = code.reshape(1, -1, *code.shape[-2:])  # (1, R, S, n)
+            P = self.G.played(rows)[0]  # (R, n, E)
             w = self.w
             for _ in range(self.most):
-                x = w.expand(V * V, S)
-                for t in range(n):
+                x = w.expand(rows.shape[1], -1)
+                for t in range(P.shape[1]):
                     x = self.G.push(x, P[:, t])
                 new = 0.5 * (w + x.mean(0))
                 if float((new - w).abs().sum()) < self.tol:
@@ -88,48 +87,59 @@ def _pairs(V: int) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def chain_bound(Q: torch.Tensor, G: Edges, w: torch.Tensor) -> torch.Tensor:
-    """J per block from the square-root kernels Q (V, V, n, E) = sqrt P_(a,v)(dst | src, t) on
-    the edges and the round-start distribution w (S,): every block is alike (tail-biting), so
-    J = (1 / V) sum_{v != w} h(v, w) mean_{a, b} B(a; v, w; b)."""
-    V, _, n, _ = Q.shape
+    """J per block from the square-root kernels Q (V, ..., V, n, E) = sqrt P_key(dst | src, t)
+    on the edges, the key (v_{tau-m}, ..., v_tau) of m + 1 blocks, and the round-start
+    distribution w (S,): every block is alike (tail-biting), so J = (1 / V) sum_{v != w}
+    h(v, w) mean_{a, b} B(a; v, w; b), a = (a_1 .. a_m) the blocks before and b = (b_1 .. b_m)
+    the blocks after the one that differs. alpha runs over its first round, keyed (a, v);
+    beta back over the m rounds after it, round j keyed (a_{j+1} .. a_m, v, b_1 .. b_j), with
+    its mean over b_j taken once no earlier round needs it (b_1 stays to the end)."""
+    m, V, n = Q.dim() - 3, Q.shape[0], Q.shape[-2]
     pv, pw = _pairs(V)
+    P = len(pv)
     h = bit_fractions(V.bit_length() - 1).to(Q.dtype)[pv, pw]  # (P,)
-    first = Q.index_select(1, pv) * Q.index_select(1, pw)  # (V_a, P, n, E): (a, v), (a, w)
-    alpha = w.to(Q.dtype).expand(V, len(pv), -1)
+    first = Q.index_select(m, pv) * Q.index_select(m, pw)  # (V_a1 .. V_am, P, n, E)
+    alpha = w.to(Q.dtype).expand(*(V,) * m, P, -1)
     for t in range(n):
-        alpha = G.push(alpha, first[:, :, t])
-    second = Q.index_select(0, pv) * Q.index_select(0, pw)  # (P, V_b, n, E): (v, b), (w, b)
-    beta = torch.ones_like(alpha[0])[:, None].expand(-1, V, -1)
-    for t in range(n - 1, -1, -1):
-        beta = G.pull(second[:, :, t], beta)
-    B = torch.einsum("aps,pbs->apb", alpha, beta)  # B(a; v, w; b)
-    return (2.0 / V) * torch.einsum("apb,p->", B, h) / V**2  # the mean over a and b
+        alpha = G.push(alpha, first[..., t, :])
+    beta = torch.ones_like(alpha[(0,) * m]).reshape(*(1,) * (m - 1), P, *(1,) * m, -1)
+    for j in range(m, 0, -1):  # beta (a_2 .. a_m, P, b_1 .. b_m, S), 1 where not keyed yet
+        pair = Q.index_select(m - j, pv) * Q.index_select(m - j, pw)
+        keyed = (1,) * (j - 1) + (V,) * (m - j) + (P,) + (V,) * j + (1,) * (m - j)
+        for t in range(n - 1, -1, -1):
+            beta = G.pull(pair[..., t, :].reshape(*keyed, -1), beta)
+        if j > 1:
+            beta = beta.mean(m + j - 1, keepdim=True)
+    beta = beta.reshape(*beta.shape[: m - 1], P, V, -1)  # (a_2 .. a_m, P, b_1, S)
+    a = "acdefgh"[:m]
+    B = torch.einsum(f"{a}ps,{a[1:]}pbs->{a}pb", alpha, beta)  # B(a; v, w; b)
+    return (2.0 / V) * torch.einsum(f"{a}pb,p->", B, h) / V ** (m + 1)  # the mean over a, b_1
 
 
 def chain_reward(code: torch.Tensor, G: Edges, r: torch.Tensor, w: torch.Tensor):
-    """The reward per step of C (V, V, S, n) played back to back from w, every row (a, v)
-    alike (tail-biting), and its change (V, V, S, n, X) when one entry becomes x
+    """The reward per step of C (V, ..., V, S, n) played back to back from w, every row alike
+    (tail-biting), and its change (C's shape + (X,)) when one entry becomes x
     (coder/support.py's reward_gains)."""
-    reward, dR = reward_gains(code.reshape(1, -1, *code.shape[2:]), G, r, w[None])
+    reward, dR = reward_gains(code.reshape(1, -1, *code.shape[-2:]), G, r, w[None])
     return float(reward), dR[0].reshape(code.shape + (-1,))
 
 
 def _kernels(code: torch.Tensor, G: Edges) -> torch.Tensor:
-    """Q (V, V, n, E) = sqrt P_(a,v)(dst | src, t) on the edges for C (V, V, S, n)."""
-    played = code[:, :, G.src].transpose(2, 3)  # (V, V, n, E): u(src, t)
+    """Q (V, ..., V, n, E) = sqrt P_key(dst | src, t) on the edges for C (V, ..., V, S, n)."""
+    played = code[..., G.src, :].transpose(-1, -2)  # (V, ..., V, n, E): u(src, t)
     return G.T_x.sqrt()[played, torch.arange(len(G.src))]
 
 
 def chain_value_and_gains(code: torch.Tensor, G: Edges, r: torch.Tensor, w: torch.Tensor):
-    """(J, reward, dJ, dR) of the chained code C (V, V, S, n) at the round-start distribution
-    w: the changes have C's shape + (X,)."""
+    """(J, reward, dJ, dR) of the chained code C (V, ..., V, S, n) at the round-start
+    distribution w: the changes have C's shape + (X,)."""
     Q = _kernels(code, G).requires_grad_()
     J = chain_bound(Q, G, w)
     (grad,) = torch.autograd.grad(J, Q)
-    change = G.T_x.sqrt() - Q.detach()[:, :, :, None]  # (V, V, n, X, E)
-    dJ = G.to_src(grad[:, :, :, None] * change)  # (V, V, n, X, S)
+    change = G.T_x.sqrt() - Q.detach()[..., None, :]  # (V, ..., V, n, X, E)
+    dJ = G.to_src(grad[..., None, :] * change)  # (V, ..., V, n, X, S)
     reward, dR = chain_reward(code, G, r, w)
-    return float(J.detach()), reward, dJ.permute(0, 1, 4, 2, 3), dR
+    return float(J.detach()), reward, dJ.movedim(-1, -3), dR
 
 
 def chain_value(code: torch.Tensor, G: Edges, r: torch.Tensor, initial_state: int):
@@ -140,7 +150,7 @@ def chain_value(code: torch.Tensor, G: Edges, r: torch.Tensor, initial_state: in
 
 
 def chained_code(
-    round_code: torch.Tensor,
+    shorter: torch.Tensor,
     policy: torch.Tensor,
     G: Edges,
     r: torch.Tensor,
@@ -151,16 +161,18 @@ def chained_code(
     seed: int,
     bar=None,
 ) -> torch.Tensor:
-    """A chained code (V, V, S, n) searched from two starts, the lower J met that meets the
-    reward ``floor`` kept: the round code (V, S, n) copied for every previous value (where J
-    is the round code's: rows (v, b) and (w, b) are equal), and of ``draws`` chained codes with
-    entries ~ policy(.|s) (pi at the aimed level, so that a draw earns it in expectation) the
-    one of lowest J + 10 (shortfall of the reward below ``floor``). From each, up to ``flips``
-    greedy entry changes (coder/warm_start.py's :func:`greedy_search`) on the chained J with
-    the reward kept at ``floor``."""
+    """A chained code keyed by one block more than ``shorter`` (V, ..., V, S, n), a round code
+    (V, S, n) or a chained code, searched from two starts, the lower J met that meets the
+    reward ``floor`` kept: ``shorter`` copied for every value of the new oldest block (where J
+    is ``shorter``'s: the rows that differ in that block only are equal), and of ``draws``
+    codes with entries ~ policy(.|s) (pi at the aimed level, so that a draw earns it in
+    expectation) the one of lowest J + 10 (shortfall of the reward below ``floor``). From each,
+    up to ``flips`` greedy entry changes (coder/warm_start.py's :func:`greedy_search`) on the
+    chained J with the reward kept at ``floor``."""
     gen = torch.Generator().manual_seed(seed)
-    V, S, n = round_code.shape
-    rows = policy_rows(policy, V * V, n)
+    V, (S, n) = shorter.shape[0], shorter.shape[-2:]
+    shape = (V,) * (shorter.dim() - 1) + (S, n)  # one block axis more
+    rows = policy_rows(policy, math.prod(shape[:-2]), n)
 
     def key(code):
         J, reward = chain_value(code, G, r, initial_state)
@@ -174,8 +186,8 @@ def chained_code(
 
         return greedy_search(code, G, r, floor, flips, initial_state, bar=bar, gains=gains)
 
-    drawn = [torch.multinomial(rows, 1, generator=gen).reshape(V, V, S, n) for _ in range(draws)]
-    starts = [round_code[None].expand(V, -1, -1, -1).clone(), min(drawn, key=key)]
+    drawn = [torch.multinomial(rows, 1, generator=gen).reshape(shape) for _ in range(draws)]
+    starts = [shorter.expand(shape).clone(), min(drawn, key=key)]
     return min((search(c) for c in starts), key=key)
 
 
@@ -188,27 +200,32 @@ def searched_chained_code(
     draws: int,
     flips: int,
     seed: int,
+    memory: int = 1,
     bar=None,
 ) -> torch.Tensor:
-    """``model.init.chain``: :func:`chained_code` searched from the searched round code
-    (l, S_start, V, S, n) on T's edges, aimed at ``level`` (the draws from pi*_level; from
-    the target pi and no floor for None), for every round and start: (l, S_start, V, V, S, n)."""
+    """``model.init.chain``: the chained code of ``memory`` blocks before (``model.net.
+    chain_memory``), searched on T's edges by :func:`chained_code` from the searched round
+    code (l, S_start, V, S, n), each memory from the one below, aimed at ``level`` (the draws
+    from pi*_level; from the target pi and no floor for None), for every round and start:
+    (l, S_start, V, ..., V, S, n) with memory + 1 block axes."""
     G, r = Edges.of(torch.tensor(mdp.T)), torch.tensor(mdp.r)
     aimed = pi if level is None else torch.tensor(target_policy(mdp, "capacity", level))
     floor = -math.inf if level is None else level
-    chained = chained_code(
-        code[0, 0], aimed, G, r, floor, draws, flips, mdp.initial_state, seed, bar
-    )
-    return chained[None, None].expand(spec.rounds, mdp.n_states, -1, -1, -1, -1)  # a view: one
+    chained = code[0, 0]
+    for _ in range(memory):
+        chained = chained_code(
+            chained, aimed, G, r, floor, draws, flips, mdp.initial_state, seed, bar
+        )
+    return chained[None, None].expand(spec.rounds, mdp.n_states, *chained.shape)  # a view: one
     # copy, where a clone would hold l |S| of them (604 MB at 256 states and mu = 2)
 
 
 def fitted_reward(code: torch.Tensor, mdp) -> float:
     """The exact long-run reward of a searched code as the encoder was fitted to it (l,
-    S_start, ...): a chained code's (l, S_start, V, V, S, n), a round code's (the same rules
-    from every start) or a code per start state's."""
+    S_start, ...): a chained code's (l, S_start, V, ..., V, S, n), a round code's (the same
+    rules from every start) or a code per start state's."""
     r = torch.tensor(mdp.r)
-    if code.dim() == 6:
+    if code.dim() >= 6:
         G = Edges.of(torch.tensor(mdp.T))
         return chain_value(code[0, 0], G, r, mdp.initial_state)[1]
     first = code[0]
@@ -216,28 +233,32 @@ def fitted_reward(code: torch.Tensor, mdp) -> float:
     return code_value(first, search_form(torch.tensor(mdp.T)), r, mdp.initial_state)[1]
 
 
-def chain_bytes(V: int, n: int, G: Edges) -> int:
-    """About the peak bytes of one evaluation of :func:`chain_value_and_gains` (float64): the
-    kernels Q, the two rounds' pair kernels, each step's products on the edges that autograd
-    keeps and their gradients, the forward and backward messages and the gains before their
-    sum over each state's edges. An estimate for the refusal before a run
-    (training/memory.py): 955 MiB at a random (256, 5) MDP with 4954 edges and mu = 3, 9 steps
-    a round, where one evaluation took 965 MiB above what the process held."""
+def chain_bytes(V: int, n: int, G: Edges, memory: int = 1) -> int:
+    """About the peak bytes of one evaluation of :func:`chain_value_and_gains` (float64) for a
+    code keyed by ``memory`` blocks before: the kernels Q, the memory + 1 rounds' pair
+    kernels, each step's products on the edges that autograd keeps and their gradients, the
+    forward and backward messages and the gains before their sum over each state's edges. An
+    estimate for the refusal before a run (training/memory.py): 955 MiB at a random (256, 5)
+    MDP with 4954 edges, mu = 3, 9 steps a round and memory 1, where one evaluation took
+    965 MiB above what the process held."""
     S, X, E = G.shape[0], G.shape[1], len(G.src)
-    P = V * (V - 1) // 2
+    K, P, m = V ** (memory + 1), V * (V - 1) // 2, memory
+    pairs = V**m * P  # the rows of alpha and of beta at its widest
     numbers = (
-        2 * V * V * n * E + 9 * V * P * n * E + 2 * (n + 1) * V * P * S + 2 * V * V * n * X * E
-    )
+        2 * K * n * E + 9 * (m + 1) * pairs * n * E // 2 + (m + 1) * (n + 1) * pairs * S
+    ) + 2 * K * n * X * E
     return 8 * numbers
 
 
 def chain_evaluation_seconds(
-    mu: int, n: int, G: Edges, r: torch.Tensor, initial_state: int
+    mu: int, n: int, G: Edges, r: torch.Tensor, initial_state: int, memory: int = 1
 ) -> float:
     """The wall time of one evaluation of the chained search's gains (the round-start
-    distribution, J and the reward with their changes) on a uniformly drawn chained code."""
+    distribution, J and the reward with their changes) on a uniformly drawn chained code
+    keyed by ``memory`` blocks before."""
     gen, V = torch.Generator().manual_seed(0), 2**mu
-    code = torch.randint(0, G.shape[1], (V, V, G.shape[0], n), generator=gen)
+    shape = (V,) * (memory + 1) + (G.shape[0], n)
+    code = torch.randint(0, G.shape[1], shape, generator=gen)
     start = time.perf_counter()
     chain_value_and_gains(code, G, r, chain_start(code, G, initial_state))
     return time.perf_counter() - start

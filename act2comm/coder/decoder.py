@@ -14,8 +14,9 @@ of s_t and s_{t+1} need the transformer's nonlinear layers to pair them. ``start
 (ours) adds the round's start state s_tau to the key, e(t, s_tau, s_t, s_{t+1}): the same form
 for a code whose rules depend on the round's start (``model.init.by_start``); steps x |S|^3
 vectors. ``chain_pairs`` (ours, for a chained code, ``model.init.chain``) makes each pair's
-vector a score for every (block before, block) = (a, v), so a round's row is the form of its
-log-likelihood L_tau(a, v), and replaces the transformer by exact inference on the chain of
+vector a score for every key (v_{tau-m}, ..., v_{tau-1}, v_tau) of the m =
+``model.net.chain_memory`` blocks before and the block, so a round's row is the form of its
+log-likelihood L_tau(key), and replaces the transformer by exact inference on the chain of
 blocks (:func:`chain_posteriors`): the posterior of each block given every round, exact when
 the scores are the code's log-likelihoods (a round code is the case L_tau(a, v) = L_tau(v)).
 On an MDP of more than 32 states whose transitions reach few states (coder/support.py) the
@@ -43,6 +44,7 @@ class Decoder(nn.Module):
         heads: int = 4,
         decoder_input: str = "transitions",
         pairs: torch.Tensor | None = None,
+        memory: int = 1,
     ):
         super().__init__()
         if decoder_input not in DECODER_INPUTS:
@@ -50,8 +52,8 @@ class Decoder(nn.Module):
         self.spec, self.features, self.input = spec, features, decoder_input
         steps, S = spec.steps_per_round, features.n_states
         self.chain = decoder_input == "chain_pairs"
-        if self.chain:  # a row: the round's score of every (block before, block)
-            d = spec.n_symbols**2
+        if self.chain:  # a row: the round's score of every key (blocks before, block)
+            d = spec.n_symbols ** (memory + 1)
         # pairs: the sorted keys s |S| + s' of the transitions that can happen (None: all)
         self.register_buffer("pairs", pairs, persistent=False)
         if decoder_input.endswith("pairs"):  # a linear layer on one-hot keys, as a lookup
@@ -78,22 +80,22 @@ class Decoder(nn.Module):
         rows = self.round_rows(states)
         if self.chain:
             V = self.spec.n_symbols
-            return chain_posteriors(rows.reshape(*rows.shape[:2], V, V))
+            return chain_posteriors(rows.reshape(*rows.shape[:2], -1, V))
         return self.head(self.transformer(self.position(rows)))
 
     @torch.no_grad()
     def score_code(self, code: torch.Tensor, T: torch.Tensor, floor: float = -30.0) -> None:
-        """chain_pairs: every score e(t, s, s')[(a, v)] set to log T(s' | s, C[a, v, s, t]) of
-        the chained code C (V, V, S, n) (ours, ``model.init.decoder``), at least ``floor``
-        where T is 0: a round's row is then its log-likelihood L_tau(a, v), and the decoder
-        the code's exact MAP when the encoder plays C."""
+        """chain_pairs: every score e(t, s, s')[key] set to log T(s' | s, C[key, s, t]) of the
+        chained code C (V, ..., V, S, n) (ours, ``model.init.decoder``), at least ``floor``
+        where T is 0: a round's row is then its log-likelihood L_tau(key), and the decoder the
+        code's exact MAP when the encoder plays C."""
         S, steps = self.features.n_states, self.spec.steps_per_round
         keys = torch.arange(S * S) if self.pairs is None else self.pairs.cpu()
         src, dst = keys // S, keys % S
         log_T = T.log().clamp_min(floor)
         for t in range(steps):
-            x = code[:, :, src, t]  # (V, V, P): the action each (a, v) plays at s, step t
-            scores = log_T[src, x, dst].flatten(0, 1).T  # (P, V * V), (a, v) a-major
+            x = code[..., src, t]  # (V, ..., V, P): the action each key plays at s, step t
+            scores = log_T[src, x, dst].flatten(0, -2).T  # (P, V^(m+1)), oldest block major
             rows = slice(t * self.n_pairs, (t + 1) * self.n_pairs)
             self.embed.weight[rows] = scores.to(self.embed.weight)
 
@@ -120,18 +122,31 @@ class Decoder(nn.Module):
 
 def chain_posteriors(L: torch.Tensor) -> torch.Tensor:
     """log P(v_tau | every round) up to a constant per block, from the rounds' scores L (N, l,
-    V_a, V_v) = log P(round tau | v_{tau-1} = a, v_tau = v), the blocks uniform and v_0 = v_l
-    (tail-biting: the first round's a is the last block): the forward-backward recursion on the
-    cycle of blocks, one chain for each value c of v_l, alpha_1(c, v) = L_1(c, v),
-    alpha_tau(c, v) = logsumexp_a alpha_{tau-1}(c, a) + L_tau(a, v), beta_l(c, v) = 0 where
-    v = c (-inf elsewhere), beta_tau(c, v) = logsumexp_b L_{tau+1}(v, b) + beta_{tau+1}(c, b),
-    and log P(v_tau = v) = logsumexp_c alpha_tau(c, v) + beta_tau(c, v). (N, l, V)."""
-    V = L.shape[-1]
-    alpha = [L[:, 0]]  # (N, V_c, V)
-    for tau in range(1, L.shape[1]):
-        alpha.append(torch.logsumexp(alpha[-1][..., None] + L[:, tau, None], dim=2))
-    eye = torch.eye(V, dtype=torch.bool, device=L.device)
-    beta = [torch.zeros_like(alpha[0]).masked_fill(~eye, -torch.inf)]
-    for tau in range(L.shape[1] - 1, 0, -1):
-        beta.insert(0, torch.logsumexp(L[:, tau, None] + beta[0][:, :, None, :], dim=3))
-    return torch.logsumexp(torch.stack(alpha, 1) + torch.stack(beta, 1), dim=2)
+    V^m, V) = log P(round tau | sigma_{tau-1}, v_tau), sigma_tau = (v_{tau-m+1}, ..., v_tau)
+    the last m blocks (oldest most significant), the blocks uniform and sigma_0 = sigma_l
+    (tail-biting: the first round is keyed by the last blocks). The forward-backward recursion
+    on the cycle of blocks, one chain for each value c of sigma_l: alpha_0(c, .) and
+    beta_l(c, .) are 0 at c (-inf elsewhere, in effect); with sigma = (o, u) split into its
+    oldest block o and the rest u,
+
+        alpha_tau(c, (u, v)) = logsumexp_o alpha_{tau-1}(c, (o, u)) + L_tau((o, u), v),
+        beta_{tau-1}(c, (o, u)) = logsumexp_v L_tau((o, u), v) + beta_tau(c, (u, v)),
+
+    and log P(v_tau = v) = logsumexp over c and sigma_tau ending in v of alpha_tau + beta_tau.
+    m = 1 is the chain of pairs (block before, block). (N, l, V)."""
+    N, rounds, H, V = L.shape
+    L = L.reshape(N, rounds, V, H // V, V)  # (o, u, v)
+    eye = torch.eye(H, dtype=torch.bool, device=L.device)
+    impossible = torch.finfo(L.dtype).min / 8  # for -inf: a logsumexp over -inf alone has a
+    # NaN gradient (m >= 2 has such sums in its first rounds); exp of it is 0 all the same
+    start = torch.zeros(N, H, H, dtype=L.dtype, device=L.device).masked_fill(~eye, impossible)
+    alpha, a = [], start  # (N, C, sigma)
+    for tau in range(rounds):
+        a = torch.logsumexp(a.reshape(N, H, V, -1, 1) + L[:, tau, None], dim=2).flatten(2)
+        alpha.append(a)
+    beta = [start]
+    for tau in range(rounds - 1, 0, -1):
+        b = beta[0].reshape(N, H, 1, -1, V)  # (c, u, v)
+        beta.insert(0, torch.logsumexp(L[:, tau, None] + b, dim=-1).flatten(2))
+    joint = torch.logsumexp(torch.stack(alpha, 1) + torch.stack(beta, 1), dim=2)  # (N, l, H)
+    return torch.logsumexp(joint.reshape(N, rounds, -1, V), dim=2)

@@ -8,8 +8,9 @@ position-encoded and passed through L_t transformer layers; the last row gives z
 R^{|S| mu / R}.
 
 ``previous_block`` (ours, ``model.net.previous_block``, for the tail-biting chained codes of
-coder/chained.py): row tau's message part is [2b_tau - 1; 2b_{tau-1} - 1] with b_l before b_1,
-so round 1 already sees the last block; the encoder is then run on whole messages only.
+coder/chained.py): row tau's message part is [2b_tau - 1; 2b_{tau-1} - 1; ...; 2b_{tau-m} - 1],
+m = ``model.net.chain_memory`` blocks before it counted round the cycle (b_l before b_1), so
+round 1 already sees the last block; the encoder is then run on whole messages only.
 
 ``attention="prefix"`` (the paper) runs the transformer on rows 1..tau for each tau, so a
 message of l rounds costs l (l + 1) / 2 rows. ``attention="causal"`` (ours,
@@ -29,11 +30,12 @@ from act2comm.coder.layers import PositionalEncoding, StateFeatures, mlp, transf
 from act2comm.coder.spec import CodeSpec
 
 
-def previous_blocks(blocks: torch.Tensor) -> torch.Tensor:
-    """The block before each block, the last block before the first (tail-biting): (N, l, ...)
-    -> (N, l, ...), for block values (N, l) or +-1 rows (N, l, mu) (the key of a chained code,
-    coder/chained.py, and the second half of a ``previous_block`` encoder's message rows)."""
-    return blocks.roll(1, dims=1)
+def previous_blocks(blocks: torch.Tensor, j: int = 1) -> torch.Tensor:
+    """The block j before each block, counted round the cycle (tail-biting: the last block is
+    the one before the first): (N, l, ...) -> (N, l, ...), for block values (N, l) or +-1 rows
+    (N, l, mu) (the key of a chained code, coder/chained.py, and the rest of a
+    ``previous_block`` encoder's message rows)."""
+    return blocks.roll(j, dims=1)
 
 
 class Encoder(nn.Module):
@@ -48,14 +50,14 @@ class Encoder(nn.Module):
         feedback: bool = True,
         start_feedback: bool = False,
         attention: str = "prefix",
-        previous_block: bool = False,
+        memory: int = 0,
     ):
         super().__init__()
         self.spec, self.n_states, self.feedback = spec, n_states, feedback
         self.causal = attention == "causal"
-        self.start_feedback, self.previous_block = start_feedback, previous_block
+        self.start_feedback, self.memory = start_feedback, memory  # memory: blocks before
         self.features = features
-        self.message_mlp = mlp(spec.mu * (2 if previous_block else 1), d)
+        self.message_mlp = mlp(spec.mu * (1 + memory), d)
         width = d
         # one round's feedback rows c_t = [s_t, x_t, s_{t+1}], flattened
         self.feedback_width = spec.steps_per_round * (2 * features.state_dim + features.action_dim)
@@ -91,10 +93,11 @@ class Encoder(nn.Module):
     def rows(self, message: torch.Tensor, feedback: torch.Tensor | None) -> torch.Tensor:
         """The embedded rows before the positional encoding: message (N, L, mu) in +-1 and
         feedback (N, L, steps * per_step) -> (N, L, d)."""
-        if self.previous_block:  # [b_tau; b_{tau-1}], b_l before b_1: needs every block
+        if self.memory:  # [b_tau; b_{tau-1}; ...], b_l before b_1: needs every block
             if message.shape[1] != self.spec.rounds:
                 raise ValueError("an encoder with previous_block runs on whole messages only")
-            message = torch.cat([message, previous_blocks(message)], dim=-1)
+            before = [previous_blocks(message, j) for j in range(1, self.memory + 1)]
+            message = torch.cat([message, *before], dim=-1)
         h = self.message_mlp(message)
         if self.feedback:
             h = torch.cat([h, self.feedback_mlp(feedback)], dim=-1)

@@ -47,8 +47,13 @@ def _read_matrix(path: str):
         raise ConfigError(f"code.target: cannot read {path} ({type(e).__name__})") from None
 
 
-def aimed_level(mdp, level: float) -> float:
-    """The reward the code search aims at for a level V: V + REWARD_SLACK / 2 (the fit and
-    the flips may lose a little), at most a quarter of the way from V to V* (on FrozenLake 8x8, V* =
-    0.0105, V + 0.01 is out of reach, and a search aimed there only raised the reward)."""
+def aimed_level(mdp, level: float, aim: float | None = None) -> float:
+    """The reward the code search aims at for a level V: V + ``aim``, by default V +
+    REWARD_SLACK / 2 (the fit and the flips may lose a little), at most a quarter of the way
+    from V to V* (on FrozenLake 8x8, V* = 0.0105, V + 0.01 is out of reach, and a search aimed
+    there only raised the reward). Near V* that quarter still costs much of C(V): at FrozenLake
+    8x8, V = 0.0073, codes drawn from pi* at the aimed 0.0081 had 1.5x the BER of those drawn
+    at V (docs/large_mdps.md), so a code the encoder plays exactly may aim at V itself."""
+    if aim is not None:
+        return level + aim
     return level + min(REWARD_SLACK / 2, (solve_optimum(mdp).value - level) / 4)

@@ -307,10 +307,10 @@ def codewords(
 ) -> torch.Tensor:
     """The rules the code (l, S_start, V, S, n) sends for messages (N, k) whose rounds start
     in states ``starts`` (N, l): (N, S, n), round tau's steps holding C[tau, s_tau, value of
-    block tau]; a chained code (l, S_start, V, V, S, n) (coder/chained.py) holds
-    C[tau, s_tau, value of block tau - 1, value of block tau] there."""
+    block tau]; a chained code (l, S_start, V, ..., V, S, n) of m blocks before
+    (coder/chained.py) holds C[tau, s_tau, v_{tau-m}, ..., v_{tau-1}, v_tau] there."""
     labels = block_labels(bits, spec)  # (N, l)
-    keys = (previous_blocks(labels), labels) if code.dim() == 6 else (labels,)
+    keys = [previous_blocks(labels, j) for j in range(code.dim() - 5, 0, -1)] + [labels]
     rows = code[(torch.arange(spec.rounds), starts, *keys)]  # (N, l, S, n_round)
     return rows.permute(0, 2, 1, 3).reshape(bits.shape[0], code.shape[-2], -1)
 

@@ -21,7 +21,7 @@ SETTINGS = {
     "networks": "model.net.d or model.net.decoder_input",
     "search loss": "model.search.messages",
     "code search": "code.mu",
-    "chained code search": "code.mu or model.init.chain",
+    "chained code search": "code.mu or model.net.chain_memory",
 }
 
 
@@ -35,7 +35,8 @@ def run_bytes(problem: Problem, config: TrainConfig) -> dict[str, int]:
     * search loss (``model.loss.encoder=bound|search``): one round's pair kernels and flip
       gains for ``model.search.messages`` messages (coder/support.py: search_bytes);
     * code search (``model.init.search``): one evaluation of the gains, and with
-      ``model.init.chain`` one of the chained search's (coder/chained.py: chain_bytes)."""
+      ``model.init.chain`` one of the chained search's at ``model.net.chain_memory``
+      (coder/chained.py: chain_bytes)."""
     spec, mdp, model = problem.spec, problem.mdp, config.model
     S, n, V, n_r = mdp.n_states, spec.n, spec.n_symbols, spec.steps_per_round
     B = max(config.data.batch_size, config.data.val_batch_size)
@@ -52,7 +53,8 @@ def run_bytes(problem: Problem, config: TrainConfig) -> dict[str, int]:
         starts = S if model.init.by_start else 1
         parts["code search"] = search_bytes(starts, V, n_r, T, 8, grad=False)
     if model.init.code == "random_code" and model.init.chain:
-        parts["chained code search"] = chain_bytes(V, n_r, Edges.of(torch.tensor(mdp.T)))
+        G, memory = Edges.of(torch.tensor(mdp.T)), model.net.chain_memory
+        parts["chained code search"] = chain_bytes(V, n_r, G, memory)
     return parts
 
 

@@ -202,7 +202,9 @@ class Act2CommModule(L.LightningModule):
         pi = self.target.double().cpu()
         level = self.config.code.min_reward
         progress = self.config.trainer.enable_progress_bar
-        code = warm_start_code(init, self.spec, self.mdp, pi, level, seed, progress)
+        code = warm_start_code(
+            init, self.spec, self.mdp, pi, level, seed, progress, self.settings.net.chain_memory
+        )
         adam = self.optimizers()[1].optimizer.inner  # the encoder's (inside Lookahead)
         agreement = fit_to_code(
             self.encoder,

@@ -278,32 +278,41 @@ def warm_start_code(
     level: float | None,
     seed: int,
     progress: bool = True,
+    chain_memory: int = 1,
 ) -> torch.Tensor:
     """``model.init.code=simplex|random_code`` (ours, coder/warm_start.py): the round code a
     fresh run's encoder is first fitted to -- the simplex code, one drawn from the target
     policy pi (the best of ``init.draws`` by the union bound), or with ``init.search`` one
     drawn and then searched on the exact bound and long-run reward at the reward ``level``
-    (per start state with ``init.by_start``); ``progress``: the search's bar."""
+    (per start state with ``init.by_start``), with ``init.chain`` then the chained code keyed
+    by ``chain_memory`` blocks before (``model.net.chain_memory``); ``progress``: the search's
+    bar."""
     T = torch.tensor(mdp.T)
     if init.code == "simplex":
         return simplex_code(spec, mdp.n_states)
     if not init.search:
         return random_round_code(spec, pi, T.float().double(), init.draws, seed)
     if level is not None:  # aim above V: the fit and the flips may lose a little
-        level = aimed_level(mdp, level)
+        level = aimed_level(mdp, level, init.aim)
     T, r = search_form(T), torch.tensor(mdp.r)
     evaluation = evaluation_seconds(spec, T, r, mdp.initial_state)
     steps = init.restarts * init.search
     most = steps * evaluation
     form = f"{len(T.src)} edges" if isinstance(T, Edges) else f"dense, {mdp.n_states}^2 pairs"
     chain = ""
-    if init.chain:
+    memory = chain_memory if init.chain else 0
+    if memory:
         G = Edges.of(torch.tensor(mdp.T))
-        chained = chain_evaluation_seconds(spec.mu, spec.steps_per_round, G, r, mdp.initial_state)
-        most += 2 * init.search * chained
+        times = [
+            chain_evaluation_seconds(spec.mu, spec.steps_per_round, G, r, mdp.initial_state, m)
+            for m in range(1, memory + 1)
+        ]
+        most += 2 * init.search * sum(times)
         chain = (
-            f", then a chained code from it (2 searches; one evaluation of their gains takes "
-            f"{chained:.2g} s)"
+            f", then a chained code from it keyed by up to {memory} blocks before (2 searches "
+            f"a memory; one evaluation of their gains takes "
+            + " to ".join(f"{t:.2g}" for t in times)
+            + " s)"
         )
     rank_zero_info(
         f"model.init.code={init.code}: searching one round code ({init.restarts} searches of "
@@ -314,7 +323,7 @@ def warm_start_code(
         f"gains takes {evaluation:.2g} s ({form}): at most {steps} of them; the search takes "
         f"{most / 60:.1f} min at most, and stops after 50 flips without a better code"
     )
-    searches = init.restarts + 2 * init.chain  # a chained search from two starts
+    searches = init.restarts + 2 * memory  # a chained search from two starts a memory
     bar = tqdm(total=searches * init.search, desc="code search", unit="flip", disable=not progress)
     with bar:
         code = searched_round_code(
@@ -334,5 +343,5 @@ def warm_start_code(
         if not init.chain:
             return code
         return searched_chained_code(
-            code, mdp, spec, level, pi, init.draws, init.search, seed, bar=bar
+            code, mdp, spec, level, pi, init.draws, init.search, seed, memory, bar=bar
         )

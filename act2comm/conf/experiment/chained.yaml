@@ -9,6 +9,9 @@
 # the entries at Catch the Ball and missed the reward). docs/tradeoff.md, "Rounds keyed by
 # the block before".
 #   python train.py +experiment=chained env=NAME [env.p=P] code.rate=R code.min_reward=V
+# model.net.chain_memory=2 keys each round by the two blocks before (V^3 rows a round);
+# model.init.aim=0 aims the search at V itself, where the quarter of the way to V* costs much
+# of C(V) (FrozenLake 8x8; docs/large_mdps.md).
 defaults:
   - tradeoff
 code:
