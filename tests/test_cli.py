@@ -137,6 +137,12 @@ def test_malformed_files_are_refused(capsys, tmp_path):
         (["capacity", "--env", "gym:FrozenLake-v1", "--option", "map_name"], "KEY=VALUE"),
         (["capacity", "--env", "gym:FrozenLake-v1", "--option", "map_name=9x9"], "9x9"),
         (["capacity", "--env", "lucky_wheel", "--option", "q=1"], "bad parameters"),
+        (
+            ["rounds", "--env", "lucky_wheel", "--min-reward", "1.5", "--k", "6", "--mu", "3"]
+            + ["--chain", "2"],
+            "k / mu >= 3",
+        ),
+        (["rounds", "--env", "lucky_wheel", "--min-reward", "1.5", "--aim", "-1"], "--aim"),
     ],
 )
 def test_bad_arguments(capsys, argv, match):
@@ -244,7 +250,8 @@ def test_rounds_plays_the_searched_code_and_earns_its_exact_reward(capsys, tmp_p
 
 def test_the_round_and_chained_codes_are_written_out_block_by_block():
     """The round code's round tau follows block tau alone; the chained code's follows blocks
-    tau - 1 and tau, the first round the last block and the first (tail-biting)."""
+    tau - 1 and tau, the first round the last block and the first (tail-biting); keyed by two
+    blocks before, round tau follows blocks tau - 2 .. tau round the cycle."""
     import torch
 
     from act2comm.apps.rounds import round_code_schemes
@@ -253,7 +260,8 @@ def test_the_round_and_chained_codes_are_written_out_block_by_block():
     from act2comm.schemes.map_decoder import all_messages
 
     mdp, spec = make_env("lucky_wheel"), CodeSpec.create(6, 2, "1/2")  # 3 rounds of 4 steps
-    (plain, found), (chained, chain_found) = round_code_schemes(mdp, spec, 1.5, 1, chain=True)
+    schemes = round_code_schemes(mdp, spec, 1.5, 1, chain=2)
+    (plain, found), (chained, chain_found), (two, two_found) = schemes
     labels = block_labels(all_messages(6), spec)
 
     def follows(scheme, tau, *blocks):  # round tau's rules are one function of these blocks
@@ -269,6 +277,9 @@ def test_the_round_and_chained_codes_are_written_out_block_by_block():
     assert not follows(chained, 0, 0)  # the first round sees the last block
     assert found["exact_reward"] >= 1.5 and chain_found["exact_reward"] >= 1.5
     assert chain_found["J"] <= found["J"]
+    assert follows(two, 0, 1, 2, 0) and follows(two, 2, 0, 1, 2) and not follows(two, 0, 2, 0)
+    assert two_found["memory"] == 2 and two_found["exact_reward"] >= 1.5
+    assert two_found["J"] <= chain_found["J"]
 
 
 def test_compare_runs_every_scheme_on_the_same_messages(capsys, tmp_path):
