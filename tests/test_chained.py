@@ -95,13 +95,20 @@ def test_the_start_tracker_follows_the_exact_start_distribution_after_a_flip():
     assert torch.allclose(track(code), chain_start(code, G, 0), atol=1e-10)
 
 
-def test_the_chained_search_meets_its_level_below_the_round_codes_bound():
+def _searched_point(flips):
+    """A random 12-state MDP, uniform pi, a level 0.05 below the all-zero code's reward, and
+    the round code searched there: (G, r, pi, level, round code (4, 12, 4))."""
     mdp = make_env("random", n_states=12, n_actions=3, n_next=3, seed=2)
     T, r = torch.tensor(mdp.T), torch.tensor(mdp.r)
     G, spec = Edges.of(T), CodeSpec.create(8, 2, "1/2")
     pi = torch.full((12, 3), 1 / 3, dtype=torch.float64)
     level = float(code_value(torch.zeros(4, 12, 4, dtype=torch.long), G, r, 0)[1]) - 0.05
-    round_code = searched_round_code(spec, pi, G, r, level, 4, 200, 1, 0, seed=0)[0, 0]
+    round_code = searched_round_code(spec, pi, G, r, level, 4, flips, 1, 0, seed=0)[0, 0]
+    return G, r, pi, level, round_code
+
+
+def test_the_chained_search_meets_its_level_below_the_round_codes_bound():
+    G, r, pi, level, round_code = _searched_point(200)
     J0, reward0 = code_value(round_code, G, r, 0)
     chained = chained_code(round_code, pi, G, r, level, 4, 200, 0, seed=0)
     J, reward = chain_value(chained, G, r, 0)
@@ -332,12 +339,7 @@ def test_the_bound_of_a_code_keyed_by_two_blocks_before_is_its_three_round_sum()
 
 
 def test_a_search_keyed_by_two_blocks_before_starts_from_the_one_below_and_meets_its_level():
-    mdp = make_env("random", n_states=12, n_actions=3, n_next=3, seed=2)
-    T, r = torch.tensor(mdp.T), torch.tensor(mdp.r)
-    G, spec = Edges.of(T), CodeSpec.create(8, 2, "1/2")
-    pi = torch.full((12, 3), 1 / 3, dtype=torch.float64)
-    level = float(code_value(torch.zeros(4, 12, 4, dtype=torch.long), G, r, 0)[1]) - 0.05
-    round_code = searched_round_code(spec, pi, G, r, level, 4, 100, 1, 0, seed=0)[0, 0]
+    G, r, pi, level, round_code = _searched_point(100)
     one = chained_code(round_code, pi, G, r, level, 4, 100, 0, seed=0)
     two = chained_code(one, pi, G, r, level, 4, 100, 0, seed=0)
     assert two.shape == (4, 4, 4, 12, 4)
