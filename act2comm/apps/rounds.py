@@ -15,7 +15,7 @@ import torch
 
 from act2comm.apps.capacity import add_env_arguments, load_env
 from act2comm.channel import action_dtype
-from act2comm.coder.chained import chain_value, searched_chained_code
+from act2comm.coder.chained import chain_value, searched_chained_codes
 from act2comm.coder.spec import CodeSpec
 from act2comm.coder.support import Edges
 from act2comm.coder.target import aimed_level, target_policy
@@ -71,24 +71,16 @@ def round_code_schemes(
     )  # (l, S_start, V, S, n_round): one round code, the same for every start
     J, reward = code_value(code[0, 0], T, r, mdp.initial_state)
     seconds = time.perf_counter() - start
-    found = [(code, {"chained": False, "J": J, "exact_reward": reward, "search_s": seconds})]
-    for memory in range(1, chain + 1):
-        start = time.perf_counter()
-        code = searched_chained_code(code, mdp, spec, aim, torch.tensor(pi), 8, 3000, 0, 1)
-        J, reward = chain_value(code[0, 0], T, r, mdp.initial_state)
+    row = {"chained": False, "memory": 0, "J": J, "exact_reward": reward, "search_s": seconds}
+    found = [(code, row)]
+    start = time.perf_counter()
+    chained = searched_chained_codes(code, mdp, spec, aim, torch.tensor(pi), 8, 3000, 0, chain)
+    for memory, code in enumerate(chained, 1):
         seconds = time.perf_counter() - start  # after the shorter code's search
-        found.append(
-            (
-                code,
-                {
-                    "chained": True,
-                    "memory": memory,
-                    "J": J,
-                    "exact_reward": reward,
-                    "search_s": seconds,
-                },
-            )
-        )
+        J, reward = chain_value(code[0, 0], T, r, mdp.initial_state)
+        row = {"chained": True, "memory": memory, "J": J, "exact_reward": reward}
+        found.append((code, {**row, "search_s": seconds}))
+        start = time.perf_counter()
     messages = all_messages(spec.k)
     starts = torch.zeros(len(messages), spec.rounds, dtype=torch.long)
     dtype = torch.from_numpy(np.empty(0, action_dtype(mdp.n_actions))).dtype

@@ -32,12 +32,18 @@ first order: exact but for the pairs in which the entry's row plays in both roun
 (x, y) in B(x; v, w; y) with x and y both in {v, w}); within 30% on random 12-state MDPs at
 mu = 2, where such pairs weigh most. Autograd gives the derivative, the edges of s the change;
 the greedy search re-scores the code it moves to exactly.
+
+Keyed by m blocks before (``model.net.chain_memory``), C[v_{tau-m}, ..., v_tau, s, t] spreads
+each block over m + 1 rounds, and B runs over all of them, a = (a_1 .. a_m) the blocks before
+and b = (b_1 .. b_m) those after (:func:`chain_bound`); the code of memory m is searched from
+the one of memory m - 1 (:func:`searched_chained_codes`).
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Iterator
 
 import torch
 
@@ -111,7 +117,7 @@ def chain_bound(Q: torch.Tensor, G: Edges, w: torch.Tensor) -> torch.Tensor:
         if j > 1:
             beta = beta.mean(m + j - 1, keepdim=True)
     beta = beta.reshape(*beta.shape[: m - 1], P, V, -1)  # (a_2 .. a_m, P, b_1, S)
-    a = "acdefgh"[:m]
+    a = "acdefghijklmnoqrtuvwxyz"[:m]  # einsum letters for a_1 .. a_m (not p, b or s)
     B = torch.einsum(f"{a}ps,{a[1:]}pbs->{a}pb", alpha, beta)  # B(a; v, w; b)
     return (2.0 / V) * torch.einsum(f"{a}pb,p->", B, h) / V ** (m + 1)  # the mean over a, b_1
 
@@ -191,7 +197,7 @@ def chained_code(
     return min((search(c) for c in starts), key=key)
 
 
-def searched_chained_code(
+def searched_chained_codes(
     code: torch.Tensor,
     mdp,
     spec: CodeSpec,
@@ -202,12 +208,13 @@ def searched_chained_code(
     seed: int,
     memory: int = 1,
     bar=None,
-) -> torch.Tensor:
-    """``model.init.chain``: the chained code of ``memory`` blocks before (``model.net.
-    chain_memory``), searched on T's edges by :func:`chained_code` from the searched round
-    code (l, S_start, V, S, n), each memory from the one below, aimed at ``level`` (the draws
-    from pi*_level; from the target pi and no floor for None), for every round and start:
-    (l, S_start, V, ..., V, S, n) with memory + 1 block axes."""
+) -> Iterator[torch.Tensor]:
+    """``model.init.chain``: the chained codes of 1 .. ``memory`` blocks before
+    (``model.net.chain_memory``), each yielded as it is found, searched on T's edges by
+    :func:`chained_code` from the searched round code (l, S_start, V, S, n), each memory from
+    the one below, aimed at ``level`` (the draws from pi*_level; from the target pi and no
+    floor for None), for every round and start: (l, S_start, V, ..., V, S, n) with m + 1
+    block axes. T's edges and pi*_level are made once for all of them."""
     G, r = Edges.of(torch.tensor(mdp.T)), torch.tensor(mdp.r)
     aimed = pi if level is None else torch.tensor(target_policy(mdp, "capacity", level))
     floor = -math.inf if level is None else level
@@ -216,8 +223,8 @@ def searched_chained_code(
         chained = chained_code(
             chained, aimed, G, r, floor, draws, flips, mdp.initial_state, seed, bar
         )
-    return chained[None, None].expand(spec.rounds, mdp.n_states, *chained.shape)  # a view: one
-    # copy, where a clone would hold l |S| of them (604 MB at 256 states and mu = 2)
+        yield chained[None, None].expand(spec.rounds, mdp.n_states, *chained.shape)  # a view:
+        # one copy, where a clone would hold l |S| of them (604 MB at 256 states and mu = 2)
 
 
 def fitted_reward(code: torch.Tensor, mdp) -> float:

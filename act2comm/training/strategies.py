@@ -29,7 +29,7 @@ import torch.nn.functional as F
 from lightning.pytorch.utilities import rank_zero_info
 from tqdm.auto import tqdm
 
-from act2comm.coder.chained import chain_evaluation_seconds, searched_chained_code
+from act2comm.coder.chained import chain_evaluation_seconds, searched_chained_codes
 from act2comm.coder.objective import encoder_objective
 from act2comm.coder.quantizer import (
     hard_frequencies,
@@ -342,6 +342,7 @@ def warm_start_code(
         )
         if not init.chain:
             return code
-        return searched_chained_code(
+        *_, chained = searched_chained_codes(  # the last: keyed by ``memory`` blocks
             code, mdp, spec, level, pi, init.draws, init.search, seed, memory, bar=bar
         )
+        return chained
